@@ -102,7 +102,11 @@ class InputResult:
     reconstruction : Motion
         Simulated output, same channels, frames and units as the clip (radians).
     input : (n_frames, n_inputs) float array
-        The input signal fed to the model (all blocks' inputs side by side).
+        The input signal fed to the model (all blocks' inputs side by side); rotations of
+        multi-channel inputs in degrees.
+    input_names : tuple of str, (n_inputs,)
+        The channel each input column copies (e.g. ``"hip.rotation_euler[2]"``), or the kind
+        for one-channel inputs.
     per_frame_rotation_rmse_deg : (n_frames,) float array [deg]
     rotation_rmse_deg : float [deg]
         Mean over frames of the per-frame rotation RMSE.
@@ -122,6 +126,7 @@ class InputResult:
     kind: str
     reconstruction: Motion
     input: np.ndarray
+    input_names: tuple
     per_frame_rotation_rmse_deg: np.ndarray
     rotation_rmse_deg: float
     per_frame_root_position_error: np.ndarray
@@ -215,11 +220,11 @@ class Experiment:
         if self.settings.blocks == "auto":
             skeleton = clip.skeleton
             if skeleton is not None:
-                names, parents = skeleton.bone_names, skeleton.parents
+                partition = body_parts.assign_blocks(skeleton.bone_names, skeleton.parents,
+                                                     heads=skeleton.rest_matrices[:, :3, 3])
             else:
                 names = tuple(dict.fromkeys(c.bone for c in clip.channels))
-                parents = np.array([-1] + [0] * (len(names) - 1))
-            partition = body_parts.assign_blocks(names, parents)
+                partition = body_parts.assign_blocks(names, np.array([-1] + [0] * (len(names) - 1)))
         else:
             partition = self.settings.blocks
         columns = body_parts.block_channels(clip, partition)
@@ -235,21 +240,24 @@ class Experiment:
         clip = self.group[target]
         y = _identification_units(clip)
         estimate = np.empty_like(y)
-        systems, block_orders, inputs, output_indices, input_indices = [], {}, [], [], []
-        shared_input = None
+        systems, block_orders, inputs, input_names, output_indices, input_indices = [], {}, [], [], [], []
         n_inputs = 0
         for name, columns in self.block_columns.items():
             u = self._block_input(target, kind, columns)
-            if u.shape[1] and kind in ("pose_distance", "sine"):
-                # one-channel inputs are the same for every block: feed one column to all
-                if shared_input is None:
-                    shared_input, n_inputs = u, u.shape[1]
-                    inputs.append(u)
-                block_inputs = np.arange(u.shape[1])
-            else:
+            if kind in GROUP_INPUTS:
                 block_inputs = n_inputs + np.arange(u.shape[1])
                 n_inputs += u.shape[1]
                 inputs.append(u)
+                input_names.extend(self._input_channel_names(clip, columns, u.shape[1]))
+            elif u.shape[1]:
+                # one-channel inputs are the same for every block: all blocks read one column
+                if not inputs:
+                    inputs.append(u)
+                    input_names.append(kind)
+                    n_inputs = u.shape[1]
+                block_inputs = np.arange(u.shape[1])
+            else:
+                block_inputs = np.arange(0)
             model = self._identify_block(clip, name, y[:, columns], u)
             estimate[:, columns] = model.simulate(u)
             systems.append(model)
@@ -258,7 +266,15 @@ class Experiment:
             input_indices.append(block_inputs)
         full_input = np.concatenate(inputs, axis=1) if inputs else np.zeros((clip.n_frames, 0))
         combined = combine_blocks(systems, output_indices, input_indices, clip.n_channels, n_inputs)
-        return self._score(clip, kind, estimate, full_input, block_orders, combined, started)
+        return self._score(clip, kind, estimate, full_input, tuple(input_names), block_orders, combined, started)
+
+    def _input_channel_names(self, clip: Motion, columns: np.ndarray, n_inputs: int) -> list[str]:
+        """Names of a block's multi-channel input columns: its channels, less the root when excluded."""
+        if self.settings.exclude_root:
+            columns = columns[~clip.root_mask[columns]]
+        if len(columns) != n_inputs:  # an internal contract with signals: fail loudly, never mislabel
+            raise ValueError(f"clip '{clip.name}': input has {n_inputs} columns for {len(columns)} channels")
+        return [str(clip.channels[c]) for c in columns]
 
     def _block_input(self, target: int, kind: str, columns: np.ndarray) -> np.ndarray:
         options = dict(normalize=self.settings.normalize, exclude_root=self.settings.exclude_root)
@@ -275,12 +291,13 @@ class Experiment:
         except ValueError as error:
             raise ValueError(f"clip '{clip.name}', block '{block}': {error}") from None
 
-    def _score(self, clip, kind, estimate, full_input, block_orders, combined, started) -> InputResult:
+    def _score(self, clip, kind, estimate, full_input, input_names, block_orders, combined,
+               started) -> InputResult:
         reconstruction = clip.with_values(_from_identification_units(clip, estimate))
         per_frame_rmse = metrics.rotation_rmse_per_frame(clip, reconstruction)
         per_frame_root = metrics.root_position_error(clip, reconstruction)
         return InputResult(
-            clip=clip.name, kind=kind, reconstruction=reconstruction, input=full_input,
+            clip=clip.name, kind=kind, reconstruction=reconstruction, input=full_input, input_names=input_names,
             per_frame_rotation_rmse_deg=per_frame_rmse, rotation_rmse_deg=float(per_frame_rmse.mean()),
             per_frame_root_position_error=per_frame_root, root_position_error=float(per_frame_root.mean()),
             block_orders=block_orders, stable=bool(combined.is_stable),

@@ -1,0 +1,478 @@
+"""Input signals u for identifying a clip's LDS: the paper's median/average motions and pose distance,
+a DBA barycenter, the sine baseline and the zero (Motion Texture) input.
+
+Every generator returns the input for one target clip of a group as an
+(n_frames_target, n_inputs) float64 array. Motion-valued inputs (median, average, dba) are in
+the units the pose is identified in (:mod:`core.experiment`): rotation channels unwrapped, in
+degrees, on the target's own 2*pi branch; location channels in scene units.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from . import dtw, kinematics
+from .motion import Motion, check_group
+
+INPUT_KINDS = ("median", "average", "dba", "pose_distance", "sine", "zero")
+GROUP_KINDS = ("median", "average", "dba")
+NORMALIZATIONS = ("none", "max", "standard")
+FEATURES = ("standard", "degrees")
+
+# Options each kind understands; make_input drops the other known ones (band means nothing to a sine).
+_GROUP_OPTIONS = ("band", "normalize", "exclude_root", "channels", "exclude_target", "features")
+_OPTIONS = {
+    "median": _GROUP_OPTIONS,
+    "average": _GROUP_OPTIONS,
+    "dba": _GROUP_OPTIONS + ("iterations",),
+    "pose_distance": ("normalize",),
+    "sine": ("normalize",),
+    "zero": (),
+}
+_ALL_OPTIONS = frozenset(option for options in _OPTIONS.values() for option in options)
+
+
+def _check_choice(name: str, value, choices) -> None:
+    if value not in choices:
+        raise ValueError(f"unknown {name} {value!r}; choose from {choices}")
+
+
+def _check_target(group: Sequence[Motion], target) -> int:
+    if isinstance(target, (bool, np.bool_)) or not isinstance(target, (int, np.integer)):
+        raise ValueError(f"target must be an integer index into the group, got {target!r}")
+    if not 0 <= target < len(group):
+        raise ValueError(f"target index {target} is out of range for a group of {len(group)} clip(s) "
+                         f"({', '.join(repr(c.name) for c in group)})")
+    return int(target)
+
+
+def _input_units(clip: Motion) -> np.ndarray:
+    """(n_frames, n_channels): rotations unwrapped over time and in degrees, locations unchanged."""
+    values = clip.unwrapped().values.copy()
+    rotations = clip.rotation_mask
+    values[:, rotations] = np.rad2deg(values[:, rotations])
+    return values
+
+
+def _to_branch(values: np.ndarray, reference: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+    """``values`` with each rotation channel shifted by whole turns so its mean is within 180 deg
+    of ``reference``'s mean: the same angle on another 2*pi branch would otherwise count as a
+    360 deg difference in DTW costs, averages and the LDS input."""
+    turns = np.round((reference[:, rotations].mean(axis=0) - values[:, rotations].mean(axis=0)) / 360.0)
+    shifted = values.copy()
+    shifted[:, rotations] += 360.0 * turns
+    return shifted
+
+
+def _normalized(u: np.ndarray, normalize: str) -> np.ndarray:
+    """Per-channel scaling over the target's frames; constant channels never divide by ~0."""
+    if normalize == "none" or u.shape[1] == 0:
+        return u
+    if normalize == "max":
+        peak = np.abs(u).max(axis=0)
+        return u / np.where(peak > 0.0, peak, 1.0)
+    centred = u - u.mean(axis=0)
+    spread = centred.std(axis=0)
+    # a constant channel's std is rounding noise: it becomes all zeros, not noise / noise
+    constant = spread <= 1e-12 * np.maximum(np.abs(u).max(axis=0), 1.0)
+    return np.where(constant, 0.0, centred / np.where(constant, 1.0, spread))
+
+
+def _columns(clip: Motion, channels, exclude_root: bool) -> np.ndarray:
+    """Column indices of the input: ``channels`` (all if None), without root channels if asked."""
+    if channels is None:
+        columns = np.arange(clip.n_channels)
+    else:
+        columns = np.asarray(channels)
+        if columns.dtype == bool:
+            if columns.shape != (clip.n_channels,):
+                raise ValueError(f"clip '{clip.name}': channel mask has shape {columns.shape}, "
+                                 f"expected ({clip.n_channels},)")
+            columns = np.flatnonzero(columns)
+        elif columns.ndim != 1 or (columns.size and columns.dtype.kind not in "iu"):
+            raise ValueError(f"clip '{clip.name}': channels must be a 1-D array of column indices")
+        columns = columns.astype(np.intp)
+        bad = columns[(columns < 0) | (columns >= clip.n_channels)]
+        if bad.size:
+            raise ValueError(f"clip '{clip.name}': channel index {bad[0]} out of range for "
+                             f"{clip.n_channels} channels")
+        if np.unique(columns).size != columns.size:
+            raise ValueError(f"clip '{clip.name}': channel indices repeat")
+    if exclude_root:
+        columns = columns[~clip.root_mask[columns]]
+    return columns
+
+
+class GroupAlignment:
+    """The DTW work for one group, done once and reused for every target, block and input kind.
+
+    Parameters
+    ----------
+    group : sequence of Motion
+        At least two clips with the same channels (:func:`core.motion.check_group`).
+    band : int, optional
+        Sakoe-Chiba radius [frames] for every DTW (dtaidistance ``window`` semantics).
+    features : {"standard", "degrees"}
+        What DTW compares, per frame, over the full pose vector. Rotations are unwrapped, in
+        degrees and brought onto the first clip's 2*pi branch. ``"degrees"``: rotations [deg]
+        and locations [scene units] as they are, so their weighting depends on the scene
+        scale. ``"standard"`` (default): every channel standardised with the mean and standard
+        deviation pooled over all frames of all clips (constant channels contribute 0), so
+        degrees and scene units weigh alike.
+
+    Notes
+    -----
+    Medoid (paper 3.2.1): the clip with the least summed DTW distance to the others,
+    from one :func:`core.dtw.distance_matrix`. Average (3.2.2): every clip warped onto the
+    medoid's timeline and averaged frame by frame (:func:`core.dtw.average_on_medoid`).
+    DBA: :func:`core.dtw.barycenter`, started from the medoid. Each reference is then warped
+    onto the target by DTW against the target's own features; warped references are cached
+    per (kind, target), so per-block inputs only select and scale columns. Because the
+    features are an affine per-channel map of the values, references are computed in feature
+    space and mapped back exactly. When the target is the medoid, its median input is the
+    target itself (the paper's definition); ``exclude_target=True`` instead uses the
+    medoid/average/barycenter of the other clips (leave-one-out; needs three clips).
+    """
+
+    def __init__(self, group: Sequence[Motion], *, band: int | None = None, features: str = "standard") -> None:
+        self.group = check_group(group)
+        if len(self.group) < 2:
+            raise ValueError(f"the median, average and dba inputs need a group of at least 2 clips; "
+                             f"got only clip '{self.group[0].name}'")
+        _check_choice("DTW features", features, FEATURES)
+        self.band = band
+        self.features = features
+        self._rotations = self.group[0].rotation_mask
+        first = _input_units(self.group[0])
+        self._values = [_to_branch(_input_units(clip), first, self._rotations) for clip in self.group]
+        self._offset, self._scale = self._feature_map(np.concatenate(self._values))
+        self._features = [(v - self._offset) / self._scale for v in self._values]
+        self._distances: np.ndarray | None = None
+        self._cache: dict = {}
+
+    def _feature_map(self, pooled: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per-channel offset and scale: features = (values - offset) / scale."""
+        n_channels = pooled.shape[1]
+        if self.features == "degrees":
+            return np.zeros(n_channels), np.ones(n_channels)
+        mean, spread = pooled.mean(axis=0), pooled.std(axis=0)
+        constant = spread <= 1e-12 * np.maximum(np.abs(pooled).max(axis=0), 1.0)
+        return mean, np.where(constant, 1.0, spread)
+
+    @property
+    def distances(self) -> np.ndarray:
+        """(n_clips, n_clips) DTW distances between the clips' features, computed once."""
+        if self._distances is None:
+            self._distances = dtw.distance_matrix(self._features, band=self.band)
+        return self._distances
+
+    @property
+    def medoid(self) -> int:
+        """Index of the group's DTW medoid (the paper's median motion)."""
+        return self.medoid_for(None)
+
+    def medoid_for(self, target: int | None, exclude_target: bool = False) -> int:
+        """Medoid index in the group, of all clips or (``exclude_target``) of all but ``target``."""
+        members = self._members(target, exclude_target)
+        sub = self.distances[np.ix_(members, members)]
+        return members[int(np.argmin(sub.sum(axis=1)))]
+
+    def _members(self, target: int | None, exclude_target: bool) -> list[int]:
+        members = list(range(len(self.group)))
+        if exclude_target and target is not None:
+            if len(self.group) < 3:
+                raise ValueError(f"exclude_target needs at least 3 clips; the group has {len(self.group)}")
+            members.remove(target)
+        return members
+
+    def reference(self, kind: str, target: int | None = None, *, exclude_target: bool = False,
+                  iterations: int = 10) -> np.ndarray:
+        """(n_medoid_frames, n_channels) median/average/DBA motion on the medoid's timeline.
+
+        In input units (rotations [deg] on the first clip's branch, locations [scene units]).
+        ``target`` matters only with ``exclude_target``.
+        """
+        return self._reference_features(kind, target, exclude_target, iterations) * self._scale + self._offset
+
+    def _reference_features(self, kind: str, target, exclude_target: bool, iterations: int) -> np.ndarray:
+        _check_choice("group input kind", kind, GROUP_KINDS)
+        members = self._members(target, exclude_target)
+        key = ("reference", kind, tuple(members), iterations if kind == "dba" else None)
+        if key not in self._cache:
+            sequences = [self._features[i] for i in members]
+            medoid = members.index(self.medoid_for(target, exclude_target))
+            if kind == "median":
+                result = sequences[medoid]
+            elif kind == "average":
+                result = dtw.average_on_medoid(sequences, medoid_index=medoid, band=self.band)
+            else:
+                result = dtw.barycenter(sequences, iterations=iterations, band=self.band).average
+            self._cache[key] = np.asarray(result, dtype=np.float64)
+        return self._cache[key]
+
+    def path_to(self, target: int, kind: str = "median", *, exclude_target: bool = False,
+                iterations: int = 10) -> np.ndarray:
+        """(K, 2) DTW path from the ``kind`` reference's frames (column 0) to the target's (column 1)."""
+        target = _check_target(self.group, target)
+        reference = self._reference_features(kind, target, exclude_target, iterations)
+        return dtw.dtw(reference, self._features[target], band=self.band)[1]
+
+    def warped(self, kind: str, target: int, *, exclude_target: bool = False, iterations: int = 10) -> np.ndarray:
+        """(n_target_frames, n_channels) the ``kind`` reference warped onto the target, all channels,
+        in input units on the target's 2*pi branch; cached."""
+        target = _check_target(self.group, target)
+        key = ("warped", kind, target, exclude_target, iterations if kind == "dba" else None)
+        if key not in self._cache:
+            reference = self._reference_features(kind, target, exclude_target, iterations)
+            on_target = dtw.warp(reference, self._features[target], band=self.band)
+            values = np.asarray(on_target, dtype=np.float64) * self._scale + self._offset
+            original = _input_units(self.group[target])
+            self._cache[key] = _to_branch(values, original, self._rotations)
+        return self._cache[key]
+
+    def input_for(self, kind: str, target: int, *, normalize: str = "none", exclude_root: bool = False,
+                  channels=None, exclude_target: bool = False, iterations: int = 10) -> np.ndarray:
+        """(n_target_frames, n_inputs) input of any kind of :data:`INPUT_KINDS` for ``target``.
+
+        ``channels`` (column indices, e.g. a body-part block's) and ``exclude_root`` select the
+        columns of the median/average/dba inputs; the one- and zero-channel kinds ignore them.
+        """
+        _check_choice("input kind", kind, INPUT_KINDS)
+        _check_choice("normalization", normalize, NORMALIZATIONS)
+        target = _check_target(self.group, target)
+        if kind not in GROUP_KINDS:
+            return make_input(kind, self.group, target, normalize=normalize)
+        columns = _columns(self.group[target], channels, exclude_root)
+        warped = self.warped(kind, target, exclude_target=exclude_target, iterations=iterations)
+        return _normalized(warped[:, columns], normalize)
+
+    def median(self, target: int, *, normalize: str = "none", exclude_root: bool = False, channels=None,
+               exclude_target: bool = False) -> np.ndarray:
+        """The median-motion input: :meth:`input_for` with kind "median"."""
+        return self.input_for("median", target, normalize=normalize, exclude_root=exclude_root,
+                              channels=channels, exclude_target=exclude_target)
+
+    def average(self, target: int, *, normalize: str = "none", exclude_root: bool = False, channels=None,
+                exclude_target: bool = False) -> np.ndarray:
+        """The average-motion input: :meth:`input_for` with kind "average"."""
+        return self.input_for("average", target, normalize=normalize, exclude_root=exclude_root,
+                              channels=channels, exclude_target=exclude_target)
+
+    def dba(self, target: int, *, iterations: int = 10, normalize: str = "none", exclude_root: bool = False,
+            channels=None, exclude_target: bool = False) -> np.ndarray:
+        """The DBA-barycenter input: :meth:`input_for` with kind "dba"."""
+        return self.input_for("dba", target, normalize=normalize, exclude_root=exclude_root,
+                              channels=channels, exclude_target=exclude_target, iterations=iterations)
+
+def median(group: Sequence[Motion], target: int, *, band: int | None = None, normalize: str = "none",
+           exclude_root: bool = False, channels=None, exclude_target: bool = False,
+           features: str = "standard") -> np.ndarray:
+    """Median-motion input (paper 3.2.1): the group's DTW medoid warped onto the target.
+
+    Parameters
+    ----------
+    group : sequence of Motion
+        At least two clips of one action with the same channels.
+    target : int
+        Index of the clip to identify.
+    band : int, optional
+        Sakoe-Chiba radius [frames] for the DTW.
+    normalize : {"none", "max", "standard"}
+        "none" (the paper), per-channel scaling to max |u| = 1, or per-channel zero mean and
+        unit standard deviation (constant channels become 0).
+    exclude_root : bool
+        Drop the root bone's channels from the input (the paper's future work).
+    channels : array_like of int or bool, optional
+        Column subset of the input (e.g. a body-part block); DTW still uses the full pose.
+    exclude_target : bool
+        Leave-one-out: the medoid of the other clips. Default False is the paper's definition,
+        under which the medoid's own input is the medoid itself.
+    features : {"standard", "degrees"}
+        DTW features, see :class:`GroupAlignment`.
+
+    Returns
+    -------
+    (n_frames_target, n_inputs) float64 array
+        Rotations [deg] (unwrapped, on the target's branch), locations [scene units].
+        Call :class:`GroupAlignment` directly to share the DTW work between calls.
+    """
+    return GroupAlignment(group, band=band, features=features).input_for(
+        "median", target, normalize=normalize, exclude_root=exclude_root, channels=channels,
+        exclude_target=exclude_target)
+
+
+def average(group: Sequence[Motion], target: int, *, band: int | None = None, normalize: str = "none",
+            exclude_root: bool = False, channels=None, exclude_target: bool = False,
+            features: str = "standard") -> np.ndarray:
+    """Average-motion input (paper 3.2.2): every clip warped onto the medoid's timeline, averaged
+    frame by frame, then warped onto the target. Parameters and result as :func:`median`."""
+    return GroupAlignment(group, band=band, features=features).input_for(
+        "average", target, normalize=normalize, exclude_root=exclude_root, channels=channels,
+        exclude_target=exclude_target)
+
+
+def dba(group: Sequence[Motion], target: int, *, iterations: int = 10, band: int | None = None,
+        normalize: str = "none", exclude_root: bool = False, channels=None, exclude_target: bool = False,
+        features: str = "standard") -> np.ndarray:
+    """DBA-barycenter input (Petitjean 2011, started from the medoid, ``iterations`` rounds),
+    warped onto the target. Parameters and result as :func:`median`."""
+    return GroupAlignment(group, band=band, features=features).input_for(
+        "dba", target, normalize=normalize, exclude_root=exclude_root, channels=channels,
+        exclude_target=exclude_target, iterations=iterations)
+
+
+def pose_distance(group: Sequence[Motion], target: int, *, normalize: str = "none") -> np.ndarray:
+    """Pose-distance input (paper 3.2.3): the target's own :func:`core.kinematics.pose_distance`.
+
+    Returns
+    -------
+    (n_frames_target, 1) float64 array
+        In [0, 1] with maximum 1 ("none" and "max"), or standardised ("standard").
+
+    Raises
+    ------
+    ValueError
+        If the target clip has no skeleton.
+    """
+    _check_choice("normalization", normalize, NORMALIZATIONS)
+    group = check_group(group)
+    clip = group[_check_target(group, target)]
+    return _normalized(kinematics.pose_distance(clip)[:, None], normalize)
+
+
+@dataclass(frozen=True)
+class SineFit:
+    """A sine fitted to a 1-D signal: ``amplitude * sin(2 pi frequency t + phase) + offset``, t [frames]."""
+
+    frequency: float  # [cycles / frame]
+    phase: float  # [rad]
+    amplitude: float
+    offset: float
+    n_frames: int
+
+    @property
+    def period(self) -> float:
+        """[frames]"""
+        return 1.0 / self.frequency
+
+    @property
+    def cycles(self) -> float:
+        """Number of cycles over the clip."""
+        return self.frequency * self.n_frames
+
+
+def _sine_least_squares(signal: np.ndarray, frequency: float) -> tuple[np.ndarray, float]:
+    """Coefficients (a, b, c) of a sin + b cos + c at ``frequency`` and the residual sum of squares."""
+    angle = 2.0 * np.pi * frequency * np.arange(signal.size)
+    design = np.column_stack([np.sin(angle), np.cos(angle), np.ones(signal.size)])
+    coefficients = np.linalg.lstsq(design, signal, rcond=None)[0]
+    residual = signal - design @ coefficients
+    return coefficients, float(residual @ residual)
+
+
+def fit_sine(signal, *, min_cycles: float = 0.5, min_period: float = 4.0) -> SineFit:
+    """Fit a sine's frequency, phase, amplitude and offset to a 1-D signal.
+
+    Parameters
+    ----------
+    signal : (n_frames,) array_like
+    min_cycles : float
+        Fewest cycles over the clip considered (0.5: half a cycle fits a one-way movement).
+    min_period : float [frames]
+        Shortest period considered.
+
+    Returns
+    -------
+    SineFit
+
+    Notes
+    -----
+    The dominant frequency is the peak of the zero-padded (8x) periodogram of the mean-removed
+    signal within [min_cycles / n, 1 / min_period] cycles per frame; it is refined by a bounded
+    scalar search, within one FFT bin, minimising the least-squares residual of
+    ``a sin(2 pi f t) + b cos(2 pi f t) + c``; phase = atan2(b, a). A non-periodic signal gets
+    the half-to-one-cycle sine that follows its overall course. A constant or very short
+    (< 8 frames) signal gets one cycle over the clip, phase 0.
+    """
+    signal = np.asarray(signal, dtype=np.float64).ravel()
+    n = signal.size
+    centred = signal - signal.mean() if n else signal
+    low, high = min_cycles / max(n, 1), 1.0 / min_period
+    if n < 8 or low >= high or np.abs(centred).max() <= 1e-12 * max(np.abs(signal).max(), 1.0):
+        return SineFit(1.0 / max(n, 1), 0.0, 1.0, 0.0, n)
+    padded = 8 * n
+    frequencies = np.fft.rfftfreq(padded)
+    power = np.abs(np.fft.rfft(centred, padded)) ** 2
+    allowed = (frequencies >= low) & (frequencies <= high)
+    peak = frequencies[allowed][np.argmax(power[allowed])]
+    search = minimize_scalar(lambda f: _sine_least_squares(signal, f)[1], method="bounded",
+                             bounds=(max(low, peak - 1.0 / n), min(high, peak + 1.0 / n)),
+                             options={"xatol": 1e-7})
+    frequency = float(search.x)
+    (a, b, c), _ = _sine_least_squares(signal, frequency)
+    return SineFit(frequency, float(np.arctan2(b, a)), float(np.hypot(a, b)), float(c), n)
+
+
+def _principal_component(clip: Motion) -> np.ndarray:
+    """(n_frames,) first principal component of the clip's non-root rotations [deg], centred.
+
+    The root's channels are left out (a walk's travel and heading are no oscillation) unless
+    they are all there is. Channels are not standardised: near-still channels (fingers, a few
+    degrees of jitter) must not weigh like the legs.
+    """
+    values = _input_units(clip)
+    keep = clip.rotation_mask & ~clip.root_mask
+    values = values[:, keep] if keep.any() else values
+    centred = values - values.mean(axis=0)
+    if np.abs(centred).max() <= 1e-12 * max(np.abs(values).max(), 1.0):
+        return np.zeros(clip.n_frames)
+    left, singular, _ = np.linalg.svd(centred, full_matrices=False)
+    return left[:, 0] * singular[0]
+
+
+def sine(group: Sequence[Motion], target: int, *, normalize: str = "none") -> np.ndarray:
+    """Sine input (the paper's baseline, 3.2.4), period and number of cycles fitted to the target.
+
+    Returns
+    -------
+    (n_frames_target, 1) float64 array
+        ``sin(2 pi f t + phase)``, amplitude 1 (the paper normalises to max 1), t [frames].
+
+    Notes
+    -----
+    :func:`fit_sine` applied to the first principal component of the target's unwrapped
+    non-root rotation channels in degrees: its dominant period (FFT, refined by least squares)
+    and phase. No skeleton is needed.
+    """
+    _check_choice("normalization", normalize, NORMALIZATIONS)
+    group = check_group(group)
+    clip = group[_check_target(group, target)]
+    fit = fit_sine(_principal_component(clip))
+    u = np.sin(2.0 * np.pi * fit.frequency * np.arange(clip.n_frames) + fit.phase)
+    return _normalized(u[:, None], normalize)
+
+
+def zero(group: Sequence[Motion], target: int) -> np.ndarray:
+    """No input (Motion Texture, Li et al. 2002: B = D = 0): an (n_frames_target, 0) array."""
+    group = check_group(group)
+    return np.zeros((group[_check_target(group, target)].n_frames, 0))
+
+
+def make_input(kind: str, group: Sequence[Motion], target: int, **options) -> np.ndarray:
+    """The input of ``kind`` (one of :data:`INPUT_KINDS`) for ``group[target]``.
+
+    Options known to some kind but not to this one are dropped (``band`` means nothing to
+    a sine), so one set of options can be passed for every kind; unknown names raise.
+    """
+    _check_choice("input kind", kind, INPUT_KINDS)
+    unknown = sorted(set(options) - _ALL_OPTIONS)
+    if unknown:
+        raise ValueError(f"unknown input option(s) {unknown}; known: {sorted(_ALL_OPTIONS)}")
+    relevant = {name: value for name, value in options.items() if name in _OPTIONS[kind]}
+    generator = {"median": median, "average": average, "dba": dba, "pose_distance": pose_distance,
+                 "sine": sine, "zero": zero}[kind]
+    return generator(group, target, **relevant)
