@@ -1,9 +1,16 @@
 """Motion LDS: identify linear dynamical systems from groups of motion clips (Blender extension)."""
 
+from . import operators, ui
+
+# Properties before the operators and panels that use them; unregistered in reverse.
+modules = (ui.properties, operators, ui.panel)
+
 
 def register():
-    pass
+    for module in modules:
+        module.register()
 
 
 def unregister():
-    pass
+    for module in reversed(modules):
+        module.unregister()

@@ -1,0 +1,601 @@
+"""Dynamic time warping of multichannel sequences: distance, path, warping, medoid, DBA barycenter."""
+
+from __future__ import annotations
+
+import operator
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.lib.stride_tricks import as_strided
+
+__all__ = ["Barycenter", "dtw", "dtw_distance", "warp", "distance_matrix", "medoid", "barycenter",
+           "average_on_medoid"]
+
+# DP cells per chunk (per buffer): bounds the working memory to a few MB whatever the clip
+# lengths, and keeps the rows being scanned in cache.
+_CHUNK_CELLS = 1 << 17
+# Minimum rows per chunk, so that narrow bands still give the BLAS product some work.
+_MIN_CHUNK_ROWS = 64
+# Path cells whose cost is summed at once (bounds the temporary to ~1 MB at 93 channels).
+_PATH_BLOCK = 1024
+# Direction codes, one uint8 per cell: the step that reaches the cell; 3 (vertical beats diagonal,
+# horizontal beats both) also means horizontal.
+_DIAGONAL, _VERTICAL, _HORIZONTAL = 0, 1, 2
+
+
+@dataclass(frozen=True, eq=False)
+class Barycenter:
+    """Result of :func:`barycenter` (DTW barycenter averaging).
+
+    Attributes
+    ----------
+    average : (n_medoid_frames, n_channels) float64 array
+        The barycenter, on the timeline of the medoid it started from.
+    medoid : int
+        Index of the group's DTW medoid, the starting point.
+    costs : (n_iterations + 1,) float64 array
+        Sum of squared DTW distances from the average to all members: ``costs[0]`` for the
+        medoid, ``costs[k]`` after update ``k``. Non-increasing; ``n_iterations`` is at most the
+        ``iterations`` asked for (fewer when the cost stopped decreasing).
+    """
+
+    average: np.ndarray
+    medoid: int
+    costs: np.ndarray
+
+    @property
+    def n_iterations(self) -> int:
+        """Number of DBA updates kept."""
+        return len(self.costs) - 1
+
+
+@dataclass(frozen=True)
+class _Grid:
+    """The DP cells in band coordinates: row ``i`` holds columns ``j = slope*i - offset + k``, ``0 <= k < width``.
+
+    Without a band ``slope = offset = 0`` and ``width = m``. With a band the row is the
+    window of constant width ``|n - m| + 2*band + 1``, so every row has the same shape; its cells
+    outside ``[0, m)`` ("phantoms") cost 0 and never feed a real cell: those left of column 0
+    are inf (row 0 sets them, and they read only phantoms above them), those right of column
+    m-1 are never read, since a real cell reads only columns up to its own.
+    """
+
+    n: int
+    m: int
+    width: int
+    slope: int
+    offset: int
+
+
+# ---------------------------------------------------------------------------------------------
+# Validation (one gate per concept; the kernels below assume valid input)
+
+def _label(index: int, names) -> str:
+    if names is None:
+        return f"sequence {index}"
+    return f"sequence {index} ('{names[index]}')"
+
+
+def _check_sequence(values, label: str) -> np.ndarray:
+    """(T,) or (T, d) real array -> (T, d) float64 C-ordered array; ValueError naming ``label`` otherwise."""
+    array = np.asarray(values)
+    if array.dtype.kind not in "fiu":
+        raise ValueError(f"{label} has dtype {array.dtype}, expected a real number type")
+    if array.ndim == 1:
+        array = array[:, np.newaxis]
+    if array.ndim != 2:
+        raise ValueError(f"{label} has shape {array.shape}, expected (n_frames,) or (n_frames, n_channels)")
+    if array.shape[0] == 0:
+        raise ValueError(f"{label} has no frames")
+    if array.shape[1] == 0:
+        raise ValueError(f"{label} has no channels")
+    # No copy when already float64 and C-ordered: nothing here writes into its inputs.
+    array = np.asarray(array, dtype=np.float64, order="C")
+    if not np.isfinite(array.sum()):  # cheap gate; a finite sum can still overflow, so look closer
+        bad = ~np.isfinite(array)
+        if bad.any():
+            frame, channel = np.argwhere(bad)[0]
+            raise ValueError(f"{label} is {array[frame, channel]} at frame {frame}, channel {channel}")
+    return array
+
+
+def _check_pair(x, y, labels=("x", "y")) -> tuple[np.ndarray, np.ndarray]:
+    x = _check_sequence(x, labels[0])
+    y = _check_sequence(y, labels[1])
+    if x.shape[1] != y.shape[1]:
+        raise ValueError(f"{labels[0]} has {x.shape[1]} channels but {labels[1]} has {y.shape[1]}")
+    return x, y
+
+
+def _check_group(sequences, names, minimum: int, what: str) -> list[np.ndarray]:
+    """Validate a group: at least ``minimum`` sequences, all with the same number of channels."""
+    sequences = list(sequences)
+    if names is not None:
+        names = [str(name) for name in names]
+        if len(names) != len(sequences):
+            raise ValueError(f"{what}: {len(names)} names for {len(sequences)} sequences")
+    if len(sequences) < minimum:
+        raise ValueError(f"{what} needs at least {minimum} sequence{'s' if minimum > 1 else ''}, "
+                         f"got {len(sequences)}")
+    group = [_check_sequence(values, _label(i, names)) for i, values in enumerate(sequences)]
+    for i, values in enumerate(group[1:], start=1):
+        if values.shape[1] != group[0].shape[1]:
+            raise ValueError(f"{_label(i, names)} has {values.shape[1]} channels but "
+                             f"{_label(0, names)} has {group[0].shape[1]}")
+    return group
+
+
+def _check_band(band) -> int | None:
+    if band is None:
+        return None
+    if isinstance(band, bool):
+        raise ValueError(f"band must be None or a non-negative integer [frames], got {band!r}")
+    try:
+        radius = operator.index(band)
+    except TypeError:
+        raise ValueError(f"band must be None or a non-negative integer [frames], got {band!r}") from None
+    if radius < 0:
+        raise ValueError(f"band must be None or a non-negative integer [frames], got {radius}")
+    return radius
+
+
+# ---------------------------------------------------------------------------------------------
+# Kernel: row prefix sums of the costs by one BLAS product per chunk, DP rows as prefix scans
+
+def _grid(n: int, m: int, band: int | None) -> _Grid:
+    """dtaidistance's window, ``window = band + 1``: row i allows
+    ``i - max(0, n - m) - band <= j <= i + max(0, m - n) + band``."""
+    if band is None or band >= min(n, m) - 1:  # the window then holds every cell
+        return _Grid(n, m, m, 0, 0)
+    return _Grid(n, m, abs(n - m) + 2 * band + 1, 1, max(0, n - m) + band)
+
+
+def _chunk_rows(grid: _Grid) -> int:
+    """Rows per chunk: about ``_CHUNK_CELLS`` cells; with a band at most ~``width / 2`` rows,
+    since the BLAS rectangle of k band rows is k x (k + width) and wastes the excess."""
+    rows = max(_MIN_CHUNK_ROWS, _CHUNK_CELLS // grid.width)
+    if grid.slope:
+        rows = min(rows, max(_MIN_CHUNK_ROWS, grid.width // 2))
+    return max(1, min(grid.n, rows))
+
+
+@dataclass(frozen=True, eq=False)
+class _Workspace:
+    """Buffers for one chunk of DP rows, and per-row views into them made once per DP.
+
+    ``d`` (rows+1, width+2): D rows of the chunk, row 0 the row before it, an inf column on each
+    side (column 0 stands for the cell left of a row's first cell, the last for the cell past its
+    window). ``u`` (rows, width): best non-horizontal predecessor. ``product``: the GEMM output,
+    viewed as ``before``/``through`` (rows, width), the row's cost sums left of / up to each cell.
+    """
+
+    rows: int
+    d: np.ndarray
+    u: np.ndarray
+    product: np.ndarray
+    row_views: tuple[list, ...]  # per row: D[i-1, j-1], D[i-1, j], u, before, through, D[i, j]
+
+
+def _workspace(grid: _Grid) -> _Workspace:
+    rows, width = _chunk_rows(grid), grid.width
+    d = np.full((rows + 1, width + 2), np.inf)
+    u = np.empty((rows, width))
+    if grid.slope:
+        # Band row r starts r prefixes further right: the band is a skewed view of the rectangle.
+        product = np.empty((rows, rows + width))
+        strides = (product.strides[0] + product.strides[1], product.strides[1])
+        before = as_strided(product, (rows, width), strides, writeable=False)
+        through = as_strided(product[:, 1:], (rows, width), strides, writeable=False)
+    else:
+        product = np.empty((rows, width + 1))
+        before, through = product[:, :-1], product[:, 1:]
+    left = grid.slope  # the band moves right one column per row, so D[i-1, j-1] sits at k, not k-1
+    views = (d[:-1, left:left + width], d[:-1, left + 1:left + 1 + width], u, before, through, d[1:, 1:width + 1])
+    return _Workspace(rows, d, u, product, tuple(list(view) for view in views))
+
+
+def _prefix_operands(x: np.ndarray, y: np.ndarray, grid: _Grid, rows: int) -> tuple[np.ndarray, np.ndarray]:
+    """(n, d+2) and (n_prefixes, d+2) arrays whose product is the row prefix sums of the costs.
+
+    ``[|x_i|^2, -2 x_i, 1] . [q, Y_q, Q_q] = sum over the q first columns of |x_i - y_k|^2``,
+    with ``Y_q``, ``Q_q`` the prefix sums of ``y_k`` and ``|y_k|^2``: one GEMM gives what the
+    scan needs without forming the cost matrix. Both sequences are centred on their joint mean,
+    which leaves the costs unchanged and keeps the cancellation error small for clips far from
+    the origin. With a band the columns get ``offset`` phantoms on the left and enough on the
+    right for the last chunk's full rectangle; phantoms add 0.
+    """
+    n, channels = x.shape
+    centre = (x.sum(axis=0) + y.sum(axis=0)) / (n + grid.m)
+    xa = np.empty((n, channels + 2))
+    centred = np.subtract(x, centre, out=xa[:, 1:-1])
+    np.einsum("ij,ij->i", centred, centred, out=xa[:, 0])
+    centred *= -2.0
+    xa[:, -1] = 1.0
+    prefixes = -(-n // rows) * rows + grid.width if grid.slope else grid.m
+    ya = np.zeros((prefixes + 1, channels + 2))  # row q+1: the terms of padded column q
+    real = ya[grid.offset + 1:grid.offset + grid.m + 1]
+    real[:, 0] = 1.0
+    np.subtract(y, centre, out=real[:, 1:-1])
+    np.einsum("ij,ij->i", real[:, 1:-1], real[:, 1:-1], out=real[:, -1])
+    if not (np.isfinite(xa[:, 0]).all() and np.isfinite(real[:, -1].sum())):
+        raise ValueError("sequence values are too large to square in float64")
+    return xa, np.cumsum(ya, axis=0, out=ya)
+
+
+def _accumulate(x: np.ndarray, y: np.ndarray, grid: _Grid, codes: np.ndarray | None) -> float:
+    """Accumulated cost ``D[n-1, m-1]`` of the symmetric step pattern; direction codes into ``codes``.
+
+    ``D[i, j] = c[i, j] + min(D[i-1, j-1], D[i-1, j], D[i, j-1])``. With
+    ``u_j = min(D[i-1, j-1], D[i-1, j])`` and the row's cost sums ``B_j`` (left of j) and
+    ``T_j = B_j + c[i, j]`` the horizontal chain unrolls to
+    ``D[i, j] = min_{k<=j}(u_k + T_j - B_k) = T_j + minimum.accumulate(u - B)_j``.
+    """
+    work = _workspace(grid)
+    xa, ya = _prefix_operands(x, y, grid, work.rows)
+    for a in range(0, grid.n, work.rows):
+        k = min(grid.n - a, work.rows)
+        if grid.slope:
+            np.matmul(xa[a:a + k], ya[a:a + work.rows + grid.width].T, out=work.product[:k])
+        else:
+            np.matmul(xa[a:a + k], ya.T, out=work.product[:k])
+        first = 0
+        if a == 0:
+            _first_row(grid, work)
+            first = 1
+        _scan_rows(work.row_views, first, k)
+        if codes is not None:
+            _directions(work.d[:k + 1], work.u[:k], grid.slope, codes[a:a + k])
+        work.d[0] = work.d[k]
+    if codes is not None:
+        codes[0] = _HORIZONTAL  # row 0 is reached from its left only
+    return float(work.d[0, 1 + _band_column(grid, grid.n - 1, grid.m - 1)])
+
+
+def _scan_rows(row_views: tuple[list, ...], first: int, stop: int) -> None:
+    """Rows ``first:stop`` of a chunk: four vectorised calls each (positional ``out``: cheaper)."""
+    minimum, subtract, add, scan = np.minimum, np.subtract, np.add, np.fmin.accumulate
+    for above_left, above, best, before, through, out in zip(*(views[first:stop] for views in row_views)):
+        minimum(above_left, above, best)
+        subtract(best, before, out)
+        scan(out, out=out)  # fmin = minimum here (no NaN can occur), and faster
+        add(out, through, out)
+
+
+def _first_row(grid: _Grid, work: _Workspace) -> None:
+    """Row 0 by hand: ``D[0, j] = sum of c[0, :j+1]``; its cells left of column 0 are unreachable.
+
+    (A virtual row above with a single 0 would leak into the phantom cell left of (0, 0).)
+    """
+    _, _, best, before, through, out = (views[0] for views in work.row_views)
+    np.subtract(through, before[grid.offset], out=out)  # before[offset] sums only phantoms: 0
+    out[:grid.offset] = np.inf
+    best[:] = np.inf  # no predecessor above row 0
+
+
+def _directions(d: np.ndarray, best_above: np.ndarray, left: int, codes: np.ndarray) -> None:
+    """Direction codes of one chunk (k rows) from its D rows ``d`` (k+1, width+2) and ``u`` rows.
+
+    Ties go to the diagonal, then the vertical, then the horizontal step (tslearn's order):
+    vertical iff ``D[i-1, j] < D[i-1, j-1]``, horizontal iff ``D[i, j-1] < u_j``.
+    """
+    k, width = best_above.shape
+    horizontal = np.less(d[1:, 0:width], best_above).view(np.uint8)
+    np.greater(d[:k, left:left + width], d[:k, left + 1:left + 1 + width], out=codes.view(bool))
+    np.add(codes, horizontal, out=codes)  # code = vertical + 2 * horizontal: two adds are far
+    np.add(codes, horizontal, out=codes)  # cheaper than copyto(..., where=horizontal)
+
+
+def _band_column(grid: _Grid, i: int, j: int) -> int:
+    return j - grid.slope * i + grid.offset
+
+
+def _backtrack(codes: np.ndarray, grid: _Grid) -> np.ndarray:
+    """The optimal path, (K, 2) intp from (0, 0) to (n-1, m-1), from the direction codes.
+
+    One Python step per path cell (K < n + m), not per matrix cell.
+    """
+    flat = memoryview(codes.reshape(-1))
+    width, slope, offset = grid.width, grid.slope, grid.offset
+    i, j = grid.n - 1, grid.m - 1
+    rows, cols = [i], [j]
+    while i or j:
+        code = flat[i * width + j - slope * i + offset]
+        if code >= _HORIZONTAL:
+            j -= 1
+        elif code == _VERTICAL:
+            i -= 1
+        else:
+            i -= 1
+            j -= 1
+        rows.append(i)
+        cols.append(j)
+    return np.array([rows[::-1], cols[::-1]], dtype=np.intp).T.copy()
+
+
+def _path_cost(x: np.ndarray, y: np.ndarray, path: np.ndarray) -> float:
+    """Summed squared distances along ``path``, computed directly (no cancellation), in blocks
+    of ``_PATH_BLOCK`` cells so no (K, n_channels) temporary is made."""
+    total = 0.0
+    for start in range(0, len(path), _PATH_BLOCK):
+        block = path[start:start + _PATH_BLOCK]
+        difference = x[block[:, 0]] - y[block[:, 1]]
+        total += float(np.einsum("ij,ij->", difference, difference))
+    return total
+
+
+def _distance(x: np.ndarray, y: np.ndarray, band: int | None) -> float:
+    grid = _grid(len(x), len(y), band)
+    return float(np.sqrt(max(_accumulate(x, y, grid, None), 0.0)))
+
+
+def _dtw(x: np.ndarray, y: np.ndarray, band: int | None) -> tuple[float, np.ndarray]:
+    grid = _grid(len(x), len(y), band)
+    codes = np.empty((grid.n, grid.width), dtype=np.uint8)
+    _accumulate(x, y, grid, codes)
+    path = _backtrack(codes, grid)
+    return float(np.sqrt(_path_cost(x, y, path))), path
+
+
+def _group_mean(values: np.ndarray, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sums and counts of ``values`` rows per key; ``keys`` non-decreasing and covering 0..max (a path)."""
+    starts = np.flatnonzero(np.concatenate(([True], keys[1:] != keys[:-1])))
+    return np.add.reduceat(values, starts, axis=0), np.diff(np.append(starts, len(keys)))
+
+
+# ---------------------------------------------------------------------------------------------
+# Public API
+
+def dtw(x, y, band=None) -> tuple[float, np.ndarray]:
+    """Exact multichannel dynamic time warping: distance and optimal path.
+
+    Parameters
+    ----------
+    x : (n,) or (n, n_channels) array_like
+        First sequence, time-major; 1-D means one channel.
+    y : (m,) or (m, n_channels) array_like
+        Second sequence, same channels as ``x``.
+    band : int or None
+        Sakoe-Chiba radius [frames] with dtaidistance's ``window`` semantics
+        (``window = band + 1``): cell (i, j) is allowed iff
+        ``i - max(0, n - m) - band <= j <= i + max(0, m - n) + band``, i.e. the band is widened
+        by the length difference so (n-1, m-1) stays reachable. None: no constraint.
+
+    Returns
+    -------
+    distance : float
+        ``sqrt(sum over the path of |x[i] - y[j]|^2)`` [units of x] (dtaidistance/tslearn
+        convention), summed directly along the path.
+    path : (K, 2) intp array
+        Index pairs (i into x, j into y) from (0, 0) to (n-1, m-1), each step (1, 1), (1, 0)
+        or (0, 1).
+
+    Raises
+    ------
+    ValueError
+        Non-numeric dtype, wrong ndim, no frames or channels, NaN/inf (frame named),
+        different channel counts, band not a non-negative integer.
+
+    Notes
+    -----
+    Symmetric step pattern with unit weights:
+    ``D[i, j] = |x[i] - y[j]|^2 + min(D[i-1, j-1], D[i-1, j], D[i, j-1])``. Each row is one prefix
+    scan, ``D[i, j] = T_j + minimum.accumulate(u - B)_j`` with ``u_j = min(D[i-1, j-1], D[i-1, j])``
+    and ``B_j``/``T_j`` the row's cost sums before/through column j, which one BLAS product per
+    chunk of rows gives (``_prefix_operands``); no cost matrix is formed. Memory: one uint8 per
+    allowed cell plus a few MB (about 140 MB for 10,000 x 10,000 frames).
+
+    Ties go to the diagonal, then the vertical (advance in x), then the horizontal step
+    (advance in y), as in tslearn; on random data the path is that of a plain DP. The DP's
+    sums carry a rounding error of about eps * m * mean(|x - mean|^2 + |y - mean|^2), which can
+    only matter for near-ties; the returned distance is re-summed along the path directly.
+    """
+    x, y = _check_pair(x, y)
+    return _dtw(x, y, _check_band(band))
+
+
+def dtw_distance(x, y, band=None) -> float:
+    """DTW distance only, as :func:`dtw`'s but in O(m) memory (no path is kept).
+
+    Parameters and errors as :func:`dtw`. The value is the DP's own sum and can differ from
+    :func:`dtw`'s, which is re-summed along the path, by rounding (see :func:`dtw`, Notes): for
+    nearly identical sequences the squared distance has an absolute error of about
+    eps * m * mean(|x|^2), so a zero distance comes out as ~1e-6 rather than 0.
+    """
+    x, y = _check_pair(x, y)
+    return _distance(x, y, _check_band(band))
+
+
+def warp(reference, target, band=None) -> np.ndarray:
+    """Resample ``reference`` onto ``target``'s timeline along their DTW path.
+
+    Parameters
+    ----------
+    reference : (n, n_channels) array_like
+    target : (m, n_channels) array_like
+    band : int or None
+        See :func:`dtw`.
+
+    Returns
+    -------
+    (m, n_channels) float64 array
+        Frame j is the mean of the reference frames the path maps to target frame j.
+    """
+    reference, target = _check_pair(reference, target, ("reference", "target"))
+    _, path = _dtw(reference, target, _check_band(band))
+    sums, counts = _group_mean(reference[path[:, 0]], path[:, 1])
+    return sums / counts[:, None]
+
+
+def distance_matrix(sequences, band=None, *, names=None) -> np.ndarray:
+    """Pairwise DTW distances.
+
+    Parameters
+    ----------
+    sequences : sequence of (n_k, n_channels) array_like
+        At least 1; lengths may differ, channels may not.
+    band : int or None
+        See :func:`dtw`.
+    names : sequence of str, optional
+        Used in error messages.
+
+    Returns
+    -------
+    (k, k) float64 array
+        Symmetric, zero diagonal, entry (a, b) = ``dtw_distance(sequences[a], sequences[b])``.
+    """
+    group = _check_group(sequences, names, 1, "distance_matrix")
+    return _distance_matrix(group, _check_band(band))
+
+
+def _distance_matrix(group: list[np.ndarray], band: int | None) -> np.ndarray:
+    distances = np.zeros((len(group), len(group)))
+    for a in range(len(group)):
+        for b in range(a + 1, len(group)):
+            distances[a, b] = distances[b, a] = _distance(group[a], group[b], band)
+    return distances
+
+
+def medoid(sequences, band=None, *, names=None) -> int:
+    """Index of the DTW medoid: the member with the least summed DTW distance to the others.
+
+    Parameters
+    ----------
+    sequences : sequence of (n_k, n_channels) array_like
+        At least 2.
+    band : int or None
+        See :func:`dtw`.
+    names : sequence of str, optional
+        Used in error messages.
+
+    Returns
+    -------
+    int
+        The first such index on ties.
+    """
+    group = _check_group(sequences, names, 2, "medoid")
+    return _medoid(group, _check_band(band))
+
+
+def _medoid(group: list[np.ndarray], band: int | None) -> int:
+    return int(np.argmin(_distance_matrix(group, band).sum(axis=1)))
+
+
+def barycenter(sequences, iterations=10, band=None, tol=1e-12, *, names=None) -> Barycenter:
+    """DTW barycenter averaging (DBA, Petitjean et al. 2011) started from the medoid.
+
+    Parameters
+    ----------
+    sequences : sequence of (n_k, n_channels) array_like
+        At least 2.
+    iterations : int
+        Maximum number of DBA updates (>= 0).
+    band : int or None
+        See :func:`dtw`; applies to every average-to-member alignment.
+    tol : float
+        Stop when an update lowers the cost by no more than ``tol`` times the previous cost.
+    names : sequence of str, optional
+        Used in error messages.
+
+    Returns
+    -------
+    Barycenter
+        ``average`` (n_medoid_frames, n_channels), ``medoid``, ``costs`` (non-increasing).
+
+    Notes
+    -----
+    Each update aligns every member to the current average and replaces each average frame by
+    the mean of all member frames aligned to it. With the alignments fixed that mean minimises
+    the summed squared cost, and re-aligning can only lower it further, so the cost
+    ``sum_k dtw(average, member_k)^2`` never rises in exact arithmetic; an update that raises it
+    by rounding is discarded and ends the iteration.
+
+    References
+    ----------
+    F. Petitjean, A. Ketterlin, P. Gancarski, "A global averaging method for dynamic time
+    warping, with applications to clustering", Pattern Recognition 44(3), 2011.
+    """
+    group = _check_group(sequences, names, 2, "barycenter")
+    iterations = _check_count(iterations, "iterations")
+    if not (isinstance(tol, (int, float, np.integer, np.floating)) and np.isfinite(tol) and tol >= 0):
+        raise ValueError(f"tol must be a finite number >= 0, got {tol!r}")
+    band = _check_band(band)
+    start = _medoid(group, band)
+    average = group[start].copy()
+    paths, cost = _align(average, group, band)
+    costs = [cost]
+    for _ in range(iterations):
+        candidate = _dba_update(average, group, paths)
+        candidate_paths, candidate_cost = _align(candidate, group, band)
+        if candidate_cost > cost:  # only rounding can do this (see Notes): keep the better average
+            break
+        average, paths, cost = candidate, candidate_paths, candidate_cost
+        costs.append(cost)
+        if costs[-2] - cost <= tol * costs[-2]:
+            break
+    return Barycenter(average=average, medoid=start, costs=np.array(costs))
+
+
+def _check_count(value, what: str) -> int:
+    try:
+        count = operator.index(value)
+    except TypeError:
+        raise ValueError(f"{what} must be a non-negative integer, got {value!r}") from None
+    if count < 0 or isinstance(value, bool):
+        raise ValueError(f"{what} must be a non-negative integer, got {value!r}")
+    return count
+
+
+def _align(average: np.ndarray, group: list[np.ndarray], band: int | None) -> tuple[list[np.ndarray], float]:
+    """Paths from ``average`` to every member and the summed squared DTW distance."""
+    paths, cost = [], 0.0
+    for member in group:
+        distance, path = _dtw(average, member, band)
+        paths.append(path)
+        cost += distance ** 2
+    return paths, cost
+
+
+def _dba_update(average: np.ndarray, group: list[np.ndarray], paths: list[np.ndarray]) -> np.ndarray:
+    """Each average frame -> mean of all member frames the paths align to it."""
+    sums = np.zeros_like(average)
+    counts = np.zeros(len(average))
+    for member, path in zip(group, paths):
+        member_sums, member_counts = _group_mean(member[path[:, 1]], path[:, 0])
+        sums += member_sums
+        counts += member_counts
+    return sums / counts[:, None]
+
+
+def average_on_medoid(sequences, medoid_index=None, band=None, *, names=None) -> np.ndarray:
+    """The paper's "average motion": every member warped onto the medoid's timeline, averaged.
+
+    Parameters
+    ----------
+    sequences : sequence of (n_k, n_channels) array_like
+        At least 2.
+    medoid_index : int or None
+        The member whose timeline is used; None: :func:`medoid`.
+    band : int or None
+        See :func:`dtw`.
+    names : sequence of str, optional
+        Used in error messages.
+
+    Returns
+    -------
+    (n_medoid_frames, n_channels) float64 array
+        Frame-by-frame mean of ``warp(member, medoid)`` over all members (the medoid included).
+    """
+    group = _check_group(sequences, names, 2, "average_on_medoid")
+    band = _check_band(band)
+    if medoid_index is None:
+        medoid_index = _medoid(group, band)
+    index = _check_count(medoid_index, "medoid_index")
+    if index >= len(group):
+        raise ValueError(f"medoid_index {index} is out of range for {len(group)} sequences")
+    target = group[index]
+    total = np.zeros_like(target)
+    for member in group:
+        _, path = _dtw(member, target, band)
+        sums, counts = _group_mean(member[path[:, 0]], path[:, 1])
+        total += sums / counts[:, None]
+    return total / len(group)

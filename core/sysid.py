@@ -1,0 +1,755 @@
+"""Subspace identification of linear dynamical systems from motion clips (MOESP, N4SID, CVA).
+
+The algorithm is a sequence of small named steps, each testable on its own:
+
+1. :func:`_prepare` — validate, remove the means, drop constant channels, scale to unit variance;
+2. :func:`block_hankel` / :func:`data_matrix` — past/future block Hankel matrices per clip,
+   stacked column-wise (no column crosses a clip boundary);
+3. :func:`lq_factor` — LQ factorisation (QR of the transposed data matrix);
+4. :func:`weighted_svd` — MOESP / N4SID (oblique projection) / CVA weighting and SVD;
+5. :func:`choose_horizon`, :func:`singular_value_gap_order` and the simulation check — orders;
+6. :func:`realise_ac` — A and C from the shift invariance of the extended observability matrix;
+7. :func:`stabilise` — reflect / shrink eigenvalues onto radius < 1 (real Schur form);
+8. :func:`estimate_bdx0` — B, D and x0 by least squares on the simulated output,
+   then :func:`refit_cd` — C and D by least squares on the simulated state.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+from .lds import LDS, _state_sequence
+
+METHODS = ("moesp", "n4sid", "cva")
+DEFAULT_MAX_ORDER = 24
+MAX_HORIZON = 30
+MAX_HANKEL_ROWS = 1200
+FIT_TOLERANCE = 0.5
+STABLE_RADIUS = 0.9999
+CANDIDATE_BUDGET = 4.0e9
+ORDER_GRID = (1, 2, 3, 4, 6, 8, 10, 12, 16, 20, 24, 32, 48, 64)
+MODAL_CONDITION_LIMIT = 1.0e8
+_CONSTANT_RTOL = 1e-12
+
+
+@dataclass(frozen=True, eq=False)
+class _Prepared:
+    """Centred, scaled data of the non-constant channels, and how to undo it."""
+
+    ys: tuple  # (T_k, n_active_outputs) per clip
+    us: tuple  # (T_k, n_active_inputs) per clip
+    output_offset: np.ndarray  # (n_outputs,)
+    input_offset: np.ndarray  # (n_inputs,)
+    output_scale: np.ndarray  # (n_active_outputs,)
+    input_scale: np.ndarray  # (n_active_inputs,)
+    output_active: np.ndarray  # (n_outputs,) bool
+    input_active: np.ndarray  # (n_inputs,) bool
+
+
+@dataclass(frozen=True, eq=False)
+class _Candidate:
+    """A model of one order in scaled units, with its simulation fit [%]."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    x0s: np.ndarray  # (n_clips, n_states)
+    offset: np.ndarray  # (n_outputs,) equilibrium output added to the centred output
+    fit: float
+    stabilised: bool
+
+
+def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=True,
+             estimate_x0=True, horizon="auto", max_order=None, dt: float = 1.0) -> LDS:
+    """Identify ``x[t+1] = A x[t] + B u[t], y[t] = C x[t] + D u[t]`` by subspace identification.
+
+    Parameters
+    ----------
+    y : (n_frames, n_outputs) array, or list of such arrays (one per clip)
+        Output, e.g. pose channels [deg] / [cm]. A 1-D array is one channel.
+    u : (n_frames, n_inputs) array, None, (n_frames, 0), or list matching ``y``
+        Input. None or zero channels gives an output-only (stochastic) realisation
+        driven by x0 alone.
+    order : "auto" or int
+        Number of states; "auto" chooses it (see Notes).
+    method : {"moesp", "n4sid", "cva"}
+        Weighting of the subspace step.
+    feedthrough : bool
+        Estimate D; False fixes D = 0.
+    stable : bool
+        Force every eigenvalue of A inside the unit circle (radius <= ``STABLE_RADIUS``).
+    estimate_x0 : bool
+        Estimate the initial state by least squares; False fixes x0 = 0.
+    horizon : "auto" or int
+        Number of block rows i of the past and of the future Hankel matrices.
+    max_order : int, optional
+        Upper bound for the automatic order (default ``DEFAULT_MAX_ORDER``).
+    dt : float
+        Sampling interval [s] stored in the model.
+
+    Returns
+    -------
+    LDS
+        In y's units: ``simulate(u)`` reproduces y of the first clip (``x0`` is the first
+        clip's initial state; ``diagnostics["x0_per_clip"]`` holds all of them).
+
+    Raises
+    ------
+    ValueError
+        Bad shapes or dtypes, NaN/inf (naming clip, frame and channel), mismatched frames
+        between y and u, too few frames for the horizon (stating the minimum), an order
+        above the allowed maximum, an unknown method.
+
+    Notes
+    -----
+    Data matrix per clip (Van Overschee & De Moor 1996, ch. 4; Verhaegen 1994), i block rows:
+    ``H = [U_f; U_p; Y_p; Y_f] = L Q`` (LQ; L lower triangular). With the row blocks of L
+    numbered (1: U_f, 2: W_p = [U_p; Y_p], 3: Y_f):
+
+    * MOESP (PO-MOESP, Verhaegen 1994): SVD of ``L32`` (= Y_f Π⊥(U_f) W_pᵀ up to Q);
+    * N4SID: SVD of the oblique projection ``O_i = Y_f /_{U_f} W_p = L32 L22⁺ [L21 L22]``;
+    * CVA (Larimore 1990): SVD of ``W1 L32`` with ``W1 = (Y_f Π⊥(U_f) Y_fᵀ)^(-1/2)``.
+
+    ``Γ_i = W1⁻¹ U_1 S_1^(1/2)``; ``C = Γ_i[:p]``, ``A = Γ_i[:-p]⁺ Γ_i[p:]``. Then B, D, x0
+    minimise the simulation error ``Σ_t |y[t] - C A^t x0 - Σ_k C A^(t-1-k) B u[k] - D u[t]|²``
+    (MATLAB n4sid style), followed by C, D on the simulated state.
+
+    Order rule ("auto"): orders up to ``n_high = min(max_order, (i-1) p, #singular
+    values)`` are candidates; ``max_order`` defaults to ``DEFAULT_MAX_ORDER`` (lowered for
+    short clips so that the horizon fits). Coarse-to-fine, the orders of ``ORDER_GRID``,
+    n_high and the largest singular-value gap ``argmax_n s_n / s_(n+1)`` are each realised
+    and fitted (A, C from Γ, stabilised if asked, B, D, x0, then C, D); then every order
+    between the chosen grid order and the one below it. The chosen order is the smallest
+    whose simulation fit (MATLAB fit %, mean over channels, on the identification data)
+    is within ``FIT_TOLERANCE`` percentage points of the best candidate. Singular values
+    alone are not trusted because on motion data they decay without a gap while the
+    simulation error keeps falling; the tolerance keeps noise from buying extra states.
+    When the estimated cost exceeds ``CANDIDATE_BUDGET`` flops only the gap order,
+    n_high and three orders in between are fitted.
+
+    Horizon rule ("auto", :func:`choose_horizon`): the largest i for which the data
+    matrix is well-posed (at least as many columns ``Σ_k (T_k - 2i + 1)`` as rows
+    ``1 + 2 i (m + p)``), at least ``i_min = max(2, ceil(n/p) + 1)`` so that (i-1) p >= n
+    for the shift invariance, at most ``min(MAX_HORIZON, MAX_HANKEL_ROWS / (2 (m + p)))``
+    to bound the cost; n is ``order`` or the order bound. One output channel thus gets a
+    long horizon (n + 1 .. 30 block rows), 93 channels a short one (2 .. 6).
+
+    References
+    ----------
+    P. Van Overschee, B. De Moor, *Subspace Identification for Linear Systems*, Kluwer 1996.
+    M. Verhaegen, "Identification of the deterministic part of MIMO state space models
+    given in innovations form from input-output data", Automatica 30(1), 1994.
+    W. E. Larimore, "Canonical variate analysis in identification, filtering and adaptive
+    control", Proc. 29th IEEE CDC, 1990.
+    """
+    _check_options(order, method, horizon, max_order, feedthrough, stable, estimate_x0)
+    order, horizon = (order if order == "auto" else int(order)), (horizon if horizon == "auto" else int(horizon))
+    max_order = None if max_order is None else int(max_order)
+    prepared = _prepare(*_as_clips(y, u))
+    n_outputs, n_inputs = prepared.ys[0].shape[1], prepared.us[0].shape[1]
+    if n_outputs == 0:
+        return _constant_model(prepared, method, dt)
+    lengths = [clip.shape[0] for clip in prepared.ys]
+    n_cap = _order_bound(lengths, n_outputs, order, max_order, horizon)
+    i = choose_horizon(lengths, n_outputs, n_inputs, n_cap) if horizon == "auto" else horizon
+    _check_frames(lengths, i)
+    lq = lq_factor(data_matrix(prepared.ys, prepared.us, i), 1 + i * n_inputs, i * (n_inputs + n_outputs))
+    U1, s, w1_inverse = weighted_svd(lq, method)
+    n_allowed = min((i - 1) * n_outputs, s.size, sum(lengths) - 1)
+    if isinstance(order, int) and order > n_allowed:
+        raise ValueError(f"order {order} is larger than allowed: at most {n_allowed} with horizon {i}, "
+                         f"{n_outputs} non-constant output channels and {sum(lengths)} frames")
+    gamma = (w1_inverse @ U1) * np.sqrt(s)
+    fit_one = functools.partial(_fit_order, gamma, prepared=prepared, feedthrough=feedthrough,
+                                stable=stable, estimate_x0=estimate_x0)
+    if isinstance(order, int):
+        chosen, fits = fit_one(order), {}
+    else:
+        chosen, fits = _choose_order(fit_one, s, min(n_cap, n_allowed), prepared, n_inputs, estimate_x0)
+    diagnostics = {"method": method, "horizon": int(i), "order": int(chosen.A.shape[0]),
+                   "order_rule": "fixed" if isinstance(order, int) else "auto",
+                   "singular_values": s.tolist(), "fit": chosen.fit, "candidate_fits": fits,
+                   "stabilised": chosen.stabilised, "feedthrough": bool(feedthrough),
+                   "n_clips": len(lengths), "n_frames": lengths}
+    return _to_physical(chosen, prepared, dt, diagnostics)
+
+
+def _fit_order(gamma, n, *, prepared, feedthrough, stable, estimate_x0) -> _Candidate:
+    """Steps 6-8 for one order n, in scaled units.
+
+    B, D, x0 and C, D are estimated with a constant extra input (ones): it absorbs the
+    constant forcing that mean removal leaves on the centred state. Its B column b_c is
+    then folded into an equilibrium state ``x_c = (I - A)⁻¹ b_c``, shifting the output
+    offset by ``C x_c + d_c`` and each x0 by ``-x_c``; when I - A is (nearly) singular the
+    model is refitted without it. Without x0 estimation the clips start at rest and the
+    constant input only has feedthrough (an output offset).
+    """
+    n_outputs, n_inputs = prepared.ys[0].shape[1], prepared.us[0].shape[1]
+    A, C = realise_ac(gamma[:, :n], n_outputs)
+    stabilised = False
+    if stable and n and np.max(np.abs(np.linalg.eigvals(A))) > STABLE_RADIUS:
+        A, stabilised = stabilise(A), True
+    for constant in (True, False):
+        us = [np.hstack([u, np.ones((u.shape[0], 1))]) for u in prepared.us] if constant else list(prepared.us)
+        direct = np.r_[np.full(n_inputs, bool(feedthrough)), [True] if constant else []].astype(bool)
+        dynamic = np.r_[np.ones(n_inputs, bool), [estimate_x0] if constant else []].astype(bool)
+        B, D, x0s = estimate_bdx0(A, C, prepared.ys, us, direct, estimate_x0, dynamic)
+        C_fit, D = refit_cd(A, B, x0s, prepared.ys, us, direct)
+        offset = np.zeros(n_outputs)
+        if not constant:
+            break
+        gain = np.eye(n) - A
+        if n == 0 or np.linalg.cond(gain) < 1e10:
+            equilibrium = np.linalg.solve(gain, B[:, -1]) if n else np.zeros(0)
+            offset = C_fit @ equilibrium + D[:, -1]
+            B, D, x0s = B[:, :-1], D[:, :-1], x0s - equilibrium
+            break
+    y_hat = _simulate_clips(A, B, C_fit, D, x0s, prepared.us)
+    fit = float(np.mean(_fit_percent(prepared.ys, [y + offset for y in y_hat])))
+    return _Candidate(A, B, C_fit, D, x0s, offset, fit, stabilised)
+
+
+def _choose_order(fit_one, s, n_high, prepared, n_inputs, estimate_x0):
+    """Automatic order: singular-value gap plus simulation check (see :func:`identify` Notes).
+
+    Coarse-to-fine: the orders of ``ORDER_GRID`` up to n_high, n_high and the gap order
+    are fitted; then every order between the chosen grid order and the grid order below
+    it, so the result is the smallest order within ``FIT_TOLERANCE`` of the best fit.
+    """
+    n_gap = singular_value_gap_order(s, n_high)
+    grid = sorted({n for n in ORDER_GRID if n <= n_high} | {n_high, n_gap})
+    n_frames = sum(clip.shape[0] for clip in prepared.ys)
+    width = n_inputs + 1 + (len(prepared.ys) if estimate_x0 else 0)
+    cost = sum((n * width) ** 2 * n_frames for n in grid)
+    if cost > CANDIDATE_BUDGET:
+        grid = sorted({n_gap, n_high} | {max(1, round(n_high * k / 4)) for k in (1, 2, 3)})
+    models = {n: fit_one(n) for n in grid}
+    for _ in range(2):  # second pass only fills the gap below the chosen grid order
+        best = max(model.fit for model in models.values())
+        chosen = min(n for n, model in models.items() if model.fit >= best - FIT_TOLERANCE)
+        below = max((n for n in models if n < chosen), default=0)
+        for n in range(below + 1, chosen):
+            models[n] = fit_one(n)
+    return models[chosen], {str(n): models[n].fit for n in sorted(models)}
+
+
+def singular_value_gap_order(s: np.ndarray, n_high: int) -> int:
+    """Order at the largest ratio ``s[n-1] / s[n]`` for n = 1 .. n_high (1-based orders).
+
+    Singular values below ``1e-12 s[0]`` count as ``1e-12 s[0]`` so that exact zeros do
+    not produce infinite ratios.
+    """
+    n_high = max(1, min(n_high, s.size - 1))
+    if s.size < 2 or s[0] <= 0:
+        return 1
+    floor = np.maximum(s[: n_high + 1], 1e-12 * s[0])
+    return int(np.argmax(floor[:-1] / floor[1:])) + 1
+
+
+def choose_horizon(lengths, n_outputs: int, n_inputs: int, n_states: int) -> int:
+    """Automatic number of block rows i (rule in :func:`identify` Notes).
+
+    Parameters
+    ----------
+    lengths : sequence of int
+        Frames per clip.
+    n_outputs, n_inputs : int
+        Non-constant channels.
+    n_states : int
+        Fixed order, or the upper bound of the automatic order.
+
+    Returns
+    -------
+    int
+        ``clip(i_wellposed, i_min, i_cap)`` with ``i_min = max(2, ceil(n/p) + 1)``,
+        ``i_cap = max(i_min, min(MAX_HORIZON, MAX_HANKEL_ROWS // (2 (m + p))))`` and
+        ``i_wellposed`` the largest i whose data matrix has at least as many columns
+        (``Σ_k (T_k - 2i + 1)``) as rows (``1 + 2 i (m + p)``).
+    """
+    i_min = max(2, math.ceil(n_states / n_outputs) + 1)
+    i_cap = max(i_min, min(MAX_HORIZON, MAX_HANKEL_ROWS // (2 * (n_inputs + n_outputs))))
+    i_values = np.arange(i_min, i_cap + 1)
+    lengths = np.asarray(lengths)
+    columns = np.array([np.clip(lengths - 2 * i + 1, 0, None).sum() for i in i_values])
+    well_posed = i_values[columns >= 1 + 2 * i_values * (n_inputs + n_outputs)]
+    return int(well_posed.max()) if well_posed.size else i_min
+
+
+def _order_bound(lengths, n_outputs: int, order, max_order, horizon) -> int:
+    """The order the horizon rule is sized for: ``order``, or the automatic order's upper bound.
+
+    For the automatic order the bound ``max_order`` (default ``DEFAULT_MAX_ORDER``) is
+    lowered, when the shortest clip is too short, to the largest order whose minimal
+    horizon still fits: ``(floor(T_min / 2) - 1) p`` (or ``(horizon - 1) p``).
+    """
+    if order != "auto":
+        return order
+    bound = max_order or DEFAULT_MAX_ORDER
+    i_fit = horizon if horizon != "auto" else min(lengths) // 2
+    return max(1, min(bound, (i_fit - 1) * n_outputs))
+
+
+def block_hankel(x: np.ndarray, n_block_rows: int) -> np.ndarray:
+    """Block Hankel matrix of one clip.
+
+    Parameters
+    ----------
+    x : (n_frames, n_channels) array
+    n_block_rows : int
+
+    Returns
+    -------
+    (n_block_rows * n_channels, n_frames - n_block_rows + 1) array
+        Block row k, column j holds ``x[k + j]``.
+    """
+    windows = np.lib.stride_tricks.sliding_window_view(x, n_block_rows, axis=0)  # (N, d, r)
+    return windows.transpose(2, 1, 0).reshape(n_block_rows * x.shape[1], windows.shape[0])
+
+
+def data_matrix(ys, us, i: int) -> np.ndarray:
+    """``[1; U_f; U_p; Y_p; Y_f]`` with i past and i future block rows, clips side by side.
+
+    Parameters
+    ----------
+    ys, us : sequences of (n_frames_k, n_outputs) and (n_frames_k, n_inputs) arrays
+    i : int
+
+    Returns
+    -------
+    (1 + 2 i (n_inputs + n_outputs), sum_k (n_frames_k - 2 i + 1)) array
+        Each column is a window of 2i consecutive frames of one clip. The first row is
+        ones: a constant known input, so that the transient of the mean removal (a
+        constant forcing of the centred state) is projected out with U_f.
+    """
+    blocks = []
+    for y, u in zip(ys, us):
+        hu, hy = block_hankel(u, 2 * i), block_hankel(y, 2 * i)
+        split_u, split_y = i * u.shape[1], i * y.shape[1]
+        blocks.append(np.vstack([np.ones((1, hu.shape[1])), hu[split_u:], hu[:split_u], hy[:split_y], hy[split_y:]]))
+    return np.hstack(blocks)
+
+
+@dataclass(frozen=True, eq=False)
+class LQ:
+    """Blocks of ``H = L Q`` for the row partition (1: [1; U_f], 2: W_p = [U_p; Y_p], 3: Y_f).
+
+    ``L1`` (rows, r) are the coordinates of every row of H on an orthonormal basis of the
+    row space of block 1 (rank r, found by SVD, so rank-deficient inputs such as a sine
+    are handled exactly); ``L2`` (rows of blocks 2-3, rows of blocks 2-3) is the
+    lower-triangular LQ factor of blocks 2 and 3 after projecting out block 1.
+    """
+
+    L1: np.ndarray
+    L2: np.ndarray
+    n_first: int
+    n_past: int
+
+
+def lq_factor(H: np.ndarray, n_first: int, n_past: int) -> LQ:
+    """LQ factorisation of the data matrix (QR of the transpose), block 1 rank-revealing.
+
+    Parameters
+    ----------
+    H : (n_rows, n_columns) array
+        Data matrix, rows ordered as in :func:`data_matrix`.
+    n_first, n_past : int
+        Rows of block 1 ([1; U_f]) and block 2 (W_p).
+    """
+    first = H[:n_first]
+    basis, s, _ = np.linalg.svd(first.T, full_matrices=False)
+    basis = basis[:, s > 1e-10 * s[0]]
+    rest = H[n_first:]
+    coordinates = rest @ basis
+    R = np.linalg.qr((rest - coordinates @ basis.T).T, mode="r")
+    L2 = np.zeros((rest.shape[0], rest.shape[0]))
+    L2[:, : R.shape[0]] = R.T
+    return LQ(np.vstack([first @ basis, coordinates]), L2, n_first, n_past)
+
+
+def weighted_svd(lq: LQ, method: str):
+    """Weighted SVD of the projected future outputs.
+
+    Returns
+    -------
+    U1 : (i n_outputs, r) array
+        Left singular vectors.
+    s : (r,) array
+        Singular values, non-increasing.
+    w1_inverse : (i n_outputs, i n_outputs) array
+        Inverse of the row weighting (identity for MOESP and N4SID).
+    """
+    past = lq.n_past
+    L22, L32, L33 = lq.L2[:past, :past], lq.L2[past:, :past], lq.L2[past:, past:]
+    w1_inverse = np.eye(L32.shape[0])
+    if method == "moesp":
+        weighted = L32
+    elif method == "n4sid":
+        oblique = np.linalg.lstsq(L22.T, L32.T, rcond=None)[0].T  # L32 L22^+
+        weighted = oblique @ np.hstack([lq.L1[lq.n_first:lq.n_first + past], L22])
+    else:
+        values, vectors = np.linalg.eigh(L32 @ L32.T + L33 @ L33.T)
+        values = np.maximum(values, 1e-10 * max(values.max(), 1e-300))
+        w1_inverse = (vectors * np.sqrt(values)) @ vectors.T
+        weighted = ((vectors / np.sqrt(values)) @ vectors.T) @ L32
+    U, s, _ = np.linalg.svd(weighted, full_matrices=False)
+    return U, s, w1_inverse
+
+
+def realise_ac(gamma: np.ndarray, n_outputs: int):
+    """A and C from the extended observability matrix Γ (i n_outputs, n).
+
+    ``C = Γ[:p]`` and ``A`` the least-squares solution of ``Γ[:-p] A = Γ[p:]``.
+    """
+    C = gamma[:n_outputs].copy()
+    A = np.linalg.lstsq(gamma[:-n_outputs], gamma[n_outputs:], rcond=None)[0]
+    return A, C
+
+
+def stabilise(A: np.ndarray, radius: float = STABLE_RADIUS) -> np.ndarray:
+    """A with every eigenvalue of modulus > radius reflected (λ → λ/|λ|²) and shrunk to ≤ radius.
+
+    Works on the real Schur form ``A = Z T Zᵀ``: each 1x1 or 2x2 diagonal block of T with
+    eigenvalue modulus ρ > radius is scaled by ``min(1/ρ, radius)/ρ``; Z is orthogonal, so
+    the other eigenvalues and the conditioning are untouched.
+    """
+    T, Z = scipy.linalg.schur(A, output="real")
+    n = T.shape[0]
+    k = 0
+    while k < n:  # one step per diagonal block (at most n), not per matrix cell
+        size = 2 if k + 1 < n and T[k + 1, k] != 0 else 1
+        block = T[k:k + size, k:k + size]
+        rho = abs(block[0, 0]) if size == 1 else math.sqrt(abs(np.linalg.det(block)))
+        if rho > radius:
+            T[k:k + size, k:k + size] = block * (min(1.0 / rho, radius) / rho)
+        k += size
+    return Z @ T @ Z.T
+
+
+def estimate_bdx0(A, C, ys, us, direct, estimate_x0: bool, dynamic=None):
+    """B, D and per-clip x0 minimising the simulation error, A and C fixed.
+
+    Parameters
+    ----------
+    A : (n, n), C : (p, n) arrays
+    ys, us : sequences of (T_k, p) and (T_k, m) arrays (centred)
+    direct : (m,) bool array
+        Input columns with feedthrough; D is zero in the other columns.
+    estimate_x0 : bool
+    dynamic : (m,) bool array, optional
+        Input columns that drive the state (default all); B is zero in the other columns.
+
+    Returns
+    -------
+    B : (n, m), D : (p, m), x0s : (n_clips, n) arrays
+
+    Notes
+    -----
+    D is eliminated by projecting every regressor and the output onto the orthogonal
+    complement of the feedthrough input columns (``Π⊥ = I - U U⁺`` over all frames), then
+    recovered as ``D = (Y - Ŷ_x)ᵀ U⁺``. The regressors of B and x0 are the output
+    responses to their unit entries; in the real modal basis of A they are first-order
+    filters of each input channel (``scipy.signal.lfilter``, one per eigenvalue), so the
+    normal equations are the (n m)² product of a (T, n m) array with itself combined with
+    the (n, n) spatial Gram ``(C V)ᵀ C V``, instead of a (T p, n m) regression matrix.
+    When A's eigenvectors are ill-conditioned the state responses to unit entries are
+    propagated directly (``_normal_equations_direct``, memory T n² m).
+    """
+    n, m, n_clips = A.shape[0], us[0].shape[1], len(ys)
+    dynamic = np.ones(m, dtype=bool) if dynamic is None else np.asarray(dynamic, dtype=bool)
+    n_extra, m_dynamic = (n_clips if estimate_x0 else 0), int(dynamic.sum())
+    u_all = np.vstack(us)
+    D = np.zeros((C.shape[0], m))
+    B, x0s = np.zeros((n, m)), np.zeros((n_clips, n))
+    basis_u = _column_basis(u_all[:, direct])
+    if n and m_dynamic + n_extra:
+        drives = [u[:, dynamic] for u in us]
+        modal = _modal_basis(A)
+        if modal is not None:
+            gram, rhs, V = _normal_equations_modal(A, C, ys, drives, n_extra, basis_u, modal)
+        else:
+            gram, rhs, V = _normal_equations_direct(A, C, ys, drives, n_extra, basis_u)
+        theta = _solve_symmetric(gram, rhs).reshape(n, m_dynamic + n_extra)
+        B[:, dynamic] = V @ theta[:, :m_dynamic]
+        x0s = (V @ theta[:, m_dynamic:]).T if estimate_x0 else x0s
+    if direct.any():
+        states = np.vstack([_state_sequence(A, u @ B.T, x0) for u, x0 in zip(us, x0s)])
+        D[:, direct] = np.linalg.lstsq(u_all[:, direct], np.vstack(ys) - states @ C.T, rcond=None)[0].T
+    return B, D, x0s
+
+
+def _column_basis(u_all: np.ndarray) -> np.ndarray:
+    """Orthonormal basis (T, r) of the column space of the input (rank-revealing SVD)."""
+    if u_all.shape[1] == 0:
+        return np.zeros((u_all.shape[0], 0))
+    U, s, _ = np.linalg.svd(u_all, full_matrices=False)
+    return U[:, s > 1e-10 * s[0]]
+
+
+def _modal_basis(A):
+    """Real modal basis of A, or None when the eigenvectors are too ill-conditioned.
+
+    Returns (eigenvalues, V, source, column, sign): ``V`` (n, n) real with columns Re v and
+    Im v for each complex pair. For slot q the output regressor of parameter (q, j) is
+    ``Σ_c sign[q, c] (C V)[:, column[q, c]] s[t, source[q, c], j]`` where ``s`` holds the
+    real (slot q1) and imaginary (slot q2) parts of the modal filter outputs.
+    """
+    eigenvalues, vectors = np.linalg.eig(A)
+    n = A.shape[0]
+    first = np.flatnonzero(eigenvalues.imag > 0)  # LAPACK: pairs adjacent, positive imaginary part first
+    second = first + 1
+    if second.size and (second.max() >= n or not np.allclose(eigenvalues[second], eigenvalues[first].conj())):
+        return None
+    V = vectors.real.copy()
+    V[:, second] = vectors[:, first].imag
+    if np.linalg.cond(V) > MODAL_CONDITION_LIMIT:
+        return None
+    slots = np.arange(n)
+    source, column = np.stack([slots, slots], 1), np.stack([slots, slots], 1)
+    sign = np.tile([1.0, 0.0], (n, 1))
+    source[first], column[first], sign[first] = np.c_[first, second], np.c_[first, second], [1.0, -1.0]
+    source[second], column[second], sign[second] = np.c_[second, first], np.c_[first, second], [1.0, 1.0]
+    return eigenvalues, V, source, column, sign
+
+
+def _modal_series(eigenvalues, u, n_extra, clip_index):
+    """Real and imaginary parts of ``f[t] = Σ_{k<t} λ^(t-1-k) u[k]`` per mode; (T, n, m + n_extra).
+
+    The x0 columns hold ``λ^t`` in the column of their own clip and zero elsewhere.
+    """
+    T, m, n = u.shape[0], u.shape[1], eigenvalues.size
+    series = np.zeros((T, n, m + n_extra))
+    powers_t = np.arange(T)
+    for q in np.flatnonzero(eigenvalues.imag >= 0):  # one filter per mode or conjugate pair
+        lam = eigenvalues[q] if eigenvalues[q].imag > 0 else eigenvalues[q].real
+        filtered = scipy.signal.lfilter([0.0, 1.0], [1.0, -lam], u, axis=0) if m else np.zeros((T, 0))
+        free = lam ** powers_t
+        series[:, q, :m] = filtered.real
+        if n_extra:
+            series[:, q, m + clip_index] = free.real
+        if eigenvalues[q].imag > 0:
+            series[:, q + 1, :m] = filtered.imag
+            if n_extra:
+                series[:, q + 1, m + clip_index] = free.imag
+    return series
+
+
+def _normal_equations_modal(A, C, ys, us, n_extra, basis_u, modal):
+    eigenvalues, V, source, column, sign = modal
+    n = A.shape[0]
+    series = np.concatenate([_modal_series(eigenvalues, u, n_extra, k) for k, u in enumerate(us)])
+    series = _project_out(series, basis_u)
+    width = series.shape[2]
+    flat = series.reshape(series.shape[0], -1)
+    temporal = (flat.T @ flat).reshape(n, width, n, width)
+    W = C @ V
+    spatial = W.T @ W
+    gram = np.zeros((n, width, n, width))
+    for c in (0, 1):
+        for c2 in (0, 1):
+            weight = np.outer(sign[:, c], sign[:, c2]) * spatial[np.ix_(column[:, c], column[:, c2])]
+            gram += weight[:, None, :, None] * temporal[source[:, c]][:, :, source[:, c2], :]
+    projected = np.einsum("tw,tij->wij", np.vstack(ys) @ W, series)
+    rhs = sum(sign[:, c, None] * projected[column[:, c], source[:, c], :] for c in (0, 1))
+    return gram.reshape(n * width, n * width), rhs.ravel(), V
+
+
+def _normal_equations_direct(A, C, ys, us, n_extra, basis_u):
+    """Normal equations from the state responses to unit entries of B and x0 (any A)."""
+    n = A.shape[0]
+    responses = np.concatenate([_unit_responses(A, u, n_extra, k) for k, u in enumerate(us)])
+    responses = _project_out(responses.reshape(responses.shape[0], n, -1), basis_u)  # (T, n, n*width)
+    values, vectors = np.linalg.eigh(C.T @ C)
+    factor = np.sqrt(np.maximum(values, 0.0))[:, None] * vectors.T
+    weighted = np.einsum("ab,tbk->tak", factor, responses).reshape(-1, responses.shape[2])
+    rhs = np.einsum("ta,tak->k", np.vstack(ys) @ C, responses)
+    return weighted.T @ weighted, rhs, np.eye(n)
+
+
+def _unit_responses(A, u, n_extra, clip_index):
+    """State responses P[t, :, q, j] to e_q u_j (and to x0 = e_q for this clip's x0 column)."""
+    T, m, n = u.shape[0], u.shape[1], A.shape[0]
+    width = m + n_extra
+    responses = np.empty((T, n, n, width))
+    current = np.zeros((n, n, width))
+    if n_extra:
+        current[:, :, m + clip_index] = np.eye(n)
+    identity = np.eye(n)[:, :, None]
+    for t in range(T):  # sequential state recursion, vectorised over all unit entries
+        responses[t] = current
+        current = (A @ current.reshape(n, -1)).reshape(n, n, width)
+        current[:, :, :m] += identity * u[t]
+    return responses
+
+
+def _project_out(series: np.ndarray, basis: np.ndarray) -> np.ndarray:
+    """series (T, ...) minus its projection onto the columns of basis (T, r) along time."""
+    if basis.shape[1] == 0:
+        return series
+    flat = series.reshape(series.shape[0], -1)
+    return (flat - basis @ (basis.T @ flat)).reshape(series.shape)
+
+
+def _solve_symmetric(gram: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Solve the PSD normal equations with Jacobi scaling and a ridge of 1e-10 (relative)."""
+    scale = np.sqrt(np.maximum(np.diag(gram), 0.0))
+    scale[scale == 0] = 1.0
+    scaled = gram / np.outer(scale, scale)
+    scaled[np.diag_indices_from(scaled)] += 1e-10
+    try:
+        solution = scipy.linalg.cho_solve(scipy.linalg.cho_factor(scaled), rhs / scale)
+    except np.linalg.LinAlgError:
+        solution = np.linalg.lstsq(scaled, rhs / scale, rcond=1e-12)[0]
+    return solution / scale
+
+
+def refit_cd(A, B, x0s, ys, us, direct):
+    """C and D by least squares on the simulated state ``[X U_d] [C D_d]ᵀ ≈ Y`` (A, B, x0 fixed).
+
+    ``direct`` (m,) bool marks the input columns with feedthrough.
+    """
+    n, m = A.shape[0], B.shape[1]
+    states = np.vstack([_state_sequence(A, u @ B.T, x0) for u, x0 in zip(us, x0s)])
+    regressor = np.hstack([states, np.vstack(us)[:, direct]])
+    C, D = np.zeros((ys[0].shape[1], n)), np.zeros((ys[0].shape[1], m))
+    if regressor.shape[1]:
+        solution = np.linalg.lstsq(regressor, np.vstack(ys), rcond=None)[0].T
+        C, D[:, direct] = solution[:, :n], solution[:, n:]
+    return C, D
+
+
+def _simulate_clips(A, B, C, D, x0s, us):
+    return [_state_sequence(A, u @ B.T, x0) @ C.T + u @ D.T for u, x0 in zip(us, x0s)]
+
+
+def _fit_percent(ys, y_hats) -> np.ndarray:
+    """MATLAB fit per channel, 100 (1 - |y - ŷ| / |y - mean y|), over all clips (centred data)."""
+    y, y_hat = np.vstack(ys), np.vstack(y_hats)
+    spread = np.linalg.norm(y - y.mean(axis=0), axis=0)
+    return 100.0 * (1.0 - np.linalg.norm(y - y_hat, axis=0) / np.where(spread > 0, spread, 1.0))
+
+
+def _to_physical(model: _Candidate, prepared: _Prepared, dt, diagnostics) -> LDS:
+    """Undo scaling and re-insert constant channels (zero rows of C, D; zero columns of B, D)."""
+    n = model.A.shape[0]
+    p_full, m_full = prepared.output_active.size, prepared.input_active.size
+    B, C, D = np.zeros((n, m_full)), np.zeros((p_full, n)), np.zeros((p_full, m_full))
+    B[:, prepared.input_active] = model.B / prepared.input_scale
+    C[prepared.output_active] = model.C * prepared.output_scale[:, None]
+    D[np.ix_(prepared.output_active, prepared.input_active)] = (
+        model.D * prepared.output_scale[:, None] / prepared.input_scale)
+    diagnostics["x0_per_clip"] = model.x0s.tolist()
+    diagnostics["constant_outputs"] = np.flatnonzero(~prepared.output_active).tolist()
+    diagnostics["constant_inputs"] = np.flatnonzero(~prepared.input_active).tolist()
+    output_offset = prepared.output_offset.copy()
+    output_offset[prepared.output_active] += model.offset * prepared.output_scale
+    diagnostics["output_mean"] = prepared.output_offset.tolist()
+    return LDS(model.A, B, C, D, model.x0s[0], output_offset, prepared.input_offset, dt, diagnostics)
+
+
+def _constant_model(prepared: _Prepared, method, dt) -> LDS:
+    """All outputs constant: a model without states whose output is the offset."""
+    empty = _Candidate(np.zeros((0, 0)), np.zeros((0, prepared.us[0].shape[1])),
+                       np.zeros((0, 0)), np.zeros((0, prepared.us[0].shape[1])),
+                       np.zeros((len(prepared.ys), 0)), np.zeros(0), 100.0, False)
+    diagnostics = {"method": method, "horizon": 0, "order": 0, "order_rule": "all outputs constant",
+                   "singular_values": [], "fit": 100.0, "candidate_fits": {}, "stabilised": False,
+                   "n_clips": len(prepared.ys), "n_frames": [clip.shape[0] for clip in prepared.ys]}
+    return _to_physical(empty, prepared, dt, diagnostics)
+
+
+def _prepare(ys, us) -> _Prepared:
+    """Step 1: offsets (means over all clips), constant channels, unit-variance scaling."""
+    y_all, u_all = np.vstack(ys), np.vstack(us)
+    output_offset, input_offset = y_all.mean(axis=0), u_all.mean(axis=0)
+    output_active, output_scale = _active_channels(y_all - output_offset, y_all)
+    input_active, input_scale = _active_channels(u_all - input_offset, u_all)
+    ys = tuple((y - output_offset)[:, output_active] / output_scale for y in ys)
+    us = tuple((u - input_offset)[:, input_active] / input_scale for u in us)
+    return _Prepared(ys, us, output_offset, input_offset, output_scale, input_scale, output_active, input_active)
+
+
+def _active_channels(centred: np.ndarray, raw: np.ndarray):
+    """Non-constant channels (peak-to-peak above 1e-12 of the magnitude) and their std."""
+    spread = np.ptp(raw, axis=0) if raw.shape[0] else np.zeros(raw.shape[1])
+    magnitude = np.max(np.abs(raw), axis=0, initial=0.0)
+    active = spread > _CONSTANT_RTOL * np.maximum(magnitude, 1.0)
+    return active, centred[:, active].std(axis=0)
+
+
+def _check_frames(lengths, i: int) -> None:
+    short = [k for k, length in enumerate(lengths) if length < 2 * i]
+    if short:
+        k = short[0]
+        raise ValueError(f"too few frames for horizon {i}: clip {k} has {lengths[k]} frames, "
+                         f"at least {2 * i} frames (2 x horizon) are needed per clip")
+
+
+def _check_options(order, method, horizon, max_order, feedthrough, stable, estimate_x0) -> None:
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; valid choices are {METHODS}")
+    if not (order == "auto" or _is_int(order) and order >= 1):
+        raise ValueError(f"order must be 'auto' or an int >= 1, got {order!r}")
+    if not (horizon == "auto" or _is_int(horizon) and horizon >= 2):
+        raise ValueError(f"horizon must be 'auto' or an int >= 2, got {horizon!r}")
+    if not (max_order is None or _is_int(max_order) and max_order >= 1):
+        raise ValueError(f"max_order must be None or an int >= 1, got {max_order!r}")
+    for name, value in (("feedthrough", feedthrough), ("stable", stable), ("estimate_x0", estimate_x0)):
+        if not isinstance(value, (bool, np.bool_)):
+            raise ValueError(f"{name} must be True or False, got {value!r}")
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def _as_clips(y, u):
+    """Validate y and u into two tuples of float64 arrays (one (T_k, p) and (T_k, m) per clip)."""
+    many = isinstance(y, (list, tuple))
+    ys = list(y) if many else [y]
+    if not ys:
+        raise ValueError("y is an empty list; at least one clip is needed")
+    if u is None:
+        us = [None] * len(ys)
+    elif isinstance(u, (list, tuple)) != many:
+        raise ValueError("y and u must both be lists of clips or both be single arrays")
+    else:
+        us = list(u) if many else [u]
+    if len(us) != len(ys):
+        raise ValueError(f"y has {len(ys)} clips but u has {len(us)}")
+    ys = [_clip_array("y", y_k, k if many else None) for k, y_k in enumerate(ys)]
+    us = [np.zeros((y_k.shape[0], 0)) if u_k is None else _clip_array("u", u_k, k if many else None, allow_empty=True)
+          for k, (y_k, u_k) in enumerate(zip(ys, us))]
+    for k, (y_k, u_k) in enumerate(zip(ys, us)):
+        where = f" in clip {k}" if many else ""
+        if u_k.shape[0] != y_k.shape[0]:
+            raise ValueError(f"y has {y_k.shape[0]} frames but u has {u_k.shape[0]}{where}")
+        if y_k.shape[1] != ys[0].shape[1] or u_k.shape[1] != us[0].shape[1]:
+            raise ValueError(f"clip {k} has {y_k.shape[1]} outputs and {u_k.shape[1]} inputs; clip 0 has "
+                             f"{ys[0].shape[1]} and {us[0].shape[1]}")
+    return ys, us
+
+
+def _clip_array(name, value, clip, allow_empty=False) -> np.ndarray:
+    where = f" (clip {clip})" if clip is not None else ""
+    array = np.asarray(value)
+    if array.dtype.kind not in "fiu":
+        raise ValueError(f"{name}{where} has dtype {array.dtype}, expected a real number type")
+    if array.ndim == 1:
+        array = array[:, None]
+    if array.ndim != 2:
+        raise ValueError(f"{name}{where} has shape {array.shape}, expected (n_frames, n_channels)")
+    if array.shape[0] == 0 or (array.shape[1] == 0 and not allow_empty):
+        raise ValueError(f"{name}{where} is empty: shape {array.shape}")
+    array = np.array(array, dtype=np.float64)
+    bad = ~np.isfinite(array)
+    if bad.any():
+        frame, channel = np.argwhere(bad)[0]
+        raise ValueError(f"{name}{where} is {array[frame, channel]} at frame {frame}, channel {channel}")
+    return array

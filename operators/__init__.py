@@ -1,0 +1,15 @@
+"""Blender operators of Motion LDS (thin: gather data -> call core -> write results)."""
+
+from . import group, identify, import_acclaim
+
+modules = (group, identify, import_acclaim)
+
+
+def register():
+    for module in modules:
+        module.register()
+
+
+def unregister():
+    for module in reversed(modules):
+        module.unregister()

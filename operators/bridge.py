@@ -1,0 +1,203 @@
+"""Between Blender data and the core: gather a motion group, write an experiment back as a scene.
+
+Everything the extension creates is tagged with the custom property ``motion_lds_owner``
+(the group's name), so a re-run or Clear Results removes exactly that and nothing else.
+"""
+
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+from ..core import experiment
+from .action_io import OWNER_PROPERTY as OWNER_KEY
+from .action_io import key_custom_property, read_motion, skeleton_from_armature, write_action
+
+RMSE_PROPERTY = "motion_lds_rmse_deg"
+INPUT_PROPERTY_PREFIX = "motion_lds_input"
+
+
+@dataclass(frozen=True)
+class GatheredGroup:
+    """What an identification run needs from the scene."""
+
+    objects: tuple  # armature objects, one per clip, group order
+    motions: tuple  # core.motion.Motion per object
+    settings: experiment.Settings
+
+
+def gather_group(settings) -> GatheredGroup:
+    """Read the scene's motion group and options into core types.
+
+    Raises ValueError (with a message for the user) for an empty group, objects that
+    are not armatures or have no action, and mismatched bone sets.
+    """
+    objects = tuple(member.object for member in settings.members if member.object is not None)
+    if not objects:
+        raise ValueError("The motion group is empty: add the armatures of the clips first")
+    for obj in objects:
+        if obj.type != 'ARMATURE':
+            raise ValueError(f"Object '{obj.name}' is not an armature")
+    _check_same_bones(objects)
+    motions = tuple(read_motion(obj, name=_clip_name(obj)) for obj in objects)
+    location_bones = _location_bones(motions)
+    if any(_location_bones([motion]) != location_bones for motion in motions):
+        # e.g. one performer's spine translates a little: give every clip the same channels
+        motions = tuple(read_motion(obj, name=_clip_name(obj), location_bones=sorted(location_bones))
+                        for obj in objects)
+    return GatheredGroup(objects, motions, _core_settings(settings, objects[0]))
+
+
+def _location_bones(motions) -> set:
+    return {channel.bone for motion in motions for channel in motion.channels if channel.property == "location"}
+
+
+def _clip_name(obj) -> str:
+    """A clip is named after its armature object (unique in a file, unlike action names)."""
+    return obj.name
+
+
+def _check_same_bones(objects) -> None:
+    reference = objects[0]
+    names = {bone.name for bone in reference.data.bones}
+    for obj in objects[1:]:
+        other = {bone.name for bone in obj.data.bones}
+        missing, extra = sorted(names - other), sorted(other - names)
+        if missing or extra:
+            parts = []
+            if missing:
+                parts.append(f"lacks bones {', '.join(missing[:8])}" + (" ..." if len(missing) > 8 else ""))
+            if extra:
+                parts.append(f"has extra bones {', '.join(extra[:8])}" + (" ..." if len(extra) > 8 else ""))
+            raise ValueError(f"Armature '{obj.name}' {' and '.join(parts)} (compared with '{reference.name}')")
+
+
+def _core_settings(settings, first_object) -> experiment.Settings:
+    inputs = tuple(kind for kind in experiment.signals.INPUT_KINDS if kind in settings.inputs)
+    if not inputs:
+        raise ValueError("Choose at least one input kind")
+    return experiment.Settings(
+        inputs=inputs, blocks=_partition(settings, first_object) if settings.use_blocks else "none",
+        order="auto" if settings.order_auto else settings.order, method=settings.method,
+        feedthrough=settings.feedthrough, stable=settings.stable, normalize=settings.normalize,
+        exclude_root=settings.exclude_root)
+
+
+def _partition(settings, obj):
+    """{block: bone names} from the chosen bone collections; unassigned bones join their parent's block.
+
+    "auto" (blocks from bone names, core.blocks) when no chosen collection exists on ``obj``.
+    """
+    chosen = [block.name for block in settings.blocks if block.use]
+    collections = obj.data.collections_all
+    chosen = [name for name in chosen if name in collections]
+    if not chosen:  # nothing assigned yet: the same automatic blocks Assign Body Parts would create
+        return "auto"
+    skeleton = skeleton_from_armature(obj)
+    block_of = {}
+    for name in chosen:
+        for bone in collections[name].bones:
+            block_of.setdefault(bone.name, name)  # a bone in two chosen collections goes to the first
+    for bone_name, parent in zip(skeleton.bone_names, skeleton.parents):
+        if bone_name not in block_of:  # parents come first, so the parent's block is known
+            block_of[bone_name] = block_of[skeleton.bone_names[parent]] if parent >= 0 else chosen[0]
+    partition = {name: tuple(b for b in skeleton.bone_names if block_of[b] == name) for name in chosen}
+    return {name: bones for name, bones in partition.items() if bones}
+
+
+# ---------------------------------------------------------------------------------------------
+# Writing results
+
+
+def owned_ids(group_name: str):
+    """Every object, action and collection the extension created for ``group_name``."""
+    for collection in (bpy.data.objects, bpy.data.actions, bpy.data.collections):
+        for datablock in collection:
+            if datablock.get(OWNER_KEY) == group_name:
+                yield datablock
+
+
+def clear_results(group_name: str) -> int:
+    """Remove what the extension created for the group; returns how many datablocks went."""
+    removed = 0
+    for datablock in list(owned_ids(group_name)):
+        if isinstance(datablock, bpy.types.Object):
+            bpy.data.objects.remove(datablock)
+        elif isinstance(datablock, bpy.types.Action):
+            bpy.data.actions.remove(datablock)
+        else:
+            bpy.data.collections.remove(datablock)
+        removed += 1
+    return removed
+
+
+def write_results(context, gathered: GatheredGroup, result: experiment.ExperimentResult, *,
+                  group_name: str, spacing: float | None) -> dict:
+    """Lay the results out in rows (original, then one per input) and columns (clips).
+
+    Returns {(clip, kind): result object}; kind "original" for the top row.
+    """
+    clear_results(group_name)
+    collection = bpy.data.collections.new(f"Motion LDS: {group_name}")
+    collection[OWNER_KEY] = group_name
+    context.scene.collection.children.link(collection)
+    column_step, row_step = _grid_steps(gathered, spacing)
+    created = {}
+    for column, (source, motion) in enumerate(zip(gathered.objects, gathered.motions)):
+        base = source.matrix_world.translation.copy()
+        original = _duplicate(source, f"{motion.name} original", collection, group_name)
+        original.location = base + _offset(column, 0, column_step, row_step)
+        created[(motion.name, "original")] = original
+        for row, kind in enumerate(result.settings.inputs, start=1):
+            item = result.get(motion.name, kind)
+            obj = _duplicate(source, f"{motion.name} {kind}", collection, group_name)
+            obj.location = base + _offset(column, row, column_step, row_step)
+            write_action(obj, item.reconstruction, action_name=f"{motion.name} {kind} (Motion LDS)", tag=group_name)
+            _key_diagnostics(obj, item, motion)
+            created[(motion.name, kind)] = obj
+    return created
+
+
+def _duplicate(source, name, collection, group_name):
+    """A new object sharing the armature data, with the same action until replaced."""
+    obj = source.copy()
+    obj.name = name
+    obj[OWNER_KEY] = group_name
+    collection.objects.link(obj)
+    return obj
+
+
+def _offset(column, row, column_step, row_step):
+    from mathutils import Vector
+    return Vector((column * column_step, 0.0, -row * row_step))
+
+
+def _grid_steps(gathered, spacing):
+    """(column step, row step) in scene units: the user's spacing, or from the armatures' size."""
+    if spacing is not None:
+        return spacing, spacing
+    heights, travels = [], []
+    for obj, motion in zip(gathered.objects, gathered.motions):
+        heads = np.array([obj.matrix_world @ bone.head_local for bone in obj.data.bones])
+        tails = np.array([obj.matrix_world @ bone.tail_local for bone in obj.data.bones])
+        points = np.concatenate([heads, tails])
+        heights.append(np.ptp(points[:, 2]))
+        travels.append(_root_travel(obj, motion))
+    height = max(max(heights), 1e-3)
+    return max(travels) + 0.8 * height, 1.2 * height
+
+
+def _root_travel(obj, motion) -> float:
+    """Sideways (X) extent of the root's path [scene units], so columns do not overlap."""
+    columns = [i for i, c in enumerate(motion.channels) if c.property == "location"]
+    if not columns:
+        return 0.0
+    root = motion.values[:, columns[:3]]
+    return float(np.ptp(root, axis=0).max()) * max(obj.matrix_world.to_scale())
+
+
+def _key_diagnostics(obj, item, motion):
+    """Per-frame RMSE and the input signal(s) as animated custom properties (Graph Editor)."""
+    key_custom_property(obj, RMSE_PROPERTY, item.per_frame_rotation_rmse_deg, motion.frame_start)
+    for index in range(item.input.shape[1]):
+        key_custom_property(obj, f"{INPUT_PROPERTY_PREFIX}_{index:03d}", item.input[:, index], motion.frame_start)

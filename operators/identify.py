@@ -1,0 +1,191 @@
+"""Identify & Reconstruct: run the experiment on the scene's motion group and write the results.
+
+Interactively the work runs as a modal operator, one (clip, input) step per timer tick,
+with progress in the status bar and Esc to cancel; in background mode (scripts, tests)
+the same steps run blocking. Results are written only once every step has finished,
+so a cancelled or failed run leaves the scene as it was.
+"""
+
+import time
+
+import bpy
+
+from ..core import experiment
+from . import bridge
+
+
+def _settings(context):
+    return context.scene.motion_lds
+
+
+def store_result_table(settings, result, created) -> None:
+    """Fill the panel's results table (clip x input mean RMSE, with the result object)."""
+    settings.results.clear()
+    settings.medoid = result.medoid or ""
+    for clip in result.clips:
+        for kind in result.settings.inputs:
+            item = result.get(clip, kind)
+            row = settings.results.add()
+            row.clip, row.kind = clip, kind
+            row.rotation_rmse_deg = item.rotation_rmse_deg
+            row.order = item.order
+            row.stable = item.stable
+            row.object = created[(clip, kind)]
+
+
+class MOTION_LDS_OT_identify(bpy.types.Operator):
+    """Identify one linear dynamical system per clip, input kind and body part, and lay the
+    reconstructions out beside the originals"""
+
+    bl_idname = "motion_lds.identify"
+    bl_label = "Identify & Reconstruct"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    _timer = None
+
+    @classmethod
+    def poll(cls, context):
+        settings = _settings(context)
+        if not any(member.object is not None for member in settings.members):
+            cls.poll_message_set("Add the armatures of the clips to the motion group first")
+            return False
+        if not settings.inputs:
+            cls.poll_message_set("Choose at least one input kind")
+            return False
+        return True
+
+    def _start(self, context) -> bool:
+        settings = _settings(context)
+        try:
+            self._gathered = bridge.gather_group(settings)
+            self._experiment = experiment.Experiment(self._gathered.motions, self._gathered.settings)
+        except ValueError as error:
+            self.report({'ERROR'}, str(error))
+            return False
+        self._steps = self._experiment.steps()
+        self._started = time.perf_counter()
+        return True
+
+    def _advance(self) -> bool:
+        """One step; True when all are done. ValueError propagates."""
+        try:
+            done, message = next(self._steps)
+        except StopIteration:
+            return True
+        self._progress = (done, message)
+        return False
+
+    def _finish(self, context):
+        settings = _settings(context)
+        spacing = None if settings.auto_spacing else settings.spacing
+        created = bridge.write_results(context, self._gathered, self._experiment.result,
+                                       group_name=settings.group_name, spacing=spacing)
+        store_result_table(settings, self._experiment.result, created)
+        seconds = time.perf_counter() - self._started
+        self.report({'INFO'}, f"Reconstructed {len(self._experiment.group)} clip(s) x "
+                              f"{len(self._experiment.settings.inputs)} input(s) in {seconds:.1f} s")
+        return {'FINISHED'}
+
+    def execute(self, context):
+        if not self._start(context):
+            return {'CANCELLED'}
+        try:
+            while not self._advance():
+                pass
+        except ValueError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        return self._finish(context)
+
+    def invoke(self, context, event):
+        if bpy.app.background:
+            return self.execute(context)
+        if not self._start(context):
+            return {'CANCELLED'}
+        window_manager = context.window_manager
+        window_manager.progress_begin(0, self._experiment.n_steps)
+        self._timer = window_manager.event_timer_add(0.01, window=context.window)
+        window_manager.modal_handler_add(self)
+        self._progress = (0, "starting")
+        return {'RUNNING_MODAL'}
+
+    def modal(self, context, event):
+        if event.type == 'ESC':
+            self._end_modal(context)
+            self.report({'WARNING'}, "Identification cancelled; nothing was changed")
+            return {'CANCELLED'}
+        if event.type != 'TIMER':
+            return {'PASS_THROUGH'}
+        try:
+            finished = self._advance()
+        except ValueError as error:
+            self._end_modal(context)
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        done, message = self._progress
+        context.window_manager.progress_update(done)
+        context.workspace.status_text_set(
+            f"Motion LDS: {message} ({done}/{self._experiment.n_steps}) - Esc to cancel")
+        if not finished:
+            return {'RUNNING_MODAL'}
+        self._end_modal(context)
+        return self._finish(context)
+
+    def _end_modal(self, context):
+        window_manager = context.window_manager
+        if self._timer is not None:
+            window_manager.event_timer_remove(self._timer)
+            self._timer = None
+        window_manager.progress_end()
+        context.workspace.status_text_set(None)
+
+
+class MOTION_LDS_OT_clear_results(bpy.types.Operator):
+    """Remove every object, action and collection Motion LDS created for this group
+    (the original armatures and actions are never touched)"""
+
+    bl_idname = "motion_lds.clear_results"
+    bl_label = "Clear Results"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        settings = _settings(context)
+        if not settings.results and not any(True for _ in bridge.owned_ids(settings.group_name)):
+            cls.poll_message_set("There are no results of this group to clear")
+            return False
+        return True
+
+    def execute(self, context):
+        settings = _settings(context)
+        removed = bridge.clear_results(settings.group_name)
+        settings.results.clear()
+        settings.medoid = ""
+        self.report({'INFO'}, f"Removed {removed} result datablock(s)")
+        return {'FINISHED'}
+
+
+class MOTION_LDS_OT_select_result(bpy.types.Operator):
+    """Select this result and make it active"""
+
+    bl_idname = "motion_lds.select_result"
+    bl_label = "Select Result"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    index: bpy.props.IntProperty(name="Result", description="Row of the results table", min=0)
+
+    def execute(self, context):
+        results = _settings(context).results
+        if self.index >= len(results) or results[self.index].object is None:
+            self.report({'ERROR'}, "That result no longer exists; run Identify & Reconstruct again")
+            return {'CANCELLED'}
+        obj = results[self.index].object
+        for other in context.view_layer.objects:
+            other.select_set(False)
+        obj.select_set(True)
+        context.view_layer.objects.active = obj
+        return {'FINISHED'}
+
+
+classes = (MOTION_LDS_OT_identify, MOTION_LDS_OT_clear_results, MOTION_LDS_OT_select_result)
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -1,0 +1,315 @@
+"""core.dtw against a plain reference DP, invariants, known warps, medoid/DBA, and bad input."""
+
+import tracemalloc
+
+import numpy as np
+import pytest
+
+from core import dtw as dtw_module
+from core.dtw import (Barycenter, average_on_medoid, barycenter, distance_matrix, dtw, dtw_distance,
+                      medoid, warp)
+
+
+def window_limits(i, n, m, band):
+    """Allowed columns [start, end) of row i, copied from dtaidistance's Python ``distance``
+    (``j_start = max(0, i - max(0, r - c) - window + 1)``, ``j_end = min(c, i + max(0, c - r) + window)``)
+    with ``window = band + 1``; no band = ``window = max(n, m)``."""
+    window = max(n, m) if band is None else band + 1
+    return max(0, i - max(0, n - m) - window + 1), min(m, i + max(0, m - n) + window)
+
+
+def reference_dtw(x, y, band=None):
+    """Plain O(n m) DP, costs summed directly, backtracking by argmin (diagonal, vertical, horizontal)."""
+    x = np.asarray(x, dtype=float).reshape(len(x), -1)
+    y = np.asarray(y, dtype=float).reshape(len(y), -1)
+    n, m = len(x), len(y)
+    cost = ((x[:, None, :] - y[None, :, :]) ** 2).sum(axis=2)
+    acc = np.full((n + 1, m + 1), np.inf)
+    acc[0, 0] = 0.0
+    for i in range(n):
+        start, end = window_limits(i, n, m, band)
+        for j in range(start, end):
+            acc[i + 1, j + 1] = cost[i, j] + min(acc[i, j], acc[i, j + 1], acc[i + 1, j])
+    i, j = n, m
+    path = [(n - 1, m - 1)]
+    while (i, j) != (1, 1):
+        step = int(np.argmin([acc[i - 1, j - 1], acc[i - 1, j], acc[i, j - 1]]))
+        i, j = (i - 1, j - 1) if step == 0 else (i - 1, j) if step == 1 else (i, j - 1)
+        path.append((i - 1, j - 1))
+    return np.sqrt(acc[n, m]), np.array(path[::-1])
+
+
+def random_pair(seed, n, m, d):
+    rng = np.random.default_rng(seed)
+    return rng.standard_normal((n, d)), rng.standard_normal((m, d))
+
+
+SHAPES = [(1, 1, 1), (1, 7, 2), (9, 1, 3), (30, 30, 1), (25, 40, 1), (40, 23, 3), (33, 47, 93), (50, 50, 93)]
+
+
+@pytest.mark.parametrize("n, m, d", SHAPES)
+def test_matches_reference_dp(n, m, d):
+    x, y = random_pair(n * 1000 + m * 10 + d, n, m, d)
+    if d == 1:
+        x, y = x[:, 0], y[:, 0]  # 1-D input means one channel
+    expected_distance, expected_path = reference_dtw(x, y)
+    distance, path = dtw(x, y)
+    assert distance == pytest.approx(expected_distance, rel=1e-9)
+    assert dtw_distance(x, y) == pytest.approx(expected_distance, rel=1e-9)
+    assert path.dtype == np.intp and path.shape == expected_path.shape
+    np.testing.assert_array_equal(path, expected_path)
+
+
+@pytest.mark.parametrize("n, m, band", [(30, 30, 0), (30, 30, 3), (40, 25, 0), (40, 25, 2), (25, 40, 1),
+                                        (37, 52, 5), (60, 20, 4), (20, 60, 0), (45, 45, 44), (45, 44, 43)])
+def test_band_matches_reference_dp_with_dtaidistance_window(n, m, band):
+    x, y = random_pair(7 * n + m + band, n, m, 3)
+    expected_distance, expected_path = reference_dtw(x, y, band)
+    distance, path = dtw(x, y, band=band)
+    assert distance == pytest.approx(expected_distance, rel=1e-9)
+    assert dtw_distance(x, y, band=band) == pytest.approx(expected_distance, rel=1e-9)
+    np.testing.assert_array_equal(path, expected_path)
+    for i, j in path:  # the path stays inside the documented window
+        start, end = window_limits(i, n, m, band)
+        assert start <= j < end
+
+
+def test_band_binds_and_is_widened_by_the_length_difference():
+    x, y = random_pair(3, 20, 28, 2)
+    free, _ = dtw(x, y)
+    tight, path = dtw(x, y, band=0)
+    assert tight > free * (1 + 1e-6)  # the band really constrains
+    # band 0 on lengths 20 vs 28: row i may use columns i .. i + 8 (dtaidistance window 1)
+    offsets = path[:, 1] - path[:, 0]
+    assert offsets.min() >= 0 and offsets.max() <= 8
+    assert dtw(x, y, band=100)[0] == pytest.approx(free, rel=1e-12)
+
+
+def test_distance_is_the_cost_of_the_returned_path():
+    x, y = random_pair(11, 64, 80, 5)
+    for band in (None, 6):
+        distance, path = dtw(x, y, band=band)
+        along = np.sqrt(sum(((x[i] - y[j]) ** 2).sum() for i, j in path))
+        assert distance == pytest.approx(along, rel=1e-12)
+        steps = np.diff(path, axis=0)
+        assert {tuple(s) for s in steps} <= {(1, 1), (1, 0), (0, 1)}
+        assert tuple(path[0]) == (0, 0) and tuple(path[-1]) == (63, 79)
+
+
+def test_band_zero_on_equal_lengths_is_euclidean():
+    x, y = random_pair(5, 70, 70, 4)
+    distance, path = dtw(x, y, band=0)
+    assert distance == pytest.approx(np.linalg.norm(x - y), rel=1e-12)
+    assert dtw_distance(x, y, band=0) == pytest.approx(np.linalg.norm(x - y), rel=1e-9)
+    np.testing.assert_array_equal(path, np.column_stack([np.arange(70), np.arange(70)]))
+
+
+def test_symmetric_in_distance():
+    x, y = random_pair(6, 45, 61, 7)
+    for band in (None, 3):
+        assert dtw(x, y, band=band)[0] == pytest.approx(dtw(y, x, band=band)[0], rel=1e-12)
+        assert dtw_distance(x, y, band=band) == pytest.approx(dtw_distance(y, x, band=band), rel=1e-9)
+
+
+def known_warp(seed, n, m):
+    """Non-decreasing map of m frames onto n frames with steps 0 or 1, covering every frame."""
+    rng = np.random.default_rng(seed)
+    steps = np.zeros(m - 1, dtype=int)
+    steps[rng.choice(m - 1, size=n - 1, replace=False)] = 1
+    return np.concatenate([[0], np.cumsum(steps)])
+
+
+def test_recovers_a_known_time_warp():
+    rng = np.random.default_rng(8)
+    x = rng.standard_normal((40, 6)) + 50.0  # far from the origin: costs must not lose precision
+    indices = known_warp(9, 40, 73)
+    y = x[indices]
+    distance, path = dtw(x, y)
+    assert distance == 0.0
+    np.testing.assert_array_equal(path, np.column_stack([indices, np.arange(73)]))
+    assert dtw_distance(x, y) < 1e-6 * np.linalg.norm(x)
+    # the other way round the repeats become vertical steps
+    distance, path = dtw(y, x)
+    assert distance == 0.0
+    np.testing.assert_array_equal(path, np.column_stack([np.arange(73), indices]))
+
+
+def test_warp_on_a_known_warp():
+    rng = np.random.default_rng(10)
+    x = rng.standard_normal((30, 3))
+    indices = known_warp(11, 30, 55)
+    y = x[indices]
+    np.testing.assert_allclose(warp(x, y), y, rtol=0, atol=1e-12)  # x onto y's timeline repeats frames
+    np.testing.assert_allclose(warp(y, x), x, rtol=0, atol=1e-12)  # repeated frames average to themselves
+    # a frame mapped to several different frames gets their mean
+    reference = np.array([[0.0], [1.0], [2.0], [10.0]])
+    target = np.array([[0.0], [1.5], [10.0]])
+    np.testing.assert_allclose(warp(reference, target), [[0.0], [1.5], [10.0]])
+    assert warp(reference, target).shape == (3, 1)
+
+
+def test_path_memory_is_one_byte_per_cell():
+    x, y = random_pair(12, 3000, 3000, 8)
+    tracemalloc.start()
+    try:
+        dtw(x, y)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    full_float_matrix = 3000 * 3000 * 8
+    assert peak < 0.5 * full_float_matrix  # 9 MB of directions + a few MB of chunk buffers
+    x, y = random_pair(13, 3000, 2800, 8)
+    tracemalloc.start()
+    try:
+        dtw(x, y, band=20)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 0.1 * full_float_matrix  # grows with the band, not with n * m
+
+
+def test_distance_only_memory_is_linear():
+    x, y = random_pair(14, 4000, 4000, 8)
+    tracemalloc.start()
+    try:
+        dtw_distance(x, y)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 4000 * 4000  # far below one byte per cell
+
+
+def warped_group(seed):
+    """A smooth base, noisy time-warped copies, the base itself at index 2, and an outlier at index 4."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0, 2 * np.pi, 60)
+    base = np.column_stack([np.sin(t), np.cos(2 * t), 0.5 * np.sin(3 * t)])
+    group = []
+    for k, noise in enumerate([0.05, 0.08, 0.0, 0.06, None, 0.07]):
+        if noise is None:
+            group.append(rng.standard_normal((55, 3)) * 2.0)
+        elif noise == 0.0:
+            group.append(base.copy())
+        else:
+            indices = known_warp(seed + k, 60, 60 + 5 * k)
+            group.append(base[indices] + noise * rng.standard_normal((60 + 5 * k, 3)))
+    return base, group
+
+
+def test_distance_matrix_and_medoid_on_a_constructed_group():
+    _, group = warped_group(20)
+    distances = distance_matrix(group)
+    assert distances.shape == (6, 6)
+    np.testing.assert_array_equal(distances, distances.T)
+    np.testing.assert_array_equal(np.diag(distances), 0.0)
+    assert distances[0, 3] == pytest.approx(dtw_distance(group[0], group[3]), rel=1e-12)
+    assert medoid(group) == 2
+    assert int(np.argmax(distances.sum(axis=1))) == 4  # the outlier is farthest from all
+    assert medoid(group, band=10) == 2
+
+
+def test_barycenter_cost_never_rises_and_beats_the_medoid():
+    _, group = warped_group(21)
+    result = barycenter(group, iterations=8)
+    assert isinstance(result, Barycenter)
+    assert result.medoid == 2
+    assert result.average.shape == group[2].shape
+    assert 1 <= result.n_iterations <= 8 and len(result.costs) == result.n_iterations + 1
+    assert np.all(np.diff(result.costs) <= 0)
+    medoid_cost = sum(dtw(group[2], member)[0] ** 2 for member in group)
+    assert result.costs[0] == pytest.approx(medoid_cost, rel=1e-12)
+    assert result.costs[-1] < 0.99 * medoid_cost  # averaging really lowers the cost
+    final_cost = sum(dtw(result.average, member)[0] ** 2 for member in group)
+    assert final_cost == pytest.approx(result.costs[-1], rel=1e-9)
+
+
+def test_barycenter_with_band_and_zero_iterations():
+    _, group = warped_group(22)
+    banded = barycenter(group, iterations=3, band=8)
+    assert np.all(np.diff(banded.costs) <= 0)
+    none = barycenter(group, iterations=0)
+    assert none.n_iterations == 0
+    np.testing.assert_array_equal(none.average, group[none.medoid])
+
+
+def test_barycenter_of_identical_sequences_is_that_sequence():
+    rng = np.random.default_rng(23)
+    sequence = rng.standard_normal((40, 5))
+    result = barycenter([sequence, sequence.copy(), sequence.copy()])
+    np.testing.assert_allclose(result.average, sequence, rtol=0, atol=1e-12)
+    assert result.medoid == 0
+    np.testing.assert_array_equal(result.costs, 0.0)
+
+
+def test_average_on_medoid_of_warped_copies_is_the_base():
+    rng = np.random.default_rng(24)
+    base = rng.standard_normal((35, 4))
+    group = [base[known_warp(30 + k, 35, 35 + 4 * k)] for k in range(1, 4)] + [base]
+    np.testing.assert_allclose(average_on_medoid(group, medoid_index=3), base, rtol=0, atol=1e-12)
+    _, noisy = warped_group(25)
+    expected = np.mean([warp(member, noisy[2]) for member in noisy], axis=0)
+    np.testing.assert_allclose(average_on_medoid(noisy), expected, rtol=0, atol=1e-12)
+
+
+def test_inputs_are_not_mutated():
+    x, y = random_pair(26, 20, 25, 3)
+    x_before, y_before = x.copy(), y.copy()
+    dtw(x, y, band=2)
+    barycenter([x, y])
+    np.testing.assert_array_equal(x, x_before)
+    np.testing.assert_array_equal(y, y_before)
+
+
+@pytest.mark.parametrize("x, y, words", [
+    (np.array([[0.0], [np.nan], [1.0]]), np.zeros((3, 1)), ["x", "nan", "frame 1"]),
+    (np.zeros((3, 2)), np.array([[0.0, 1.0], [2.0, np.inf]]), ["y", "inf", "frame 1", "channel 1"]),
+    (np.zeros((0, 3)), np.zeros((4, 3)), ["x", "no frames"]),
+    (np.zeros((4, 0)), np.zeros((4, 0)), ["no channels"]),
+    (np.zeros((2, 3, 4)), np.zeros((4, 3)), ["x", "shape", "(2, 3, 4)"]),
+    (np.float64(1.0), np.zeros(4), ["x", "shape"]),
+    (np.zeros((4, 3)), np.zeros((4, 2)), ["3 channels", "y has 2"]),
+    (np.array(["a", "b"]), np.zeros(2), ["x", "dtype"]),
+    (np.zeros(3, dtype=complex), np.zeros(3), ["dtype", "complex"]),
+    (np.array([[1e200, 0.0]]), np.zeros((1, 2)), ["too large"]),
+])
+def test_bad_input_raises_value_error(x, y, words):
+    for function in (dtw, dtw_distance):
+        with pytest.raises(ValueError) as caught:
+            function(x, y)
+        for word in words:
+            assert word in str(caught.value)
+
+
+@pytest.mark.parametrize("band", [-1, 2.5, "3", True])
+def test_bad_band_raises_value_error(band):
+    with pytest.raises(ValueError, match="band must be None or a non-negative integer"):
+        dtw(np.zeros(4), np.zeros(5), band=band)
+    assert dtw(np.zeros(4), np.ones(5), band=np.int64(1))[0] == pytest.approx(np.sqrt(5))
+
+
+def test_bad_groups_raise_value_error():
+    one = [np.zeros((5, 2))]
+    with pytest.raises(ValueError, match="medoid needs at least 2 sequences, got 1"):
+        medoid(one)
+    with pytest.raises(ValueError, match="barycenter needs at least 2 sequences, got 1"):
+        barycenter(one)
+    with pytest.raises(ValueError, match="average_on_medoid needs at least 2 sequences, got 0"):
+        average_on_medoid([])
+    bad = [np.zeros((5, 2)), np.ones((6, 2)), np.zeros((4, 2))]
+    bad[1][3, 0] = np.nan
+    with pytest.raises(ValueError, match=r"sequence 1 \('walk_02'\) is nan at frame 3, channel 0"):
+        medoid(bad, names=["walk_01", "walk_02", "walk_03"])
+    with pytest.raises(ValueError, match="sequence 1 is nan at frame 3"):
+        distance_matrix(bad)
+    with pytest.raises(ValueError, match=r"sequence 1 \('b'\) has 3 channels but sequence 0 \('a'\) has 2"):
+        barycenter([np.zeros((5, 2)), np.zeros((5, 3))], names=["a", "b"])
+    with pytest.raises(ValueError, match="iterations must be a non-negative integer"):
+        barycenter([np.zeros((5, 2)), np.ones((5, 2))], iterations=-1)
+    with pytest.raises(ValueError, match="medoid_index 5 is out of range for 2 sequences"):
+        average_on_medoid([np.zeros((5, 2)), np.ones((5, 2))], medoid_index=5)
+
+
+def test_module_exports_the_contract():
+    for name in ("dtw", "dtw_distance", "warp", "distance_matrix", "medoid", "barycenter",
+                 "average_on_medoid", "Barycenter"):
+        assert name in dtw_module.__all__

@@ -1,0 +1,296 @@
+"""Subspace identification: recovery of known systems, options, robustness and errors."""
+
+import numpy as np
+import pytest
+
+from core import sysid
+from core.lds import LDS
+
+
+def known_system(rng, eigenvalues, m, p, feedthrough=True):
+    """Real system with the given eigenvalues (complex ones listed once, conjugates implied)."""
+    blocks = []
+    for lam in eigenvalues:
+        lam = complex(lam)
+        blocks.append(np.array([[lam.real]]) if lam.imag == 0 else
+                      np.array([[lam.real, lam.imag], [-lam.imag, lam.real]]))
+    n = sum(b.shape[0] for b in blocks)
+    A = np.zeros((n, n))
+    start = 0
+    for block in blocks:
+        A[start:start + block.shape[0], start:start + block.shape[0]] = block
+        start += block.shape[0]
+    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    D = rng.standard_normal((p, m)) if feedthrough else np.zeros((p, m))
+    return LDS(Q @ A @ Q.T, rng.standard_normal((n, m)), rng.standard_normal((p, n)), D,
+               rng.standard_normal(n), rng.standard_normal(p), rng.standard_normal(m))
+
+
+def fit_percent(y, y_hat):
+    spread = np.linalg.norm(y - y.mean(axis=0), axis=0)
+    return 100 * (1 - np.linalg.norm(y - y_hat, axis=0) / spread)
+
+
+def markov(lds, k):
+    return np.stack([lds.C @ np.linalg.matrix_power(lds.A, j) @ lds.B for j in range(k)])
+
+
+def sorted_eigenvalues(A):
+    values = np.linalg.eigvals(A)
+    return values[np.lexsort((values.imag, values.real))]
+
+
+def input_signal(rng, n_frames, m, offset):
+    return rng.standard_normal((n_frames, m)) + offset
+
+
+EIGENVALUES = (0.9, 0.7 + 0.4j, 0.5)  # 4 states
+
+
+@pytest.mark.parametrize("method", sysid.METHODS)
+@pytest.mark.parametrize("m, p, feedthrough", [(1, 1, True), (2, 3, True), (2, 3, False), (3, 20, True)])
+def test_noise_free_recovery(method, m, p, feedthrough):
+    rng = np.random.default_rng(10 + m + p)
+    true = known_system(rng, EIGENVALUES, m, p, feedthrough)
+    u = input_signal(rng, 400, m, 2.0)
+    y = true.simulate(u)
+    model = sysid.identify(y, u, order=4, method=method, feedthrough=feedthrough)
+    np.testing.assert_allclose(sorted_eigenvalues(model.A), sorted_eigenvalues(true.A), atol=1e-6)
+    np.testing.assert_allclose(markov(model, 6), markov(true, 6), atol=1e-6)
+    np.testing.assert_allclose(model.D, true.D, atol=1e-6)
+    if not feedthrough:
+        assert not model.D.any()
+    assert fit_percent(y, model.simulate(u)).min() >= 99.0
+    assert model.diagnostics["method"] == method and model.diagnostics["order"] == 4
+
+
+@pytest.mark.parametrize("method", sysid.METHODS)
+def test_noisy_recovery(method):
+    rng = np.random.default_rng(20)
+    true = known_system(rng, EIGENVALUES, 2, 4)
+    u = input_signal(rng, 2000, 2, 0.0)
+    clean = true.simulate(u)
+    y = clean + 0.05 * clean.std(axis=0) * rng.standard_normal(clean.shape)
+    model = sysid.identify(y, u, order=4, method=method)
+    np.testing.assert_allclose(sorted_eigenvalues(model.A), sorted_eigenvalues(true.A), atol=0.03)
+    np.testing.assert_allclose(markov(model, 4), markov(true, 4), atol=0.1 * np.abs(markov(true, 4)).max())
+    assert fit_percent(clean, model.simulate(u)).min() >= 90.0
+
+
+@pytest.mark.parametrize("m, p", [(1, 1), (2, 3), (1, 30)])
+def test_auto_order_finds_true_order(m, p):
+    rng = np.random.default_rng(30 + p)
+    true = known_system(rng, EIGENVALUES, m, p)
+    u = input_signal(rng, 500, m, 0.5)
+    model = sysid.identify(true.simulate(u), u)
+    assert model.n_states == 4
+    assert model.diagnostics["order_rule"] == "auto"
+    assert sysid.singular_value_gap_order(np.asarray(model.diagnostics["singular_values"]), 10) == 4
+
+
+def test_stability_is_enforced_on_an_unstable_estimate():
+    rng = np.random.default_rng(40)
+    true = known_system(rng, (1.01, 0.6 + 0.3j), 1, 2)  # unstable plant, short record
+    u = input_signal(rng, 150, 1, 0.0)
+    y = true.simulate(u)
+    raw = sysid.identify(y, u, order=3, stable=False)
+    assert not raw.is_stable and not raw.diagnostics["stabilised"]
+    fixed = sysid.identify(y, u, order=3, stable=True)
+    assert fixed.is_stable and fixed.diagnostics["stabilised"]
+    assert fixed.spectral_radius <= sysid.STABLE_RADIUS + 1e-12
+    stable_part = np.sort(np.abs(np.linalg.eigvals(fixed.A)))[:2]
+    np.testing.assert_allclose(stable_part, [np.hypot(0.6, 0.3)] * 2, atol=1e-6)
+    assert np.isfinite(fixed.simulate(u)).all()
+
+
+def test_stable_systems_stay_stable():
+    rng = np.random.default_rng(41)
+    for method in sysid.METHODS:
+        true = known_system(rng, (0.99, 0.95 + 0.2j, 0.3), 2, 5)
+        u = input_signal(rng, 300, 2, 1.0)
+        y = true.simulate(u) + 0.1 * rng.standard_normal((300, 5))
+        model = sysid.identify(y, u, order=8, method=method)
+        assert model.is_stable
+
+
+def test_stabilise_reflects_only_unstable_eigenvalues():
+    rng = np.random.default_rng(42)
+    A = known_system(rng, (1.25, 0.5, 1.0 + 0.5j, 0.3 + 0.2j), 1, 1).A
+    radii = np.sort(np.abs(np.linalg.eigvals(sysid.stabilise(A))))
+    expected = np.sort([1 / 1.25, 0.5, 1 / abs(1 + 0.5j), 1 / abs(1 + 0.5j), abs(0.3 + 0.2j), abs(0.3 + 0.2j)])
+    np.testing.assert_allclose(radii, expected, atol=1e-9)
+
+
+def test_x0_estimate_reproduces_known_initial_state():
+    rng = np.random.default_rng(50)
+    plant = known_system(rng, EIGENVALUES, 1, 3)
+    true = LDS(plant.A, plant.B, plant.C, plant.D, 5 * plant.x0, plant.output_offset, np.zeros(1))
+    u = input_signal(rng, 300, 1, 0.0)
+    u -= u.mean(axis=0)  # the model's rest input (its input offset) is then the plant's
+    y = true.simulate(u)
+    model = sysid.identify(y, u, order=4)
+    np.testing.assert_allclose(model.input_offset, 0.0, atol=1e-12)
+    rest = np.zeros((60, 1))  # the free response C A^t x0 is basis-independent
+    free_true = true.simulate(rest) - true.simulate(rest, np.zeros(4))
+    free_model = model.simulate(rest) - model.simulate(rest, np.zeros(4))
+    np.testing.assert_allclose(free_model, free_true, atol=1e-6)
+    y2 = true.simulate(u, rng.standard_normal(4))
+    np.testing.assert_allclose(model.simulate(u, model.estimate_initial_state(y2, u)), y2, atol=1e-6)
+    without = sysid.identify(y, u, order=4, estimate_x0=False)
+    assert not without.x0.any()
+    assert fit_percent(y, without.simulate(u)).mean() < fit_percent(y, model.simulate(u)).mean() - 1.0
+
+
+def test_joint_identification_of_three_clips():
+    rng = np.random.default_rng(60)
+    true = known_system(rng, EIGENVALUES, 1, 3)
+    us = [input_signal(rng, length, 1, 0.0) for length in (150, 200, 120)]
+    x0s = [rng.standard_normal(4) * 3 for _ in us]
+    ys = [true.simulate(u, x0) for u, x0 in zip(us, x0s)]
+    joint = sysid.identify(ys, us, order=4)
+    np.testing.assert_allclose(sorted_eigenvalues(joint.A), sorted_eigenvalues(true.A), atol=1e-6)
+    np.testing.assert_allclose(markov(joint, 5), markov(true, 5), atol=1e-6)
+    for k, (y, u) in enumerate(zip(ys, us)):
+        x0 = np.asarray(joint.diagnostics["x0_per_clip"][k])
+        assert fit_percent(y, joint.simulate(u, x0)).min() > 99.9
+        assert fit_percent(y, joint.simulate(u, joint.estimate_initial_state(y, u))).min() > 99.9
+    np.testing.assert_allclose(joint.x0, joint.diagnostics["x0_per_clip"][0])
+    concatenated = sysid.identify(np.vstack(ys), np.vstack(us), order=4)  # jumps between clips
+    error_joint = np.abs(sorted_eigenvalues(joint.A) - sorted_eigenvalues(true.A)).max()
+    error_concatenated = np.abs(sorted_eigenvalues(concatenated.A) - sorted_eigenvalues(true.A)).max()
+    assert error_concatenated > 100 * max(error_joint, 1e-12)
+
+
+def test_block_hankel_and_data_matrix_stay_inside_clips():
+    x = np.arange(12.0).reshape(6, 2)
+    H = sysid.block_hankel(x, 3)
+    assert H.shape == (6, 4)
+    np.testing.assert_array_equal(H[:, 1], np.r_[x[1], x[2], x[3]])
+    ys = [np.full((7, 1), 1.0), np.full((5, 1), 2.0)]
+    us = [np.zeros((7, 0)), np.zeros((5, 0))]
+    D = sysid.data_matrix(ys, us, 2)  # windows of 4 frames: 4 + 2 columns
+    assert D.shape == (1 + 4, 6)
+    values = D[1:]
+    assert all(np.unique(column).size == 1 for column in values.T)  # never mixes the two clips
+    np.testing.assert_array_equal(values[0], [1, 1, 1, 1, 2, 2])
+
+
+def test_output_only_identification_of_damped_oscillators():
+    rng = np.random.default_rng(70)
+    t = np.arange(400)
+    y = np.column_stack([np.exp(-0.01 * t) * np.cos(0.2 * t), np.exp(-0.02 * t) * np.sin(0.5 * t + 1),
+                         0.5 * np.exp(-0.01 * t) * np.cos(0.2 * t + 0.3)]) + np.array([1.0, -2.0, 3.0])
+    for u in (None, np.zeros((400, 0))):
+        model = sysid.identify(y, u, order=4)
+        assert model.B.shape == (4, 0) and model.D.shape == (3, 0) and model.n_inputs == 0
+        assert fit_percent(y, model.simulate(n_frames=400)).min() > 99.9
+        np.testing.assert_allclose(np.sort(np.abs(np.linalg.eigvals(model.A))),
+                                   np.exp([-0.02, -0.02, -0.01, -0.01]), atol=1e-6)
+    assert sysid.identify(y).n_states == 4
+
+
+def test_constant_channels_and_inputs():
+    rng = np.random.default_rng(80)
+    true = known_system(rng, EIGENVALUES, 2, 3)
+    u = input_signal(rng, 300, 2, 0.0)
+    y = true.simulate(u)
+    y_padded = np.column_stack([np.full(300, 7.5), y[:, 0], np.zeros(300), y[:, 1:]])
+    u_padded = np.column_stack([u[:, 0], np.full(300, -3.0), u[:, 1]])
+    model = sysid.identify(y_padded, u_padded, order=4)
+    y_hat = model.simulate(u_padded)
+    assert np.isfinite(y_hat).all() and np.isfinite(model.C).all()
+    np.testing.assert_allclose(y_hat[:, 0], 7.5, atol=1e-9)
+    np.testing.assert_allclose(y_hat[:, 2], 0.0, atol=1e-9)
+    assert not model.B[:, 1].any() and not model.C[[0, 2]].any()
+    assert fit_percent(y, y_hat[:, [1, 3, 4]]).min() > 99.9
+    assert model.diagnostics["constant_outputs"] == [0, 2] and model.diagnostics["constant_inputs"] == [1]
+    flat = sysid.identify(np.full((50, 2), 3.0), u[:50])
+    assert flat.n_states == 0 and np.allclose(flat.simulate(u[:50]), 3.0)
+
+
+def test_rank_deficient_and_sine_inputs():
+    rng = np.random.default_rng(90)
+    true = known_system(rng, (0.8, 0.6 + 0.3j), 1, 2)
+    t = np.arange(400)
+    sine = np.sin(2 * np.pi * t / 37.0)[:, None] + 0.3 * np.sin(2 * np.pi * t / 11.0)[:, None]
+    y = true.simulate(sine)
+    model = sysid.identify(y, sine, order=3)
+    assert fit_percent(y, model.simulate(sine)).min() > 99.9
+    doubled = np.column_stack([sine, 2 * sine])  # rank 1 input with two channels
+    model = sysid.identify(y, doubled, order=3)
+    assert np.isfinite(model.B).all() and fit_percent(y, model.simulate(doubled)).min() > 99.9
+
+
+def test_as_many_inputs_as_outputs_93():
+    rng = np.random.default_rng(100)
+    true = known_system(rng, EIGENVALUES, 93, 93)
+    u = input_signal(rng, 600, 93, 0.0)
+    y = true.simulate(u)
+    model = sysid.identify(y, u, order=4)
+    assert model.diagnostics["horizon"] == 2
+    np.testing.assert_allclose(markov(model, 3), markov(true, 3), atol=1e-6)
+    assert fit_percent(y, model.simulate(u)).min() > 99.9
+
+
+def test_modal_and_direct_normal_equations_agree():
+    rng = np.random.default_rng(110)
+    true = known_system(rng, EIGENVALUES, 2, 3)
+    us = [rng.standard_normal((60, 2)), rng.standard_normal((40, 2))]
+    ys = [rng.standard_normal((60, 3)), rng.standard_normal((40, 3))]
+    basis = sysid._column_basis(np.vstack(us))
+    modal = sysid._modal_basis(true.A)
+    gram_m, rhs_m, V = sysid._normal_equations_modal(true.A, true.C, ys, us, 2, basis, modal)
+    gram_d, rhs_d, _ = sysid._normal_equations_direct(true.A, true.C, ys, us, 2, basis)
+    theta_m = np.linalg.solve(gram_m, rhs_m).reshape(4, 4)
+    theta_d = np.linalg.solve(gram_d, rhs_d).reshape(4, 4)
+    np.testing.assert_allclose(V @ theta_m, theta_d, rtol=1e-7, atol=1e-9)
+
+
+def test_horizon_rule():
+    assert sysid.choose_horizon([2000], 1, 1, 24) == 30
+    assert sysid.choose_horizon([2000], 93, 93, 16) == 3
+    assert sysid.choose_horizon([400], 30, 30, 16) == 3
+    assert sysid.choose_horizon([30], 1, 1, 4) == 5  # the largest well-posed one
+    assert sysid.choose_horizon([10], 93, 93, 4) == 2  # never below i_min
+
+
+def test_bad_inputs_name_the_problem():
+    rng = np.random.default_rng(120)
+    y, u = rng.standard_normal((100, 3)), rng.standard_normal((100, 1))
+    bad = y.copy()
+    bad[17, 2] = np.nan
+    with pytest.raises(ValueError, match=r"y \(clip 1\) is nan at frame 17, channel 2"):
+        sysid.identify([y, bad], [u, u])
+    with pytest.raises(ValueError, match="y has 100 frames but u has 99"):
+        sysid.identify(y, u[:99])
+    with pytest.raises(ValueError, match="dtype"):
+        sysid.identify(y.astype(complex), u)
+    with pytest.raises(ValueError, match="empty"):
+        sysid.identify(np.zeros((0, 3)), None)
+    with pytest.raises(ValueError, match=r"unknown method 'pem'; valid choices are \('moesp', 'n4sid', 'cva'\)"):
+        sysid.identify(y, u, method="pem")
+    with pytest.raises(ValueError, match="order 40 is larger than allowed: at most"):
+        sysid.identify(y, u, order=40, horizon=5)
+    with pytest.raises(ValueError, match="at least 60 frames"):
+        sysid.identify(y[:50], u[:50], order=2, horizon=30)
+    with pytest.raises(ValueError, match="2 clips but u has 1"):
+        sysid.identify([y, y], [u])
+    with pytest.raises(ValueError, match="both be lists"):
+        sysid.identify([y], u)
+    with pytest.raises(ValueError, match="clip 1 has 2 outputs"):
+        sysid.identify([y, y[:, :2]], [u, u])
+    with pytest.raises(ValueError, match="order must be"):
+        sysid.identify(y, u, order=0)
+    with pytest.raises(ValueError, match="horizon must be"):
+        sysid.identify(y, u, horizon=1)
+    with pytest.raises(ValueError, match="at least 4 frames"):
+        sysid.identify(y[:3], u[:3], order=1)
+
+
+def test_inputs_are_not_mutated():
+    rng = np.random.default_rng(130)
+    y, u = rng.standard_normal((80, 2)), rng.standard_normal((80, 1))
+    y_copy, u_copy = y.copy(), u.copy()
+    sysid.identify(y, u, order=2)
+    np.testing.assert_array_equal(y, y_copy)
+    np.testing.assert_array_equal(u, u_copy)

@@ -1,0 +1,152 @@
+"""The Motion LDS tab of the 3D viewport sidebar: group, body parts, options, results."""
+
+import bpy
+
+from ..operators import action_io
+from .properties import INPUT_ITEMS
+
+
+class MOTION_LDS_UL_members(bpy.types.UIList):
+    """One row per clip: armature, its action, frame range and channel count."""
+
+    bl_idname = "MOTION_LDS_UL_members"
+
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0):
+        obj = item.object
+        if obj is None:
+            layout.label(text="(missing object)", icon='ERROR')
+            return
+        row = layout.row(align=True)
+        row.label(text=obj.name, icon='ARMATURE_DATA')
+        action = obj.animation_data.action if obj.animation_data else None
+        if action is None:
+            row.label(text="no action", icon='ERROR')
+            return
+        start, end = action.frame_range
+        row.label(text=action.name, icon='ACTION')
+        row.label(text=f"{int(start)}-{int(end)}  {action_io.channel_count(obj)} ch")
+
+
+class MOTION_LDS_UL_blocks(bpy.types.UIList):
+    """Bone collections offered as body-part blocks, each with a Use checkbox."""
+
+    bl_idname = "MOTION_LDS_UL_blocks"
+
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0):
+        row = layout.row(align=True)
+        row.prop(item, "use", text="")
+        row.label(text=item.name, icon='GROUP_BONE')
+
+
+class MotionLDSPanel:
+    bl_space_type = 'VIEW_3D'
+    bl_region_type = 'UI'
+    bl_category = "Motion LDS"
+
+
+class MOTION_LDS_PT_group(MotionLDSPanel, bpy.types.Panel):
+    bl_idname = "MOTION_LDS_PT_group"
+    bl_label = "Motion Group"
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.motion_lds
+        layout.prop(settings, "group_name")
+        row = layout.row()
+        row.template_list(MOTION_LDS_UL_members.bl_idname, "", settings, "members", settings, "active_member",
+                          rows=3)
+        buttons = row.column(align=True)
+        buttons.operator("motion_lds.group_add_selected", text="", icon='ADD')
+        buttons.operator("motion_lds.group_remove", text="", icon='REMOVE')
+        layout.operator("motion_lds.identify", icon='PLAY')
+
+
+class MOTION_LDS_PT_body_parts(MotionLDSPanel, bpy.types.Panel):
+    bl_idname = "MOTION_LDS_PT_body_parts"
+    bl_label = "Body Parts"
+    bl_parent_id = MOTION_LDS_PT_group.bl_idname
+
+    def draw_header(self, context):
+        self.layout.prop(context.scene.motion_lds, "use_blocks", text="")
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.motion_lds
+        layout.active = settings.use_blocks
+        row = layout.row(align=True)
+        row.operator("motion_lds.assign_body_parts", icon='BONE_DATA')
+        row.operator("motion_lds.refresh_blocks", text="", icon='FILE_REFRESH')
+        layout.template_list(MOTION_LDS_UL_blocks.bl_idname, "", settings, "blocks", settings, "active_block",
+                             rows=3)
+
+
+class MOTION_LDS_PT_options(MotionLDSPanel, bpy.types.Panel):
+    bl_idname = "MOTION_LDS_PT_options"
+    bl_label = "Identification"
+    bl_parent_id = MOTION_LDS_PT_group.bl_idname
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.motion_lds
+        layout.label(text="Inputs")
+        grid = layout.grid_flow(columns=2, align=True)
+        for identifier, _name, _description in INPUT_ITEMS:
+            grid.prop_enum(settings, "inputs", identifier)
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        layout.prop(settings, "method")
+        row = layout.row(heading="Order")
+        row.prop(settings, "order_auto", text="Auto")
+        sub = row.row()
+        sub.active = not settings.order_auto
+        sub.prop(settings, "order", text="")
+        layout.prop(settings, "feedthrough")
+        layout.prop(settings, "stable")
+        layout.prop(settings, "normalize")
+        layout.prop(settings, "exclude_root")
+        row = layout.row(heading="Spacing")
+        row.prop(settings, "auto_spacing", text="Auto")
+        sub = row.row()
+        sub.active = not settings.auto_spacing
+        sub.prop(settings, "spacing", text="")
+
+
+class MOTION_LDS_PT_results(MotionLDSPanel, bpy.types.Panel):
+    bl_idname = "MOTION_LDS_PT_results"
+    bl_label = "Results"
+    bl_parent_id = MOTION_LDS_PT_group.bl_idname
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.motion_lds
+        if not settings.results:
+            layout.label(text="No results yet", icon='INFO')
+            return
+        if settings.medoid:
+            layout.label(text=f"Medoid: {settings.medoid}")
+        kinds = list(dict.fromkeys(row.kind for row in settings.results))
+        clips = list(dict.fromkeys(row.clip for row in settings.results))
+        cell = {(row.clip, row.kind): index for index, row in enumerate(settings.results)}
+        layout.label(text="Mean rotation RMSE [deg]; click to select")
+        grid = layout.grid_flow(row_major=True, columns=len(kinds) + 1, even_columns=False, align=True)
+        grid.label(text="Clip")
+        for kind in kinds:
+            grid.label(text=kind.replace("_", " "))
+        for clip in clips:
+            grid.label(text=clip)
+            for kind in kinds:
+                index = cell.get((clip, kind))
+                if index is None:
+                    grid.label(text="-")
+                    continue
+                row = settings.results[index]
+                text = f"{row.rotation_rmse_deg:.2f}" + ("" if row.stable else " !")
+                grid.operator("motion_lds.select_result", text=text,
+                              depress=row.object is not None and row.object == context.active_object).index = index
+        layout.operator("motion_lds.clear_results", icon='TRASH')
+
+
+classes = (MOTION_LDS_UL_members, MOTION_LDS_UL_blocks, MOTION_LDS_PT_group, MOTION_LDS_PT_body_parts,
+           MOTION_LDS_PT_options, MOTION_LDS_PT_results)
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -1,0 +1,96 @@
+"""Scene settings of Motion LDS: the motion group, identification options and the results table."""
+
+import bpy
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty,
+                       PointerProperty, StringProperty)
+
+INPUT_ITEMS = (
+    ("median", "Median", "The group's DTW medoid, time-warped onto each clip"),
+    ("average", "Average", "Members warped onto the medoid's timeline and averaged, then warped onto each clip"),
+    ("dba", "DBA", "DTW barycenter averaging started from the medoid"),
+    ("pose_distance", "Pose Distance", "One channel: distance of the root-relative pose from the first frame"),
+    ("sine", "Sine", "One channel: a sine with period fitted to the clip (baseline)"),
+    ("zero", "Zero", "No input: the Motion Texture baseline (B = D = 0)"),
+)
+PAPER_INPUTS = {"median", "average", "pose_distance", "sine"}
+
+
+def _is_armature(_settings, obj):
+    return obj.type == 'ARMATURE'
+
+
+class MotionLDSMember(bpy.types.PropertyGroup):
+    """One clip of the motion group: an armature object with an action."""
+
+    object: PointerProperty(name="Armature", type=bpy.types.Object, poll=_is_armature,
+                            description="Armature whose action is a clip of the group")
+
+
+class MotionLDSBlock(bpy.types.PropertyGroup):
+    """A bone collection offered as a body-part block (name is the collection's name)."""
+
+    use: BoolProperty(name="Use", default=True, description="Identify this body part as its own block")
+
+
+class MotionLDSResult(bpy.types.PropertyGroup):
+    """One cell of the results table: a clip reconstructed with one input kind."""
+
+    clip: StringProperty(name="Clip")
+    kind: StringProperty(name="Input")
+    rotation_rmse_deg: FloatProperty(name="Rotation RMSE", unit='NONE', precision=3,
+                                     description="Mean over frames of the per-frame rotation RMSE [deg]")
+    order: IntProperty(name="Order", description="Total number of states of the recombined model")
+    stable: BoolProperty(name="Stable")
+    object: PointerProperty(name="Result", type=bpy.types.Object)
+
+
+class MotionLDSSettings(bpy.types.PropertyGroup):
+    """Everything the panel edits, stored on the scene (scene.motion_lds)."""
+
+    group_name: StringProperty(name="Group", default="Motion Group",
+                               description="Name of the motion group; results are collected under it")
+    members: CollectionProperty(type=MotionLDSMember)
+    active_member: IntProperty(name="Active Clip", default=0)
+    blocks: CollectionProperty(type=MotionLDSBlock)
+    active_block: IntProperty(name="Active Body Part", default=0)
+    use_blocks: BoolProperty(name="Body-Part Blocks", default=True,
+                             description="One model per chosen bone collection (off: one model for the whole body)")
+    inputs: EnumProperty(name="Inputs", items=INPUT_ITEMS, options={'ENUM_FLAG'}, default=PAPER_INPUTS,
+                         description="Input kinds to identify and reconstruct with")
+    order_auto: BoolProperty(name="Automatic Order", default=True,
+                             description="Choose each block's model order from the singular values")
+    order: IntProperty(name="Order", default=8, min=1, max=64, description="Model order of every block")
+    method: EnumProperty(name="Method", default="moesp", items=(
+        ("moesp", "MOESP", "Multivariable output-error state-space (Verhaegen)"),
+        ("n4sid", "N4SID", "Numerical subspace state-space identification (Van Overschee & De Moor)"),
+        ("cva", "CVA", "Canonical variate analysis (Larimore)")))
+    feedthrough: BoolProperty(name="Feedthrough (D)", default=True,
+                              description="Estimate a direct input-to-output term D")
+    stable: BoolProperty(name="Enforce Stability", default=True,
+                         description="Keep every eigenvalue of A inside the unit circle")
+    normalize: EnumProperty(name="Normalisation", default="none", items=(
+        ("none", "None", "Inputs in the clips' own units (the paper)"),
+        ("max", "Max", "Each input channel scaled to max |1|"),
+        ("standard", "Standard", "Each input channel to zero mean and unit variance")))
+    exclude_root: BoolProperty(name="Exclude Root", default=False,
+                               description="Leave the root bone's channels out of multi-channel inputs")
+    auto_spacing: BoolProperty(name="Automatic Spacing", default=True,
+                               description="Space the result rows and columns by the armatures' size")
+    spacing: FloatProperty(name="Spacing", default=2.0, min=0.0, subtype='DISTANCE',
+                           description="Distance between result columns (clips) and rows (inputs)")
+    results: CollectionProperty(type=MotionLDSResult)
+    medoid: StringProperty(name="Medoid", description="Clip chosen as the group's DTW medoid")
+
+
+classes = (MotionLDSMember, MotionLDSBlock, MotionLDSResult, MotionLDSSettings)
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+
+
+def register():
+    _register_classes()
+    bpy.types.Scene.motion_lds = PointerProperty(type=MotionLDSSettings)
+
+
+def unregister():
+    del bpy.types.Scene.motion_lds
+    _unregister_classes()
