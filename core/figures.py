@@ -43,7 +43,7 @@ def nice_ticks(low: float, high: float, count: int = 5) -> np.ndarray:
     raw = (high - low) / max(count - 1, 1)
     magnitude = 10.0 ** np.floor(np.log10(raw))
     step = magnitude * min((m for m in (1, 2, 5, 10) if m * magnitude >= raw), default=10)
-    return np.arange(np.floor(low / step) * step, high + 0.5 * step, step)
+    return np.arange(np.floor(low / step) * step, np.ceil(high / step) * step + 0.5 * step, step)
 
 
 def _format_tick(value: float) -> str:

@@ -33,6 +33,42 @@ def store_result_table(settings, result, created) -> None:
             row.object = created[(clip, kind)]
 
 
+class IdentificationJob:
+    """One identification run of the scene's motion group: gather, then steps, then write.
+
+    Shared by the operator (modal or blocking) and headless scripts. Construction reads
+    the scene and raises ValueError for bad input; :meth:`steps` computes without touching
+    the scene; only :meth:`finish` writes, so stopping before it leaves nothing behind.
+    """
+
+    def __init__(self, context):
+        self.settings = _settings(context)
+        self.gathered = bridge.gather_group(self.settings)
+        self.experiment = experiment.Experiment(self.gathered.motions, self.gathered.settings)
+        self.started = time.perf_counter()
+
+    @property
+    def n_steps(self) -> int:
+        return self.experiment.n_steps
+
+    def steps(self):
+        """Yields (steps done, description); ValueError for data the core rejects."""
+        return self.experiment.steps()
+
+    def finish(self, context) -> dict:
+        """Write the result objects and the panel's table; returns {(clip, kind): object}."""
+        spacing = None if self.settings.auto_spacing else self.settings.spacing
+        created = bridge.write_results(context, self.gathered, self.experiment.result,
+                                       group_name=self.settings.group_name, spacing=spacing)
+        store_result_table(self.settings, self.experiment.result, created)
+        return created
+
+    def summary(self) -> str:
+        seconds = time.perf_counter() - self.started
+        return (f"Reconstructed {len(self.experiment.group)} clip(s) x "
+                f"{len(self.experiment.settings.inputs)} input(s) in {seconds:.1f} s")
+
+
 class MOTION_LDS_OT_identify(bpy.types.Operator):
     """Identify one linear dynamical system per clip, input kind and body part, and lay the
     reconstructions out beside the originals"""
@@ -55,35 +91,25 @@ class MOTION_LDS_OT_identify(bpy.types.Operator):
         return True
 
     def _start(self, context) -> bool:
-        settings = _settings(context)
         try:
-            self._gathered = bridge.gather_group(settings)
-            self._experiment = experiment.Experiment(self._gathered.motions, self._gathered.settings)
+            self._job = IdentificationJob(context)
         except ValueError as error:
             self.report({'ERROR'}, str(error))
             return False
-        self._steps = self._experiment.steps()
-        self._started = time.perf_counter()
+        self._steps = self._job.steps()
         return True
 
     def _advance(self) -> bool:
         """One step; True when all are done. ValueError propagates."""
         try:
-            done, message = next(self._steps)
+            self._progress = next(self._steps)
         except StopIteration:
             return True
-        self._progress = (done, message)
         return False
 
     def _finish(self, context):
-        settings = _settings(context)
-        spacing = None if settings.auto_spacing else settings.spacing
-        created = bridge.write_results(context, self._gathered, self._experiment.result,
-                                       group_name=settings.group_name, spacing=spacing)
-        store_result_table(settings, self._experiment.result, created)
-        seconds = time.perf_counter() - self._started
-        self.report({'INFO'}, f"Reconstructed {len(self._experiment.group)} clip(s) x "
-                              f"{len(self._experiment.settings.inputs)} input(s) in {seconds:.1f} s")
+        self._job.finish(context)
+        self.report({'INFO'}, self._job.summary())
         return {'FINISHED'}
 
     def execute(self, context):
@@ -103,7 +129,7 @@ class MOTION_LDS_OT_identify(bpy.types.Operator):
         if not self._start(context):
             return {'CANCELLED'}
         window_manager = context.window_manager
-        window_manager.progress_begin(0, self._experiment.n_steps)
+        window_manager.progress_begin(0, self._job.n_steps)
         self._timer = window_manager.event_timer_add(0.01, window=context.window)
         window_manager.modal_handler_add(self)
         self._progress = (0, "starting")
@@ -124,8 +150,7 @@ class MOTION_LDS_OT_identify(bpy.types.Operator):
             return {'CANCELLED'}
         done, message = self._progress
         context.window_manager.progress_update(done)
-        context.workspace.status_text_set(
-            f"Motion LDS: {message} ({done}/{self._experiment.n_steps}) - Esc to cancel")
+        context.workspace.status_text_set(f"Motion LDS: {message} ({done}/{self._job.n_steps}) - Esc to cancel")
         if not finished:
             return {'RUNNING_MODAL'}
         self._end_modal(context)
@@ -180,6 +205,9 @@ class MOTION_LDS_OT_select_result(bpy.types.Operator):
             self.report({'ERROR'}, "That result no longer exists; run Identify & Reconstruct again")
             return {'CANCELLED'}
         obj = results[self.index].object
+        if obj.name not in context.view_layer.objects:
+            self.report({'ERROR'}, f"'{obj.name}' is not in the current view layer")
+            return {'CANCELLED'}
         for other in context.view_layer.objects:
             other.select_set(False)
         obj.select_set(True)

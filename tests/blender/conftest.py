@@ -24,6 +24,7 @@ from pathlib import Path
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
+_EXIT_STATUS = pytest.StashKey[int]()
 PROFILE = Path(tempfile.mkdtemp(prefix="motion_lds_profile_"))
 os.environ["BLENDER_USER_RESOURCES"] = str(PROFILE)
 
@@ -51,8 +52,22 @@ def blender_builder() -> Path:
     return Path(bpy.utils.system_resource('SCRIPTS')) / "addons_core" / "bl_pkg" / "cli" / "blender_ext.py"
 
 
+def pytest_sessionfinish(session, exitstatus):
+    session.config.stash[_EXIT_STATUS] = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
 def pytest_unconfigure(config):
+    """Remove the profile, then leave without Python's interpreter teardown.
+
+    The bpy module can crash (SIGSEGV) while Python finalises after the tests, which
+    would turn a passing run into a failing exit status; pytest has printed its summary
+    by now, so the process ends here with pytest's own status.
+    """
     shutil.rmtree(PROFILE, ignore_errors=True)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(config.stash.get(_EXIT_STATUS, 1))
 
 
 @pytest.fixture(scope="session")

@@ -1,0 +1,413 @@
+"""Motion LDS headless batch: one group of clips -> identification -> reports, figures, a .blend.
+
+Runs inside Blender or with the ``bpy`` module::
+
+    blender --background --python scripts/motion_lds_batch.py -- --bvh a.bvh b.bvh --out results
+    python scripts/motion_lds_batch.py --bvh a.bvh b.bvh --out results --sheet
+
+It uses the installed Motion LDS extension when Blender has one, and otherwise loads
+the extension from this checkout for this run only (nothing is written to the user's
+Blender profile; scipy then comes from the wheel the extension bundles, cached in
+``build/``). Bad input exits with status 2 and one line naming the file and problem;
+the output folder receives its files only once all of them are complete.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib
+import importlib.util
+import os
+import platform
+import shutil
+import sys
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+EXTENSION_ID = "motion_lds"
+PAPER_INPUTS = "median,average,pose_distance,sine"
+BLOCK_CHOICES = "auto|none|COLLECTION,..."
+OUTPUTS = ("report.json", "report.csv", "rmse.svg", "inputs.svg", "result.blend")
+
+
+class BatchError(Exception):
+    """Bad input or environment; the message is the one line the user sees."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line and exit status 2, as for every other bad input
+        raise BatchError(f"{self.prog}: {message}")
+
+
+def parse_arguments(argv: list[str]) -> argparse.Namespace:
+    parser = _Parser(prog="motion_lds_batch", description=__doc__.splitlines()[0],
+                     epilog="Run inside Blender with '-- ARGS' after the script, or with the bpy module directly.")
+    source = parser.add_argument_group("clips (one group of one action)")
+    source.add_argument("--bvh", nargs="+", default=[], metavar="FILE", help="BVH files, one clip each")
+    source.add_argument("--asf", metavar="SKELETON.asf", help="Acclaim skeleton of the --amc motions")
+    source.add_argument("--amc", nargs="+", default=[], metavar="FILE", help="Acclaim motions, one clip each")
+    source.add_argument("--amc-fps", type=float, default=120.0, help="frame rate of the AMC files [Hz] (120)")
+    source.add_argument("--skip-frames", type=int, default=0, metavar="N",
+                        help="drop the first N frames of every clip (CMU BVH: 1, a reference pose)")
+    method = parser.add_argument_group("identification")
+    method.add_argument("--inputs", default=PAPER_INPUTS,
+                        help="comma-separated input kinds: median,average,dba,pose_distance,sine,zero "
+                             f"(default: the paper's four, {PAPER_INPUTS})")
+    method.add_argument("--order", default="auto", help="model order per block: auto or a positive integer")
+    method.add_argument("--method", default="moesp", choices=("moesp", "n4sid", "cva"))
+    method.add_argument("--blocks", default="auto", metavar=BLOCK_CHOICES,
+                        help="body-part blocks: automatic bone collections, none (one model), or named ones")
+    method.add_argument("--normalize", default="none", choices=("none", "max", "standard"))
+    method.add_argument("--exclude-root", action="store_true", help="leave the root out of multi-channel inputs")
+    method.add_argument("--no-feedthrough", action="store_true", help="no direct input-to-output term (D = 0)")
+    output = parser.add_argument_group("output")
+    output.add_argument("--out", required=True, metavar="DIR", help="folder for the reports, figures and .blend")
+    output.add_argument("--name", help="group name (default: from the file names)")
+    output.add_argument("--sheet", action="store_true", help="render sheet.png, the poses side by side (Figs. 3-4)")
+    output.add_argument("--every", type=int, default=30, metavar="N", help="frames between poses on the sheet")
+    output.add_argument("--quiet", action="store_true", help="print only the final table")
+    args = parser.parse_args(argv)
+    if not args.bvh and not args.amc:
+        raise BatchError("motion_lds_batch: give clips with --bvh FILE... and/or --asf SKELETON.asf --amc FILE...")
+    if bool(args.asf) != bool(args.amc):
+        raise BatchError("motion_lds_batch: --asf and --amc go together")
+    if args.order != "auto" and not (args.order.isdigit() and int(args.order) >= 1):
+        raise BatchError(f"motion_lds_batch: --order must be 'auto' or a positive integer, not {args.order!r}")
+    if args.every < 1 or args.skip_frames < 0:
+        raise BatchError("motion_lds_batch: --every must be at least 1 and --skip-frames at least 0")
+    return args
+
+
+def script_arguments() -> list[str]:
+    """The script's own arguments: after '--' inside Blender, else everything after the script."""
+    if "--" in sys.argv:
+        return sys.argv[sys.argv.index("--") + 1:]
+    return [] if "bpy" in sys.modules and not sys.argv[0].endswith(".py") else sys.argv[1:]
+
+
+# ---------------------------------------------------------------------------------------------
+# Finding the extension
+
+
+SUBMODULES = ("core.bvh", "core.acclaim", "core.signals", "core.report", "core.figures", "operators.action_io",
+              "operators.bridge", "operators.identify", "operators.import_acclaim", "operators.sheet")
+
+
+def load_extension(say):
+    """The Motion LDS package with the submodules this script uses imported."""
+    package = _find_extension(say)
+    for name in SUBMODULES:
+        importlib.import_module(f"{package.__name__}.{name}")
+    return package
+
+
+def _find_extension(say):
+    """Installed and enabled, installed and now enabled, or this checkout."""
+    import addon_utils
+    import bpy
+
+    for name in bpy.context.preferences.addons.keys():
+        if name.rsplit(".", 1)[-1] == EXTENSION_ID:
+            say(f"using the installed extension {name}")
+            return importlib.import_module(name)
+    for module in addon_utils.modules(refresh=False):
+        if module.__name__.rsplit(".", 1)[-1] == EXTENSION_ID:
+            bpy.ops.preferences.addon_enable(module=module.__name__)
+            say(f"enabled the installed extension {module.__name__}")
+            return importlib.import_module(module.__name__)
+    return load_checkout(say)
+
+
+def load_checkout(say):
+    """Register the extension from this checkout for this process only."""
+    ensure_scipy(say)
+    spec = importlib.util.spec_from_file_location(EXTENSION_ID, REPO_ROOT / "__init__.py",
+                                                  submodule_search_locations=[str(REPO_ROOT)])
+    package = importlib.util.module_from_spec(spec)
+    sys.modules[EXTENSION_ID] = package
+    spec.loader.exec_module(package)
+    package.register()
+    say(f"using the extension from the checkout {REPO_ROOT}")
+    return package
+
+
+def ensure_scipy(say) -> None:
+    """Make scipy importable: Blender does not ship it, the extension bundles its wheel."""
+    if importlib.util.find_spec("scipy") is not None:
+        return
+    sys.path.insert(0, str(REPO_ROOT / "scripts"))
+    import build_extension
+
+    target = build_extension.TARGETS.get(f"{sys.version_info.major}.{sys.version_info.minor}")
+    if target is None:
+        raise BatchError(f"motion_lds_batch: no scipy wheel is defined for Python {sys.version.split()[0]}")
+    machine = {"x86_64": "x64", "amd64": "x64", "arm64": "arm64", "aarch64": "arm64"}[platform.machine().lower()]
+    system = {"Linux": "linux", "Windows": "windows", "Darwin": "macos"}[platform.system()]
+    try:
+        wheel = build_extension.ensure_wheels(target, [f"{system}-{machine}"], REPO_ROOT / "build" / "wheels",
+                                              offline=False)[f"{system}-{machine}"]
+    except build_extension.BuildError as error:
+        raise BatchError(f"motion_lds_batch: {error}") from None
+    site = REPO_ROOT / "build" / "site-packages" / wheel.stem
+    if not (site / "scipy").is_dir():
+        say(f"unpacking {wheel.name}")
+        partial = Path(tempfile.mkdtemp(dir=site.parent.mkdir(parents=True, exist_ok=True) or site.parent))
+        with zipfile.ZipFile(wheel) as archive:
+            archive.extractall(partial)
+        os.replace(partial, site)
+    sys.path.insert(0, str(site))
+
+
+# ---------------------------------------------------------------------------------------------
+# Clips in, results out
+
+
+def read_clips(ext, args) -> list:
+    """Parse every file with the core readers first: their errors name the file and line."""
+    from_bvh = [ext.core.bvh.read_bvh(path, skip_frames=args.skip_frames) for path in args.bvh]
+    from_amc = []
+    if args.amc:
+        skeleton = ext.core.acclaim.parse_asf(Path(args.asf))
+        from_amc = [ext.core.acclaim.parse_amc(Path(path), skeleton) for path in args.amc]
+    return from_bvh, from_amc
+
+
+def check_files(args) -> None:
+    for path in [*args.bvh, *args.amc, *([args.asf] if args.asf else [])]:
+        if not Path(path).is_file():
+            raise BatchError(f"motion_lds_batch: '{path}': no such file")
+        if not os.access(path, os.R_OK):
+            raise BatchError(f"motion_lds_batch: '{path}': not readable")
+
+
+def check_same_skeleton(names_per_clip) -> None:
+    (first_file, first), *rest = names_per_clip
+    for path, names in rest:
+        missing, extra = sorted(set(first) - set(names)), sorted(set(names) - set(first))
+        if missing or extra:
+            what = f"lacks joints {', '.join(missing[:6])}" if missing else f"has extra joints {', '.join(extra[:6])}"
+            raise BatchError(f"motion_lds_batch: '{path}' {what} compared with '{first_file}': "
+                             "all clips of a group must share one skeleton")
+
+
+def import_clips(ext, args, motions_bvh, frame_total, scratch: Path) -> list:
+    """Blender's BVH importer (and the extension's Acclaim importer); one armature per clip."""
+    import bpy
+
+    context = bpy.context
+    for obj in list(bpy.data.objects):  # an empty scene, without resetting the loaded extension
+        bpy.data.objects.remove(obj)
+    objects = []
+    for path, motion in zip(args.bvh, motions_bvh):
+        source = Path(path).resolve()
+        if args.skip_frames:  # the importer reads whole files: give it the clip without its leading frames
+            source = scratch / source.name
+            ext.core.bvh.write_bvh(motion, source)
+        result = bpy.ops.import_anim.bvh(filepath=str(source), update_scene_fps=True, update_scene_duration=False)
+        if result != {'FINISHED'}:
+            raise BatchError(f"motion_lds_batch: '{path}': Blender's BVH importer failed")
+        obj = context.view_layer.objects.active
+        obj.name = Path(path).stem
+        objects.append(obj)
+    for path in args.amc:
+        context.scene.render.fps, context.scene.render.fps_base = round(args.amc_fps), 1.0
+        obj = ext.operators.import_acclaim.load(context, str(Path(args.asf).resolve()), [str(Path(path).resolve())],
+                                                amc_fps=args.amc_fps, report=lambda *_: None)
+        obj.name = Path(path).stem
+        objects.append(obj)
+    context.scene.frame_start, context.scene.frame_end = 1, frame_total
+    return objects
+
+
+def configure(ext, args, objects, group_name) -> None:
+    import bpy
+
+    settings = bpy.context.scene.motion_lds
+    settings.members.clear()
+    for obj in objects:
+        settings.members.add().object = obj
+    settings.group_name = group_name
+    kinds = [kind.strip() for kind in args.inputs.split(",") if kind.strip()]
+    known = ext.core.signals.INPUT_KINDS
+    unknown = [kind for kind in kinds if kind not in known]
+    if unknown or not kinds:
+        raise BatchError(f"motion_lds_batch: unknown input kind {unknown[0] if unknown else '(none)'!r}; "
+                         f"choose from {','.join(known)}")
+    settings.inputs = set(kinds)
+    settings.order_auto = args.order == "auto"
+    if args.order != "auto":
+        settings.order = int(args.order)
+    settings.method, settings.normalize = args.method, args.normalize
+    settings.exclude_root, settings.feedthrough = args.exclude_root, not args.no_feedthrough
+    settings.use_blocks = args.blocks != "none"
+    if args.blocks == "none":
+        return
+    bpy.ops.motion_lds.assign_body_parts()
+    if args.blocks != "auto":
+        wanted = [name.strip() for name in args.blocks.split(",") if name.strip()]
+        offered = {block.name for block in settings.blocks}
+        missing = [name for name in wanted if name not in offered]
+        if missing:
+            raise BatchError(f"motion_lds_batch: bone collection '{missing[0]}' not found on '{objects[0].name}' "
+                             f"(it has: {', '.join(sorted(offered)) or 'none'})")
+        for block in settings.blocks:
+            block.use = block.name in wanted
+
+
+def identify(ext, say):
+    import bpy
+
+    job = ext.operators.identify.IdentificationJob(bpy.context)
+    for done, message in job.steps():
+        say(f"[{done:>3}/{job.n_steps}] {message}")
+    job.finish(bpy.context)
+    say(job.summary())
+    return job
+
+
+def write_outputs(ext, args, job, files, staging: Path, say) -> list[Path]:
+    """Every output into ``staging``; returns their paths (moved into --out by the caller)."""
+    import bpy
+
+    result = job.experiment.result
+    report = ext.core.report.build_report(result, job.experiment.group, blender=bpy.app.version_string,
+                                          files=[str(Path(f).resolve()) for f in files])
+    written = {
+        "report.json": ext.core.report.report_json(report),
+        "report.csv": ext.core.report.report_csv(report),
+        "rmse.svg": ext.core.figures.rmse_figure(result),
+        "inputs.svg": ext.core.figures.inputs_figure(result) if _has_inputs(result) else None,
+    }
+    paths = []
+    for name, text in written.items():
+        if text is not None:
+            (staging / name).write_text(text, encoding="utf-8")
+            paths.append(staging / name)
+    if args.sheet:
+        say("rendering the comparison sheet")
+        paths.append(render_sheet(ext, args, job, staging / "sheet.png"))
+    with silenced():
+        bpy.ops.wm.save_as_mainfile(filepath=str(staging / "result.blend"), copy=True, check_existing=False)
+    paths.append(staging / "result.blend")
+    return paths
+
+
+def _has_inputs(result) -> bool:
+    return any(result.get(clip, kind).input.shape[1] for clip in result.clips for kind in result.settings.inputs)
+
+
+def render_sheet(ext, args, job, path: Path) -> Path:
+    import bpy
+
+    sheet = ext.operators.sheet
+    settings = bpy.context.scene.motion_lds
+    objects = {(row.clip, row.kind): row.object for row in settings.results}
+    clip = job.experiment.result.medoid or job.experiment.result.clips[0]
+    rows = [("original", [bpy.data.objects[f"{clip} original"]])]
+    rows += [(kind, [objects[(clip, kind)]]) for kind in job.experiment.settings.inputs]
+    sheet.add_stick_figures([obj for _, row in rows for obj in row], group_name=settings.group_name)
+    return sheet.render_sheet(bpy.context, rows, every=args.every, filepath=path, group_name=settings.group_name)
+
+
+def publish(paths: list[Path], out: Path) -> list[Path]:
+    """Move finished files into ``out`` (each os.replace is atomic on one file system)."""
+    out.mkdir(parents=True, exist_ok=True)
+    published = []
+    for path in paths:
+        target = out / path.name
+        os.replace(path, target)
+        published.append(target)
+    return published
+
+
+def check_output_folder(out: Path) -> tuple[Path, Path]:
+    """(output folder, the folder to stage files in): the nearest existing one, which must be writable."""
+    out = out.resolve()
+    if out.exists() and not out.is_dir():
+        raise BatchError(f"motion_lds_batch: output '{out}' exists and is not a folder")
+    existing = out if out.exists() else next(p for p in out.parents if p.exists())
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise BatchError(f"motion_lds_batch: output folder '{out}' cannot be written")
+    return out, existing
+
+
+@contextlib.contextmanager
+def silenced(enabled: bool = True):
+    """Mute stdout, including Blender's own C-level prints ("Info: Saved ..."), while enabled."""
+    if not enabled:
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            with contextlib.redirect_stdout(devnull):
+                yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def run(args, say) -> int:
+    out, writable = check_output_folder(Path(args.out))
+    check_files(args)
+    import bpy  # noqa: F401  (after argument checks, so --help and bad arguments are fast)
+
+    ext = load_extension(say)
+    motions_bvh, motions_amc = read_clips(ext, args)
+    if len(motions_bvh) > 1:  # Acclaim clips share their one ASF; mixed groups are checked on the armatures
+        check_same_skeleton([(p, m.skeleton.bone_names) for p, m in zip(args.bvh, motions_bvh)])
+    frames = [m.n_frames for m in [*motions_bvh, *motions_amc]]
+    group_name = args.name or _group_name([*args.bvh, *args.amc])
+    staging = Path(tempfile.mkdtemp(prefix=".motion_lds-", dir=writable))  # same file system: atomic moves
+    try:
+        with silenced():  # the importers' own parse/progress chatter
+            objects = import_clips(ext, args, motions_bvh, max(frames), staging)
+        say(f"imported {len(objects)} clips: " + ", ".join(f"{o.name} ({n} frames)" for o, n in zip(objects, frames)))
+        for scratch_file in staging.iterdir():
+            scratch_file.unlink()
+        with silenced():
+            configure(ext, args, objects, group_name)
+        job = identify(ext, say)
+        with silenced(args.quiet):
+            paths = write_outputs(ext, args, job, [*args.bvh, *args.amc], staging, say)
+        published = publish(paths, out)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    say("wrote " + ", ".join(str(p) for p in published))
+    print(f"\n{group_name}: mean rotation RMSE per clip and input (medoid {job.experiment.result.medoid})")
+    print(job.experiment.result.format_table())
+    return 0
+
+
+def _group_name(files) -> str:
+    stems = [Path(f).stem for f in files]
+    prefix = os.path.commonprefix(stems).rstrip("_- ")
+    return prefix or "Motion Group"
+
+
+def main() -> int:
+    started = time.perf_counter()
+    try:
+        args = parse_arguments(script_arguments())
+        say = (lambda message: None) if args.quiet else (lambda message: print(message, flush=True))
+        status = run(args, say)
+        say(f"done in {time.perf_counter() - started:.1f} s")
+        return status
+    except BatchError as error:
+        print(error, file=sys.stderr)
+    except (ValueError, OSError) as error:
+        print(f"motion_lds_batch: {error}", file=sys.stderr)
+    except RuntimeError as error:  # bpy.ops reports an operator's ERROR as RuntimeError("Error: ...")
+        print(f"motion_lds_batch: {str(error).strip().removeprefix('Error: ').splitlines()[0]}", file=sys.stderr)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
