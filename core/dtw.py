@@ -16,6 +16,8 @@ __all__ = ["Barycenter", "dtw", "dtw_distance", "warp", "distance_matrix", "medo
 _CHUNK_CELLS = 1 << 17
 # Minimum rows per chunk, so that narrow bands still give the BLAS product some work.
 _MIN_CHUNK_ROWS = 64
+# Rows per chunk with a band at least: fewer make the per-chunk calls dominate.
+_MIN_BAND_CHUNK_ROWS = 32
 # Path cells whose cost is summed at once (bounds the temporary to ~1 MB at 93 channels).
 _PATH_BLOCK = 1024
 # Direction codes, one uint8 per cell: the step that reaches the cell; 3 (vertical beats diagonal,
@@ -151,11 +153,11 @@ def _grid(n: int, m: int, band: int | None) -> _Grid:
 
 
 def _chunk_rows(grid: _Grid) -> int:
-    """Rows per chunk: about ``_CHUNK_CELLS`` cells; with a band at most ~``width / 2`` rows,
+    """Rows per chunk: about ``_CHUNK_CELLS`` cells; with a band ~``width / 4`` rows,
     since the BLAS rectangle of k band rows is k x (k + width) and wastes the excess."""
     rows = max(_MIN_CHUNK_ROWS, _CHUNK_CELLS // grid.width)
-    if grid.slope:
-        rows = min(rows, max(_MIN_CHUNK_ROWS, grid.width // 2))
+    if grid.slope:  # measured (bench/dtw.py): ~width / 4, within 32..64, is fastest
+        rows = min(rows, max(_MIN_BAND_CHUNK_ROWS, min(_MIN_CHUNK_ROWS, grid.width // 4)))
     return max(1, min(grid.n, rows))
 
 
@@ -195,22 +197,24 @@ def _workspace(grid: _Grid) -> _Workspace:
 
 
 def _prefix_operands(x: np.ndarray, y: np.ndarray, grid: _Grid, rows: int) -> tuple[np.ndarray, np.ndarray]:
-    """(n, d+2) and (n_prefixes, d+2) arrays whose product is the row prefix sums of the costs.
+    """(n, d+2) and (n_prefixes, d+2) arrays whose product is half the row prefix sums of the costs.
 
-    ``[|x_i|^2, -2 x_i, 1] . [q, Y_q, Q_q] = sum over the q first columns of |x_i - y_k|^2``,
-    with ``Y_q``, ``Q_q`` the prefix sums of ``y_k`` and ``|y_k|^2``: one GEMM gives what the
-    scan needs without forming the cost matrix. Both sequences are centred on their joint mean,
-    which leaves the costs unchanged and keeps the cancellation error small for clips far from
-    the origin. With a band the columns get ``offset`` phantoms on the left and enough on the
-    right for the last chunk's full rectangle; phantoms add 0.
+    ``[|x_i|^2 / 2, -x_i, 1/2] . [q, Y_q, Q_q] = half the sum over the q first columns of
+    |x_i - y_k|^2``, with ``Y_q``, ``Q_q`` the prefix sums of ``y_k`` and ``|y_k|^2``: one GEMM gives
+    what the scan needs without forming the cost matrix. The factor 1/2 is exact (a power of two),
+    so the DP runs on exactly half the costs (bit for bit; ``_accumulate`` doubles the result)
+    and x needs no scaling pass. Both sequences are centred on their joint mean, which leaves the
+    costs unchanged and keeps the cancellation error small for clips far from the origin. With a
+    band the columns get ``offset`` phantoms on the left and enough on the right for the last
+    chunk's full rectangle; phantoms add 0.
     """
     n, channels = x.shape
     centre = (x.sum(axis=0) + y.sum(axis=0)) / (n + grid.m)
     xa = np.empty((n, channels + 2))
-    centred = np.subtract(x, centre, out=xa[:, 1:-1])
+    centred = np.subtract(centre, x, out=xa[:, 1:-1])
     np.einsum("ij,ij->i", centred, centred, out=xa[:, 0])
-    centred *= -2.0
-    xa[:, -1] = 1.0
+    xa[:, 0] *= 0.5
+    xa[:, -1] = 0.5
     prefixes = -(-n // rows) * rows + grid.width if grid.slope else grid.m
     ya = np.zeros((prefixes + 1, channels + 2))  # row q+1: the terms of padded column q
     real = ya[grid.offset + 1:grid.offset + grid.m + 1]
@@ -248,7 +252,7 @@ def _accumulate(x: np.ndarray, y: np.ndarray, grid: _Grid, codes: np.ndarray | N
         work.d[0] = work.d[k]
     if codes is not None:
         codes[0] = _HORIZONTAL  # row 0 is reached from its left only
-    return float(work.d[0, 1 + _band_column(grid, grid.n - 1, grid.m - 1)])
+    return 2.0 * float(work.d[0, 1 + _band_column(grid, grid.n - 1, grid.m - 1)])  # the DP ran on half costs
 
 
 def _scan_rows(row_views: tuple[list, ...], first: int, stop: int) -> None:
@@ -292,24 +296,23 @@ def _band_column(grid: _Grid, i: int, j: int) -> int:
 def _backtrack(codes: np.ndarray, grid: _Grid) -> np.ndarray:
     """The optimal path, (K, 2) intp from (0, 0) to (n-1, m-1), from the direction codes.
 
-    One Python step per path cell (K < n + m), not per matrix cell.
+    One short Python step per path cell (K < n + m), not per matrix cell: each code moves the
+    flat index of the cell by a constant.
     """
     flat = memoryview(codes.reshape(-1))
-    width, slope, offset = grid.width, grid.slope, grid.offset
-    i, j = grid.n - 1, grid.m - 1
-    rows, cols = [i], [j]
-    while i or j:
-        code = flat[i * width + j - slope * i + offset]
-        if code >= _HORIZONTAL:
-            j -= 1
-        elif code == _VERTICAL:
-            i -= 1
-        else:
-            i -= 1
-            j -= 1
-        rows.append(i)
-        cols.append(j)
-    return np.array([rows[::-1], cols[::-1]], dtype=np.intp).T.copy()
+    width, slope = grid.width, grid.slope
+    steps = (width + 1 - slope, width - slope, 1, 1)  # diagonal, vertical, horizontal (2 and 3)
+    cell = (grid.n - 1) * width + _band_column(grid, grid.n - 1, grid.m - 1)
+    stop = _band_column(grid, 0, 0)
+    cells = [cell]
+    append = cells.append
+    while cell > stop:
+        cell -= steps[flat[cell]]
+        append(cell)
+    cells = np.array(cells[::-1], dtype=np.intp)
+    rows, columns = np.divmod(cells, width)
+    columns += slope * rows - grid.offset
+    return np.column_stack([rows, columns])
 
 
 def _path_cost(x: np.ndarray, y: np.ndarray, path: np.ndarray) -> float:

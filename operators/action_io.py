@@ -14,6 +14,8 @@ one exception is a clip that is not keyed on every frame, which is sampled with
 
 from __future__ import annotations
 
+import functools
+
 import bpy
 import numpy as np
 
@@ -82,12 +84,22 @@ def _ensure_channelbag(action, slot):
     return strip.channelbag(slot, ensure=True)
 
 
+@functools.lru_cache(maxsize=None)
+def _group_keyword(collection_type: str) -> str | None:
+    """How ``fcurves.new`` names the group: ``action_group`` (4.2-4.3), ``group_name`` (5.0+), or not at all."""
+    parameters = getattr(bpy.types, collection_type).bl_rna.functions["new"].parameters
+    return next((name for name in ("group_name", "action_group") if name in parameters), None)
+
+
 def _new_fcurve(owner, data_path: str, index: int, group_name: str):
     """A new F-Curve of ``owner`` in its group ``group_name`` (created when missing).
 
-    The group is assigned afterwards because ``fcurves.new`` takes it as ``action_group``
-    (4.2-4.3), not at all (4.4-4.5) or as ``group_name`` (5.0+).
+    Where ``fcurves.new`` takes the group, Blender finds or creates it in C; on 4.4-4.5 it
+    is assigned afterwards.
     """
+    keyword = _group_keyword(owner.fcurves.bl_rna.identifier)
+    if keyword is not None:
+        return owner.fcurves.new(data_path, index=index, **{keyword: group_name})
     fcurve = owner.fcurves.new(data_path, index=index)
     fcurve.group = owner.groups.get(group_name) or owner.groups.new(group_name)
     return fcurve
@@ -337,13 +349,17 @@ def _parents_first(names, parent_names) -> list[int]:
     return order
 
 
+_LINEAR = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items["LINEAR"].value
+
+
 def _data_path(bone: str, property_name: str) -> str:
     return f'pose.bones["{bpy.utils.escape_identifier(bone)}"].{property_name}'
 
 
 # --- writing --------------------------------------------------------------------------------
 
-def write_action(obj, motion: Motion, *, action_name: str, tag: str = "motion_lds") -> "bpy.types.Action":
+def write_action(obj, motion: Motion, *, action_name: str, tag: str = "motion_lds",
+                 template=None) -> "bpy.types.Action":
     """A new action on armature object ``obj`` holding ``motion``; returns it.
 
     Each bone's rotation is written in the bone's own rotation mode on ``obj``
@@ -353,6 +369,12 @@ def write_action(obj, motion: Motion, *, action_name: str, tag: str = "motion_ld
     linear, on frames ``motion.frame_start + arange(n_frames)``, one F-Curve group per
     bone. The action is tagged ``action[OWNER_PROPERTY] = tag``, has no fake user and is
     assigned to ``obj`` (a slot of its own on 4.4+); the previous action is left as it was.
+
+    ``template``, an action this function wrote for another motion of the same channels
+    and frames (e.g. the same clip reconstructed with another input), is copied and only
+    its key values are overwritten: Blender duplicates curves, groups and interpolation
+    in C, which makes writing several reconstructions of one clip about twice as fast.
+    Curves of the copy that this motion does not have (custom properties) are removed.
 
     Raises
     ------
@@ -366,14 +388,52 @@ def write_action(obj, motion: Motion, *, action_name: str, tag: str = "motion_ld
         raise ValueError(f"clip '{motion.name}': channel {missing[0]} names a bone that armature "
                          f"'{obj.name}' does not have")
     frames = motion.frame_start + np.arange(motion.n_frames, dtype=np.float64)
-    curves = _curves_to_write(obj, motion)
-    action, owner = _assign_new_action(obj, action_name)
+    curves = {(bone, _data_path(bone, prop), index): values
+              for (bone, prop, index), values in _curves_to_write(obj, motion).items()}
+    action = _write_from_template(obj, template, action_name, curves, frames) if template is not None else None
+    if action is None:
+        action, owner = _assign_new_action(obj, action_name)
+        for (bone, path, index), values in curves.items():
+            _write_fcurve(_new_fcurve(owner, path, index, bone), frames, values)
     action[OWNER_PROPERTY] = tag
     action.use_fake_user = False
-    for (bone, property_name, index), values in curves.items():
-        path = _data_path(bone, property_name)
-        _write_fcurve(_new_fcurve(owner, path, index, bone), frames, values)
     return action
+
+
+def _write_from_template(obj, template, action_name: str, curves: dict, frames: np.ndarray):
+    """Copy ``template`` onto ``obj`` and overwrite its keys; None (nothing created) if it does not fit."""
+    source_owner = _owner_of_action(template)
+    if source_owner is None or OWNER_PROPERTY not in template:
+        return None
+    found = [source_owner.fcurves.find(path, index=index) for _, path, index in curves]
+    if any(f is None or len(f.keyframe_points) != frames.size for f in found):
+        return None
+    action = template.copy()
+    action.name = action_name
+    animation_data = obj.animation_data or obj.animation_data_create()
+    animation_data.action = action
+    if _SLOTTED_ACTIONS:
+        animation_data.action_slot = action.slots[0]
+    owner = fcurve_owner(obj)
+    wanted = {(path, index) for _, path, index in curves}
+    for fcurve in [f for f in owner.fcurves if (f.data_path, f.array_index) not in wanted]:
+        owner.fcurves.remove(fcurve)
+    co = np.empty(2 * frames.size, dtype=np.float32)
+    co[0::2] = frames
+    for (_, path, index), values in curves.items():
+        co[1::2] = values
+        owner.fcurves.find(path, index=index).keyframe_points.foreach_set("co", co)
+    return action
+
+
+def _owner_of_action(action):
+    """The F-Curve owner of an action written by :func:`write_action` (its single slot on 4.4+)."""
+    if not _SLOTTED_ACTIONS:
+        return action
+    if len(action.slots) != 1:
+        return None
+    from bpy_extras import anim_utils
+    return anim_utils.action_get_channelbag_for_slot(action, action.slots[0])
 
 
 def _curves_to_write(obj, motion: Motion) -> dict:
@@ -428,9 +488,9 @@ def _write_fcurve(fcurve, frames: np.ndarray, values: np.ndarray) -> None:
     co[0::2] = frames
     co[1::2] = values
     points.foreach_set("co", co)
-    linear = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items["LINEAR"].value
-    points.foreach_set("interpolation", np.full(frames.size, linear, dtype=np.int32))
-    fcurve.update()
+    points.foreach_set("interpolation", np.full(frames.size, _LINEAR, dtype=np.int32))
+    # No fcurve.update(): the keys are written in frame order (nothing to sort) and are
+    # LINEAR, whose evaluation and drawing ignore handles; update() was half the write time.
 
 
 def key_custom_property(id_or_obj, prop_name: str, values, frame_start: int):
@@ -464,8 +524,9 @@ def key_custom_property(id_or_obj, prop_name: str, values, frame_start: int):
         owner = fcurve_owner(id_or_obj) or _assign_new_slot(id_or_obj, action)
     id_or_obj[prop_name] = float(values[0])
     path = f'["{bpy.utils.escape_identifier(prop_name)}"]'
-    for fcurve in [f for f in owner.fcurves if f.data_path == path]:
-        owner.fcurves.remove(fcurve)
+    previous = owner.fcurves.find(path, index=0)  # a lookup in C, not a scan of every curve
+    if previous is not None:
+        owner.fcurves.remove(previous)
     fcurve = _new_fcurve(owner, path, 0, CUSTOM_PROPERTY_GROUP)
     _write_fcurve(fcurve, int(frame_start) + np.arange(values.size, dtype=np.float64), values)
     return fcurve

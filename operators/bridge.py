@@ -9,7 +9,8 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from ..core import experiment
+from ..core import experiment, figures
+from . import sheet
 from .action_io import OWNER_PROPERTY as OWNER_KEY
 from .action_io import key_custom_property, read_motion, skeleton_from_armature, write_action
 
@@ -118,7 +119,10 @@ def owned_ids(group_name: str):
 
 
 def clear_results(group_name: str) -> int:
-    """Remove what the extension created for the group; returns how many datablocks went."""
+    """Remove what the extension created for the group; returns how many datablocks went.
+
+    That includes the comparison sheet's stick-figure meshes, cameras and images.
+    """
     removed = 0
     for datablock in list(owned_ids(group_name)):
         if isinstance(datablock, bpy.types.Object):
@@ -128,7 +132,7 @@ def clear_results(group_name: str) -> int:
         else:
             bpy.data.collections.remove(datablock)
         removed += 1
-    return removed
+    return removed + sheet.remove_sheet_data(group_name)
 
 
 def write_results(context, gathered: GatheredGroup, result: experiment.ExperimentResult, *,
@@ -148,11 +152,14 @@ def write_results(context, gathered: GatheredGroup, result: experiment.Experimen
         original = _duplicate(source, f"{motion.name} original", collection, group_name)
         original.location = base + _offset(column, 0, column_step, row_step)
         created[(motion.name, "original")] = original
+        template = None  # every input's reconstruction of a clip has the same curves: copy the first
         for row, kind in enumerate(result.settings.inputs, start=1):
             item = result.get(motion.name, kind)
             obj = _duplicate(source, f"{motion.name} {kind}", collection, group_name)
             obj.location = base + _offset(column, row, column_step, row_step)
-            write_action(obj, item.reconstruction, action_name=f"{motion.name} {kind} (Motion LDS)", tag=group_name)
+            action = write_action(obj, item.reconstruction, action_name=f"{motion.name} {kind} (Motion LDS)",
+                                  tag=group_name, template=template)
+            template = template or action
             _key_diagnostics(obj, item, motion)
             created[(motion.name, kind)] = obj
     return created
@@ -197,7 +204,19 @@ def _root_travel(obj, motion) -> float:
 
 
 def _key_diagnostics(obj, item, motion):
-    """Per-frame RMSE and the input signal(s) as animated custom properties (Graph Editor)."""
+    """Per-frame RMSE and the input signal as animated custom properties (Graph Editor).
+
+    A one-channel input is keyed as ``motion_lds_input_<kind>``; of a multi-channel input
+    (median, average, dba: one channel per pose channel) the channels the paper plots in
+    its Figs. A.3-A.6 (root, left shoulder, elbow, hip, knee) as
+    ``motion_lds_input_<joint>``, so a result does not carry a hundred extra curves.
+    """
     key_custom_property(obj, RMSE_PROPERTY, item.per_frame_rotation_rmse_deg, motion.frame_start)
-    for index in range(item.input.shape[1]):
-        key_custom_property(obj, f"{INPUT_PROPERTY_PREFIX}_{index:03d}", item.input[:, index], motion.frame_start)
+    if item.input.shape[1] == 1:
+        columns = [(item.input_names[0], 0)]
+    else:
+        root = motion.skeleton.root_names[0] if motion.skeleton is not None else motion.channels[0].bone
+        columns = figures.plotted_input_columns(item.input_names, root)
+    for label, column in columns:
+        name = f"{INPUT_PROPERTY_PREFIX}_{label.replace(' ', '_')}"
+        key_custom_property(obj, name, item.input[:, column], motion.frame_start)

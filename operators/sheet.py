@@ -2,8 +2,8 @@
 
 The picture is laid out like the paper's Figs. 3-4: one row per armature (the original, then
 one per input kind), one column per sampled frame (every ``every`` frames), with the row
-labels on the left and the frame numbers on top. Each cell is its own small orthographic
-render from the side, so a walker that travels stays in its cell; every cell has the same
+labels on the left and the frame numbers on top. Each cell shows its row's figures from the
+side, centred on them, so a walker that travels stays in its cell; every cell has the same
 scale, so poses of different rows and frames compare at a glance.
 
 Rendering happens in a temporary scene (tagged, removed afterwards) that links the figures,
@@ -21,10 +21,12 @@ from pathlib import Path
 
 import bpy
 import numpy as np
+from mathutils import Matrix
 
 from .action_io import OWNER_PROPERTY as OWNER_KEY
 
-FIGURE_KEY = "motion_lds_stick_figure"  # on a stick-figure object: the name of its armature object
+FIGURE_KEY = "motion_lds_stick_figure"  # on a stick-figure object (value: its armature's name when made)
+SHEET_KEY = "motion_lds_sheet"  # on the temporary render data of a sheet (besides OWNER_KEY)
 DEFAULT_CELL = (160, 240)  # [px] width, height of one pose
 DEFAULT_COLOR = (0.18, 0.22, 0.28, 1.0)
 LABEL_COLOR = (0.0, 0.0, 0.0, 1.0)
@@ -93,7 +95,7 @@ def add_stick_figures(objects, *, group_name: str, radius: float | None = None,
 def stick_figure(obj, *, group_name: str):
     """The stick-figure object of armature ``obj`` for the group, or None."""
     for child in obj.children:
-        if child.get(FIGURE_KEY) == obj.name and child.get(OWNER_KEY) == group_name:
+        if FIGURE_KEY in child and child.get(OWNER_KEY) == group_name:  # not by name: armatures get renamed
             return child
     return None
 
@@ -109,16 +111,20 @@ def remove_stick_figure(obj, *, group_name: str) -> None:
 
 
 def remove_sheet_data(group_name: str) -> int:
-    """Remove every mesh, camera, curve, world and scene this module tagged for the group.
+    """Remove the stick-figure meshes of the group, and any render data a failed sheet left.
 
-    ``bridge.clear_results`` removes the tagged objects; this removes the data-blocks they
-    leave behind (and anything a crashed render left). Returns how many went.
+    ``bridge.clear_results`` removes the tagged objects, actions and collections; this
+    removes the tagged scenes, meshes, cameras, curves and images (and the temporary
+    objects and collections of a sheet). Returns how many went.
     """
     removed = 0
-    for collection in (bpy.data.scenes, bpy.data.meshes, bpy.data.cameras, bpy.data.curves, bpy.data.worlds,
-                       bpy.data.images):
-        for datablock in [d for d in collection if d.get(OWNER_KEY) == group_name]:
-            collection.remove(datablock)
+    for datablocks, sheet_only in ((bpy.data.objects, True), (bpy.data.collections, True), (bpy.data.scenes, False),
+                                   (bpy.data.meshes, False), (bpy.data.cameras, False), (bpy.data.curves, False),
+                                   (bpy.data.images, False)):
+        for datablock in [d for d in datablocks if d.get(OWNER_KEY) == group_name]:
+            if sheet_only and SHEET_KEY not in datablock:
+                continue  # the results themselves are bridge.clear_results' to remove
+            datablocks.remove(datablock)
             removed += 1
     return removed
 
@@ -132,7 +138,7 @@ def _require_armature(obj) -> None:
 def _results_collection(group_name: str):
     """The group's results collection (the one bridge.write_results makes), created when missing."""
     for collection in bpy.data.collections:
-        if collection.get(OWNER_KEY) == group_name and collection.name.startswith("Motion LDS"):
+        if collection.get(OWNER_KEY) == group_name and SHEET_KEY not in collection:
             return collection
     collection = bpy.data.collections.new(f"Motion LDS: {group_name}")
     collection[OWNER_KEY] = group_name
@@ -228,10 +234,8 @@ def _bulk_mesh(name: str, vertices: np.ndarray, triangles: np.ndarray):
     mesh.polygons.add(len(triangles))
     mesh.polygons.foreach_set("loop_start", np.arange(0, triangles.size, 3, dtype=np.int32))
     mesh.update(calc_edges=True)
-    mesh.validate()
     mesh.shade_smooth()
     return mesh
-
 
 
 # ---------------------------------------------------------------------------------------------
@@ -252,12 +256,42 @@ class _View:
 
 
 @dataclass(frozen=True)
-class _Framing:
-    """Where each cell's camera looks and how much it sees."""
+class _Pose:
+    """One row at one frame: the evaluated figures' corners and frozen copies of their meshes."""
 
-    centres: np.ndarray  # (n_rows, n_columns, 3) world point in the middle of each cell
-    height: float  # vertical extent seen by every cell [world units]
-    distance: float  # camera to centre [world units]
+    corners: np.ndarray  # (8 * n_figures, 3) world bounding-box corners
+    snapshots: tuple  # (mesh, (4, 4) world matrix, RGBA colour) per figure
+
+
+@dataclass(frozen=True)
+class _Framing:
+    centres: np.ndarray  # (n_rows, n_columns, 3) world point shown in the middle of each cell
+    height: float  # world extent of a cell's height, the same for every cell
+    depth: float  # the largest extent along the view direction
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Where cells go in the picture [px, from the top left] and its scale."""
+
+    cell: tuple[int, int]  # (width, height)
+    n_rows: int
+    n_columns: int
+    label_width: int  # 0 without labels
+    strip: int  # height of the frame-number strip, 0 without labels
+    units_per_px: float  # world units per pixel
+
+    @property
+    def size(self) -> tuple[int, int]:
+        return self.label_width + self.n_columns * self.cell[0], self.strip + self.n_rows * self.cell[1]
+
+    def world(self, x: float, y: float, view: _View) -> np.ndarray:
+        """The world point drawn at pixel (x, y); the picture's centre is the world origin."""
+        width, height = self.size
+        return self.units_per_px * ((x - 0.5 * width) * view.right + (0.5 * height - y) * view.up)
+
+    def cell_centre(self, row: int, column: int) -> tuple[float, float]:
+        return (self.label_width + (column + 0.5) * self.cell[0], self.strip + (row + 0.5) * self.cell[1])
 
 
 def render_sheet(context, rows, *, every: int, filepath, group_name: str, resolution=DEFAULT_CELL,
@@ -283,7 +317,8 @@ def render_sheet(context, rows, *, every: int, filepath, group_name: str, resolu
     frames : (int, int), optional
         First and last frame; default the union of the armatures' action frame ranges.
     labels : bool
-        Add a left column with the row labels and a top strip with the frame numbers.
+        Add a left column (one cell wide) with the row labels and a top strip with the
+        frame numbers.
     view_direction : sequence of 3 floats, optional
         World direction the camera looks along (its vertical part is dropped); default a
         side view of the figures' travel, the travel going right (looking along -X when
@@ -292,8 +327,8 @@ def render_sheet(context, rows, *, every: int, filepath, group_name: str, resolu
     Returns
     -------
     pathlib.Path
-        ``filepath``. The picture is ``n_columns * width`` by ``n_rows * height`` pixels,
-        plus a ``round(0.75 * width)`` label column and a frame-number strip with ``labels``.
+        ``filepath``: a ``n_columns * width`` by ``n_rows * height`` px picture, plus the
+        label column and frame-number strip with ``labels``.
 
     Raises
     ------
@@ -303,27 +338,38 @@ def render_sheet(context, rows, *, every: int, filepath, group_name: str, resolu
 
     Notes
     -----
-    Every cell is an orthographic Workbench render of one row at one frame, centred on that
-    row's figures at that frame horizontally and on the row's whole vertical range, with
-    one scale for the whole sheet (the largest figure extent over all cells). Backgrounds
-    are transparent in the render and composited over white.
+    The figures are evaluated frame by frame in a temporary scene, and a frozen copy of
+    each row's figures at each sampled frame is moved into its cell of a flat layout,
+    centred on the figures horizontally and on the row's whole vertical range; one
+    orthographic Workbench render then draws the sheet at one scale (the largest extent
+    over all cells), over a transparent background composited onto white. (Copies, because
+    a still render of a second scene poses armatures as in the user's scene, not at its
+    own frame.) The user's scene, its frame and render settings are not changed.
     """
     cell = _check_sheet_args(rows, every, resolution)
-    rows = [(str(label), list(objects)) for label, objects in rows]
-    figures = [[stick_figure(obj, group_name=group_name) or add_stick_figures([obj], group_name=group_name)[0]
-                for obj in objects] for _, objects in rows]
-    sampled = _sampled_frames([obj for _, objects in rows for obj in objects], every, frames, context.scene)
+    given_view = None if view_direction is None else _view_along(view_direction)
+    armature_rows = [list(objects) for _, objects in rows]
+    figure_rows = [[stick_figure(obj, group_name=group_name) or add_stick_figures([obj], group_name=group_name)[0]
+                    for obj in objects] for objects in armature_rows]
+    sampled = _sampled_frames([obj for objects in armature_rows for obj in objects], every, frames, context.scene)
     filepath = Path(filepath)
-    with tempfile.TemporaryDirectory(prefix="motion_lds_sheet_") as folder:
-        with _SheetScene(group_name, [objs for _, objs in rows], figures) as sheet:
-            corners = sheet.corners(sampled)
-            view = _view(corners, view_direction)
-            framing = _framing(corners, view, cell)
-            picture = _tile(sheet.render_cells(sampled, view, framing, cell, folder))
-            if labels:
-                picture = sheet.add_labels(picture, [label for label, _ in rows], sampled, view, cell, folder)
-        _write_png(picture, filepath, group_name)
-    context.scene.frame_set(context.scene.frame_current)  # the sheet's frames posed the shared armatures
+    with tempfile.TemporaryDirectory(prefix="motion_lds_sheet_") as folder, _SheetScene(group_name) as sheet:
+        sheet.link_sources([obj for row in (*armature_rows, *figure_rows) for obj in row])
+        poses = sheet.sample(figure_rows, sampled)
+        view = given_view or _side_view(poses)
+        framing = _framing(poses, view, cell)
+        units_per_px = framing.height / cell[1]
+        label_width, strip = 0, 0
+        if labels:
+            label_width, strip = sheet.add_texts([str(label) for label, _ in rows], [str(f) for f in sampled],
+                                                 cell, units_per_px, view)
+        layout = _Layout(cell, len(rows), len(sampled), label_width, strip, units_per_px)
+        sheet.place(poses, framing, layout, view)
+        if labels:
+            sheet.place_texts(layout, view)
+        picture = sheet.render(layout, view, 2.0 * (framing.height + framing.depth) + 1.0,
+                               os.path.join(folder, "sheet.png"))
+    _write_png(picture, filepath, group_name)
     return filepath
 
 
@@ -333,7 +379,7 @@ def _check_sheet_args(rows, every, resolution) -> tuple[int, int]:
     for _, objects in rows:
         for obj in objects:
             _require_armature(obj)
-    if not isinstance(every, int) or every < 1:
+    if not isinstance(every, (int, np.integer)) or every < 1:
         raise ValueError(f"every must be a positive whole number of frames, got {every!r}")
     width, height = (int(v) for v in resolution)
     if width < 16 or height < 16:
@@ -355,32 +401,38 @@ def _sampled_frames(objects, every: int, frames, scene) -> list[int]:
     return list(range(first, last + 1, every))
 
 
-def _view(corners, view_direction) -> _View:
-    """Camera axes: a horizontal view, from the given direction or from the side of the travel."""
-    if view_direction is not None:
-        forward = np.asarray(view_direction, dtype=np.float64)
-        forward = forward - (forward @ _UP) * _UP
-        if np.linalg.norm(forward) < 1e-6:
-            raise ValueError(f"view_direction {tuple(view_direction)} is vertical; give a horizontal direction")
-        forward /= np.linalg.norm(forward)
-        return _View(np.cross(forward, _UP), _UP, forward)
-    travel = np.mean([row[-1].mean(axis=0) - row[0].mean(axis=0) for row in corners], axis=0)
+def _view_along(view_direction) -> _View:
+    """A horizontal view along ``view_direction`` (its vertical part dropped)."""
+    forward = np.asarray(view_direction, dtype=np.float64)
+    forward = forward - (forward @ _UP) * _UP
+    if np.linalg.norm(forward) < 1e-6:
+        raise ValueError(f"view_direction {tuple(view_direction)} is vertical; give a horizontal direction")
+    forward /= np.linalg.norm(forward)
+    return _View(np.cross(forward, _UP), _UP, forward)
+
+
+def _side_view(poses) -> _View:
+    """A horizontal view from the side of the figures' travel, the travel going right.
+
+    Figures that move less than a fifth of their height are seen looking along -X.
+    """
+    travel = np.mean([row[-1].corners.mean(axis=0) - row[0].corners.mean(axis=0) for row in poses], axis=0)
     travel = travel - (travel @ _UP) * _UP
-    size = max(float(np.ptp(cell[:, 2])) for row in corners for cell in row)
-    right = travel / np.linalg.norm(travel) if np.linalg.norm(travel) > 0.2 * size else np.array((0.0, 1.0, 0.0))
+    size = max(float(np.ptp(pose.corners[:, 2])) for row in poses for pose in row)
+    moved = np.linalg.norm(travel) > 0.2 * size
+    right = travel / np.linalg.norm(travel) if moved else np.array((0.0, 1.0, 0.0))
     return _View(right, _UP, np.cross(_UP, right))
 
 
-def _framing(corners, view: _View, cell: tuple[int, int]) -> _Framing:
+def _framing(poses, view: _View, cell: tuple[int, int]) -> _Framing:
     """Cell centres (horizontal per cell, vertical per row) and one scale that fits every cell."""
-    n_rows, n_columns = len(corners), len(corners[0])
-    centres = np.empty((n_rows, n_columns, 3))
+    centres = np.empty((len(poses), len(poses[0]), 3))
     widths, heights, depths = [], [], []
-    for r, row in enumerate(corners):
-        vertical = np.concatenate(row) @ view.up
+    for r, row in enumerate(poses):
+        vertical = np.concatenate([pose.corners for pose in row]) @ view.up
         heights.append(np.ptp(vertical))
-        for c, points in enumerate(row):
-            across, along = points @ view.right, points @ view.forward
+        for c, pose in enumerate(row):
+            across, along = pose.corners @ view.right, pose.corners @ view.forward
             widths.append(np.ptp(across))
             depths.append(np.ptp(along))
             centres[r, c] = (0.5 * (across.min() + across.max()) * view.right
@@ -388,141 +440,140 @@ def _framing(corners, view: _View, cell: tuple[int, int]) -> _Framing:
                              + 0.5 * (along.min() + along.max()) * view.forward)
     width, height = cell
     seen = _MARGIN * max(max(heights), max(widths) * height / width, 1e-6)
-    return _Framing(centres, seen, distance=2.0 * (seen + max(depths)) + 1.0)
-
-
-def _tile(cells) -> np.ndarray:
-    """(n_rows, n_columns) nested list of (h, w, 3) top-down images -> one (H, W, 3) image."""
-    return np.concatenate([np.concatenate(row, axis=1) for row in cells], axis=0)
+    return _Framing(centres, seen, max(depths))
 
 
 class _SheetScene:
-    """A temporary Workbench scene with one collection per row, a camera and a text object."""
+    """A temporary Workbench scene: the sources (hidden from the render), the frozen poses,
+    the texts and a camera; everything in it is removed on exit."""
 
-    def __init__(self, group_name: str, armature_rows, figure_rows):
+    def __init__(self, group_name: str):
         self.group_name = group_name
-        self.armature_rows, self.figure_rows = armature_rows, figure_rows
+        self.objects, self.data = [], []  # removed on exit, objects first
+        self.labels, self.numbers = [], []  # text objects, in row and column order
 
     def __enter__(self):
-        tag = self.group_name
-        self.scene = bpy.data.scenes.new(f"Motion LDS sheet: {tag}")
-        self.scene[OWNER_KEY] = tag
+        self.scene = self._tag(bpy.data.scenes.new(f"Motion LDS sheet: {self.group_name}"))
         _workbench_settings(self.scene)
-        self.collections = []
-        for index, (armatures, figures) in enumerate(zip(self.armature_rows, self.figure_rows)):
-            collection = self._collection(f"Motion LDS sheet row {index}")
-            for obj in {*armatures, *figures}:
-                collection.objects.link(obj)
-        camera_data = bpy.data.cameras.new("Motion LDS sheet camera")
-        camera_data[OWNER_KEY] = tag
-        camera_data.type, camera_data.sensor_fit = 'ORTHO', 'VERTICAL'
-        self.camera = self._object("Motion LDS sheet camera", camera_data, self.scene.collection)
-        self.scene.camera = self.camera
-        text_data = bpy.data.curves.new("Motion LDS sheet label", 'FONT')
-        text_data[OWNER_KEY] = tag
-        text_data.align_x, text_data.align_y = 'CENTER', 'CENTER'
-        self.text_collection = self._collection("Motion LDS sheet labels")
-        self.text = self._object("Motion LDS sheet label", text_data, self.text_collection)
-        self.text.color = LABEL_COLOR
+        self.sources = self._tag(bpy.data.collections.new(f"Motion LDS sheet sources: {self.group_name}"))
+        self.sources.hide_render = True  # evaluated for the poses, never drawn themselves
+        self.scene.collection.children.link(self.sources)
+        camera = self._tag(bpy.data.cameras.new("Motion LDS sheet camera"))
+        camera.type, camera.sensor_fit = 'ORTHO', 'AUTO'
+        self.data.append(camera)
+        self.scene.camera = self._object("Motion LDS sheet camera", camera)
         return self
 
     def __exit__(self, *exc_info):
-        for datablock in (self.text, self.camera):
-            data = datablock.data
-            bpy.data.objects.remove(datablock)
-            (bpy.data.curves if isinstance(data, bpy.types.Curve) else bpy.data.cameras).remove(data)
-        for collection in (*self.collections, self.text_collection):
-            bpy.data.collections.remove(collection)
+        for obj in self.objects:
+            bpy.data.objects.remove(obj)
+        for datablock in self.data:
+            _datablocks_of(datablock).remove(datablock)
+        bpy.data.collections.remove(self.sources)
         bpy.data.scenes.remove(self.scene)
         return False
 
-    def _collection(self, name):
-        collection = bpy.data.collections.new(name)
-        collection[OWNER_KEY] = self.group_name
-        self.scene.collection.children.link(collection)
-        if name.startswith("Motion LDS sheet row"):
-            self.collections.append(collection)
-        return collection
+    def _tag(self, datablock):
+        datablock[OWNER_KEY] = self.group_name
+        datablock[SHEET_KEY] = True
+        return datablock
 
-    def _object(self, name, data, collection):
-        obj = bpy.data.objects.new(name, data)
-        obj[OWNER_KEY] = self.group_name
-        collection.objects.link(obj)
+    def _object(self, name, data):
+        obj = self._tag(bpy.data.objects.new(name, data))
+        self.scene.collection.objects.link(obj)
+        self.objects.append(obj)
         return obj
 
-    def _show(self, row: int | None) -> None:
-        """Only row ``row`` (or only the labels, for None) renders."""
-        for index, collection in enumerate(self.collections):
-            collection.hide_render = index != row
-        self.text_collection.hide_render = row is not None
+    def link_sources(self, objects) -> None:
+        for obj in dict.fromkeys(objects):  # a figure drawn in two rows is linked once
+            self.sources.objects.link(obj)
 
-    def corners(self, frames) -> list[list[np.ndarray]]:
-        """World bounding-box corners of each row's evaluated figures: [row][column] (8 * n_figures, 3)."""
+    def sample(self, figure_rows, frames) -> list[list[_Pose]]:
+        """Each row's figures evaluated at each frame: [row][column]."""
         per_frame = []
-        depsgraph = self.scene.view_layers[0].depsgraph
         for frame in frames:
             self.scene.frame_set(frame)
-            per_frame.append([np.concatenate([_world_corners(f.evaluated_get(depsgraph)) for f in figures])
-                              for figures in self.figure_rows])
-        return [[per_frame[c][r] for c in range(len(frames))] for r in range(len(self.figure_rows))]
+            depsgraph = self.scene.view_layers[0].depsgraph
+            per_frame.append([self._pose(figures, depsgraph) for figures in figure_rows])
+        return [[poses[r] for poses in per_frame] for r in range(len(figure_rows))]
 
-    def render_cells(self, frames, view: _View, framing: _Framing, cell, folder) -> list[list[np.ndarray]]:
-        """Render every (row, frame) cell; returns [row][column] (h, w, 3) top-down images."""
-        self._aim(view, framing.height)
-        cells = []
-        for r in range(len(self.figure_rows)):
-            self._show(r)
-            row = []
-            for c, frame in enumerate(frames):
-                self.scene.frame_set(frame)
-                self._place_camera(framing.centres[r, c], view, framing.distance)
-                row.append(self._render(cell, os.path.join(folder, f"cell_{r}_{c}.png")))
-            cells.append(row)
-        return cells
+    def _pose(self, figures, depsgraph) -> _Pose:
+        corners, snapshots = [], []
+        for figure in figures:
+            evaluated = figure.evaluated_get(depsgraph)
+            mesh = self._tag(bpy.data.meshes.new_from_object(evaluated, preserve_all_data_layers=False,
+                                                             depsgraph=depsgraph))
+            self.data.append(mesh)
+            corners.append(_world_corners(evaluated))
+            snapshots.append((mesh, np.array(evaluated.matrix_world), tuple(figure.color)))
+        return _Pose(np.concatenate(corners), tuple(snapshots))
 
-    def add_labels(self, picture, labels, frames, view: _View, cell, folder) -> np.ndarray:
-        """The picture with a label column on the left and a frame-number strip on top."""
+    def place(self, poses, framing: _Framing, layout: _Layout, view: _View) -> None:
+        """A frozen copy of every pose, moved so its framing centre is drawn in its cell's centre."""
+        for r, row in enumerate(poses):
+            for c, pose in enumerate(row):
+                shift = layout.world(*layout.cell_centre(r, c), view) - framing.centres[r, c]
+                for mesh, matrix, color in pose.snapshots:
+                    obj = self._object(mesh.name, mesh)
+                    obj.matrix_world = _matrix(matrix[:3, :3], matrix[:3, 3] + shift)
+                    obj.color = color
+
+    def add_texts(self, labels, numbers, cell, units_per_px: float, view: _View) -> tuple[int, int]:
+        """Text objects for the row labels and frame numbers, sized to fit their cells.
+
+        Returns (label column width, frame-number strip height) [px]; :meth:`place_texts`
+        puts them in place once the layout is known.
+        """
         width, height = cell
-        label_width = int(round(0.75 * width))
-        self._show(None)
-        numbers = [str(frame) for frame in frames]
-        sizes = {text: self._text_size(text, view) for text in {*labels, *numbers}}
-        px_per_unit = min(0.9 * label_width / max(sizes[t][0] for t in labels),
-                          0.09 * height / max(size[1] for size in sizes.values()))
-        strip = max(12, int(round(1.8 * px_per_unit * max(size[1] for size in sizes.values()))))
-        self._aim(view, height / px_per_unit)
-        column = [self._render_text(text, view, (label_width, height), folder) for text in labels]
-        self._aim(view, strip / px_per_unit)
-        header = [self._render_text(text, view, (width, strip), folder) for text in numbers]
-        top = np.concatenate([np.ones((strip, label_width, 3)), *header], axis=1)
-        return np.concatenate([top, np.concatenate([np.concatenate(column, axis=0), picture], axis=1)], axis=0)
+        self.labels = [self._text(text, view) for text in labels]
+        self.numbers = [self._text(text, view) for text in numbers]
+        widest_label, widest_number, tallest = self._text_extents(view)
+        px_per_unit = min(0.9 * width / widest_label, 0.9 * width / widest_number, 0.1 * height / tallest)
+        for obj in (*self.labels, *self.numbers):
+            obj.data.size = px_per_unit * units_per_px
+        return width, max(12, int(round(2.0 * px_per_unit * tallest)))
 
-    def _text_size(self, text, view: _View) -> tuple[float, float]:
-        """(width, height) of ``text`` at size 1 [world units], facing the camera."""
-        self.text.data.body = text
-        self.text.matrix_world = _matrix(view.basis(), np.zeros(3))
+    def _text(self, text: str, view: _View):
+        curve = self._tag(bpy.data.curves.new("Motion LDS sheet text", 'FONT'))
+        self.data.append(curve)
+        curve.body, curve.align_x, curve.align_y = text, 'CENTER', 'CENTER'
+        obj = self._object("Motion LDS sheet text", curve)
+        obj.matrix_world = _matrix(view.basis(), np.zeros(3))
+        obj.color = LABEL_COLOR
+        return obj
+
+    def _text_extents(self, view: _View) -> tuple[float, float, float]:
+        """(widest label, widest frame number, tallest text) at size 1 [world units]."""
         self.scene.view_layers[0].update()
-        corners = _world_corners(self.text.evaluated_get(self.scene.view_layers[0].depsgraph))
-        return float(np.ptp(corners @ view.right)), float(np.ptp(corners @ view.up))
+        depsgraph = self.scene.view_layers[0].depsgraph
+        axes = np.stack([view.right, view.up], axis=1)
+        extents = [np.ptp(_world_corners(obj.evaluated_get(depsgraph)) @ axes, axis=0)
+                   for obj in (*self.labels, *self.numbers)]
+        widths, heights = np.array(extents).T
+        tiny = 1e-6  # an empty label has no extent
+        return (max(widths[:len(self.labels)].max(), tiny), max(widths[len(self.labels):].max(), tiny),
+                max(heights.max(), tiny))
 
-    def _render_text(self, text, view: _View, size, folder) -> np.ndarray:
-        self.text.data.body = text
+    def place_texts(self, layout: _Layout, view: _View) -> None:
+        """Labels centred in the left column, frame numbers centred in the top strip."""
+        targets = [layout.world(0.5 * layout.label_width, layout.cell_centre(r, 0)[1], view)
+                   for r in range(len(self.labels))]
+        targets += [layout.world(layout.cell_centre(0, c)[0], 0.5 * layout.strip, view)
+                    for c in range(len(self.numbers))]
         self.scene.view_layers[0].update()
-        corners = _world_corners(self.text.evaluated_get(self.scene.view_layers[0].depsgraph))
-        self._place_camera(0.5 * (corners.min(axis=0) + corners.max(axis=0)), view, 10.0)
-        return self._render(size, os.path.join(folder, f"text_{abs(hash((text, size)))}.png"))
+        depsgraph = self.scene.view_layers[0].depsgraph
+        for obj, target in zip((*self.labels, *self.numbers), targets):
+            corners = _world_corners(obj.evaluated_get(depsgraph))
+            obj.matrix_world = _matrix(view.basis(), target - 0.5 * (corners.min(axis=0) + corners.max(axis=0)))
 
-    def _aim(self, view: _View, seen_height: float) -> None:
-        self.camera.data.ortho_scale = seen_height
-        self.camera.data.clip_start, self.camera.data.clip_end = 1e-3, 1e9
-
-    def _place_camera(self, centre, view: _View, distance: float) -> None:
-        self.camera.matrix_world = _matrix(view.basis(), np.asarray(centre) - distance * view.forward)
-        self.camera.data.clip_end = 4.0 * distance
-
-    def _render(self, size, path: str) -> np.ndarray:
-        """Render the scene at ``size`` (width, height) px; the image over white, (h, w, 3) top-down."""
-        self.scene.render.resolution_x, self.scene.render.resolution_y = size
+    def render(self, layout: _Layout, view: _View, distance: float, path: str) -> np.ndarray:
+        """One render of the whole sheet; the picture over white, (height, width, 3) top-down."""
+        width, height = layout.size
+        camera = self.scene.camera
+        camera.data.ortho_scale = max(width, height) * layout.units_per_px
+        camera.data.clip_start, camera.data.clip_end = 1e-3 * distance, 2.0 * distance
+        camera.matrix_world = _matrix(view.basis(), -distance * view.forward)
+        self.scene.render.resolution_x, self.scene.render.resolution_y = width, height
         self.scene.render.filepath = path
         bpy.ops.render.render(write_still=True, scene=self.scene.name)
         return _read_png(path)
@@ -540,6 +591,14 @@ def _workbench_settings(scene) -> None:
     scene.view_settings.view_transform = 'Standard'  # object colours as given, white stays white
     shading = scene.display.shading
     shading.light, shading.color_type = 'STUDIO', 'OBJECT'
+    scene.display.render_aa = '5'  # smooth edges at about half the time of the default 8 samples
+
+
+def _datablocks_of(datablock):
+    """The ``bpy.data`` collection a temporary mesh, curve or camera lives in."""
+    if isinstance(datablock, bpy.types.Mesh):
+        return bpy.data.meshes
+    return bpy.data.curves if isinstance(datablock, bpy.types.Curve) else bpy.data.cameras
 
 
 def _world_corners(evaluated) -> np.ndarray:
@@ -549,15 +608,14 @@ def _world_corners(evaluated) -> np.ndarray:
     return local @ matrix[:3, :3].T + matrix[:3, 3]
 
 
-def _matrix(rotation: np.ndarray, translation: np.ndarray):
-    from mathutils import Matrix
+def _matrix(rotation: np.ndarray, translation: np.ndarray) -> Matrix:
     matrix = np.eye(4)
     matrix[:3, :3], matrix[:3, 3] = rotation, translation
     return Matrix(matrix.tolist())
 
 
 def _read_png(path: str) -> np.ndarray:
-    """A rendered RGBA PNG composited over white: (h, w, 3) float in [0, 1], top row first."""
+    """A rendered RGBA PNG composited over white: (height, width, 3) floats in [0, 1], top row first."""
     image = bpy.data.images.load(path, check_existing=False)
     try:
         width, height = image.size
@@ -571,12 +629,12 @@ def _read_png(path: str) -> np.ndarray:
 
 
 def _write_png(picture: np.ndarray, filepath: Path, group_name: str) -> None:
-    """Save an (H, W, 3) top-down image as an 8-bit PNG, atomically (temporary name, then rename)."""
+    """Save an (height, width, 3) top-down image as an 8-bit PNG, atomically (temporary name, then rename)."""
     filepath.parent.mkdir(parents=True, exist_ok=True)
     temporary = filepath.with_name(f".{filepath.stem}.{os.getpid()}.tmp.png")
     height, width = picture.shape[:2]
     image = bpy.data.images.new(f"Motion LDS sheet {group_name}", width, height, alpha=False)
-    image[OWNER_KEY] = group_name
+    image[OWNER_KEY], image[SHEET_KEY] = group_name, True
     try:
         rgba = np.concatenate([picture[::-1], np.ones((height, width, 1))], axis=2)
         image.pixels.foreach_set(rgba.astype(np.float32).ravel())

@@ -28,6 +28,7 @@ import zipfile
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
+INSIDE_BLENDER = "bpy" in sys.modules  # `blender --python` imports bpy before running this file
 EXTENSION_ID = "motion_lds"
 PAPER_INPUTS = "median,average,pose_distance,sine"
 BLOCK_CHOICES = "auto|none|COLLECTION,..."
@@ -86,7 +87,7 @@ def script_arguments() -> list[str]:
     """The script's own arguments: after '--' inside Blender, else everything after the script."""
     if "--" in sys.argv:
         return sys.argv[sys.argv.index("--") + 1:]
-    return [] if "bpy" in sys.modules and not sys.argv[0].endswith(".py") else sys.argv[1:]
+    return [] if INSIDE_BLENDER else sys.argv[1:]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -289,7 +290,8 @@ def write_outputs(ext, args, job, files, staging: Path, say) -> list[Path]:
             paths.append(staging / name)
     if args.sheet:
         say("rendering the comparison sheet")
-        paths.append(render_sheet(ext, args, job, staging / "sheet.png"))
+        with silenced():  # Blender prints a few lines per rendered frame
+            paths.append(render_sheet(ext, args, job, staging / "sheet.png"))
     with silenced():
         bpy.ops.wm.save_as_mainfile(filepath=str(staging / "result.blend"), copy=True, check_existing=False)
     paths.append(staging / "result.blend")
@@ -330,7 +332,7 @@ def check_output_folder(out: Path) -> tuple[Path, Path]:
     if out.exists() and not out.is_dir():
         raise BatchError(f"motion_lds_batch: output '{out}' exists and is not a folder")
     existing = out if out.exists() else next(p for p in out.parents if p.exists())
-    if not os.access(existing, os.W_OK | os.X_OK):
+    if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
         raise BatchError(f"motion_lds_batch: output folder '{out}' cannot be written")
     return out, existing
 
@@ -410,4 +412,11 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    status = main()
+    if INSIDE_BLENDER:
+        sys.exit(status)
+    # With the bpy module, Python's interpreter teardown can crash inside Blender (SIGSEGV) after
+    # rendering; everything is written and flushed by now, so leave with the real status.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)

@@ -64,6 +64,7 @@ class Call:
     layout: "CheckedLayout | None" = None  # sub-layout returned by row(), column(), box() ...
     rows: list = field(default_factory=list)  # template_list: one CheckedLayout per drawn item
     properties: dict = field(default_factory=dict)  # operator: values assigned to its properties
+    operator_type: object = None  # operator: its RNA type (``bpy.ops.<module>.<name>.get_rna_type()``)
 
     @property
     def text(self):
@@ -231,7 +232,7 @@ class CheckedLayout:
 
     def operator(self, *args, **kwargs):
         call, real = self._call("operator", args, kwargs, check=_check_operator)
-        return CheckedOperatorProperties(call.params["rna_type"], real, call.properties)
+        return CheckedOperatorProperties(call.operator_type, real, call.properties)
 
     def template_list(self, *args, **kwargs):
         call, result = self._call("template_list", args, kwargs, check=_check_template_list)
@@ -267,7 +268,7 @@ def _check_operator(call):
     assert re.fullmatch(r"[a-z0-9_]+\.[a-z0-9_]+", idname), f"UILayout.operator(): bad idname {idname!r}"
     module, name = idname.split(".")
     try:
-        call.params["rna_type"] = getattr(getattr(bpy.ops, module), name).get_rna_type()
+        call.operator_type = getattr(getattr(bpy.ops, module), name).get_rna_type()
     except KeyError:
         raise AssertionError(f"UILayout.operator(): no operator {idname!r}") from None
 
@@ -305,3 +306,342 @@ def summary(layout: CheckedLayout):
     return [(call.method, sorted((k, plain(v)) for k, v in call.params.items()), sorted(call.properties.items()),
              summary(call.layout) if call.layout is not None else None, [summary(row) for row in call.rows])
             for call in layout.calls] + [sorted(layout.attributes.items())]
+
+
+# ---------------------------------------------------------------------------------------------
+# Drawing a panel
+# ---------------------------------------------------------------------------------------------
+
+def _sidebar_override():
+    """Context override of the 3D viewport's sidebar (UI) region, where the panels live."""
+    window = bpy.context.window_manager.windows[0]
+    area = next(a for a in window.screen.areas if a.type == 'VIEW_3D')
+    region = next(r for r in area.regions if r.type == 'UI')
+    return bpy.context.temp_override(window=window, screen=window.screen, area=area, region=region)
+
+
+def _flush_c_streams():
+    ctypes.CDLL(None).fflush(None)  # Blender's own warnings go through C stdio
+
+
+def _draw_once(panel_class, method: str, backing: str) -> CheckedLayout:
+    with _sidebar_override():
+        if backing == "real":
+            popup = bpy.context.window_manager.popover_begin__internal(ui_units_x=20)
+            layout = CheckedLayout(popup.layout)  # never ended: see the module docstring
+        else:
+            layout = CheckedLayout()
+        getattr(panel_class, method)(SimpleNamespace(layout=layout, bl_idname=panel_class.bl_idname), bpy.context)
+    return layout
+
+
+@pytest.fixture
+def draw(empty_scene, capfd):
+    """draw(panel_idname, method="draw") -> CheckedLayout of what the panel drew into a real layout.
+
+    The panel is drawn into a checked real layout and into the recorder alone; both records
+    must agree, and Blender must print nothing but headless icon noise meanwhile.
+    """
+    def draw_panel(panel_idname: str, method: str = "draw") -> CheckedLayout:
+        panel_class = getattr(bpy.types, panel_idname)
+        poll = getattr(panel_class, "poll", None)
+        assert poll is None or poll(bpy.context) is True, f"{panel_idname}.poll() is not True"
+        _flush_c_streams()
+        capfd.readouterr()
+        records = {backing: _draw_once(panel_class, method, backing) for backing in BACKINGS}
+        _flush_c_streams()
+        out, err = capfd.readouterr()
+        printed = [line for line in (out + err).splitlines() if line.strip() and not HEADLESS_NOISE.search(line)]
+        assert not printed, f"{panel_idname}.{method} made Blender print:\n" + "\n".join(printed)
+        assert summary(records["real"]) == summary(records["recorder"])
+        return records["real"]
+
+    return draw_panel
+
+
+def draw_all(draw) -> dict:
+    """{panel idname: layout} of every panel's draw, plus "header" for the body-part panel's header."""
+    layouts = {name: draw(name) for name in PANELS}
+    layouts["header"] = draw("MOTION_LDS_PT_body_parts", "draw_header")
+    return layouts
+
+
+def labels(layout) -> list:
+    return [call.text for call in calls_of(layout, "label")]
+
+
+def operators(layout) -> list:
+    return [call.params["operator"] for call in calls_of(layout, "operator")]
+
+
+def only(calls):
+    assert len(calls) == 1, calls
+    return calls[0]
+
+
+# ---------------------------------------------------------------------------------------------
+# States
+# ---------------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def ext(extension):
+    class Ext:
+        synthetic = importlib.import_module(f"{extension.module}.core.synthetic")
+        action_io = importlib.import_module(f"{extension.module}.operators.action_io")
+        properties = importlib.import_module(f"{extension.module}.ui.properties")
+    return Ext
+
+
+@pytest.fixture
+def group(empty_scene, tmp_path, ext):
+    """N_CLIPS synthetic walks imported with Blender's BVH importer and added to the motion group."""
+    paths = ext.synthetic.write_sample_group(tmp_path, actions=("walk",), n_performers=N_CLIPS,
+                                             n_frames=(60, 80), seed=3)
+    objects = []
+    for path in paths:
+        assert bpy.ops.import_anim.bvh(filepath=str(path)) == {'FINISHED'}
+        objects.append(bpy.context.view_layer.objects.active)
+    for obj in bpy.context.view_layer.objects:
+        obj.select_set(obj in objects)
+    settings = empty_scene.motion_lds
+    settings.inputs = INPUTS
+    assert bpy.ops.motion_lds.group_add_selected() == {'FINISHED'}
+    return sorted(objects, key=lambda obj: obj.name)
+
+
+def member_rows(layouts):
+    return only(calls_of(layouts["MOTION_LDS_PT_group"], "template_list")).rows
+
+
+# ---------------------------------------------------------------------------------------------
+# Tests
+# ---------------------------------------------------------------------------------------------
+
+def test_a_real_layout_is_available_headless(empty_scene):
+    with _sidebar_override():
+        popup = bpy.context.window_manager.popover_begin__internal(ui_units_x=20)
+        assert isinstance(popup.layout, bpy.types.UILayout)
+        assert isinstance(popup.layout.row(), bpy.types.UILayout)
+
+
+def test_the_recorder_rejects_what_blender_would_only_warn_about(empty_scene):
+    settings = empty_scene.motion_lds
+    layout = CheckedLayout()
+    for bad in (lambda: layout.prop(settings, "no_such_property"),
+                lambda: layout.prop_enum(settings, "inputs", "no_such_input"),
+                lambda: layout.prop_enum(settings, "group_name", "x"),
+                lambda: layout.operator("motion_lds.no_such_operator"),
+                lambda: layout.label(text="x", icon='NO_SUCH_ICON'),
+                lambda: layout.label(text="x", no_such_keyword=1),
+                lambda: layout.row(align="yes"),
+                lambda: layout.template_list("NO_SUCH_UL_list", "", settings, "members", settings, "active_member"),
+                lambda: layout.template_list("MOTION_LDS_UL_members", "", settings, "group_name", settings,
+                                             "active_member"),
+                lambda: layout.template_list("MOTION_LDS_UL_members", "", settings, "members", settings,
+                                             "group_name"),
+                lambda: setattr(layout, "no_such_attribute", True),
+                lambda: setattr(layout, "active", 1),
+                lambda: setattr(layout, "alignment", 'SIDEWAYS'),
+                lambda: setattr(layout.operator("motion_lds.select_result"), "no_such_property", 1),
+                lambda: setattr(layout.operator("motion_lds.select_result"), "index", "1"),
+                lambda: setattr(layout.operator("motion_lds.select_result"), "index", -1)):
+        with pytest.raises(AssertionError):
+            bad()
+
+
+def test_panels_and_lists_are_registered_in_the_sidebar(extension):
+    for name in PANELS + UI_LISTS:
+        assert isinstance(getattr(bpy.types, name, None), type), f"{name} is not registered"
+    for name in PANELS:
+        panel = getattr(bpy.types, name)
+        assert issubclass(panel, bpy.types.Panel)
+        assert (panel.bl_space_type, panel.bl_region_type, panel.bl_category) == ('VIEW_3D', 'UI', "Motion LDS")
+    for name in CHILD_PANELS:
+        assert getattr(bpy.types, name).bl_parent_id == "MOTION_LDS_PT_group"
+    for name in UI_LISTS:
+        assert issubclass(getattr(bpy.types, name), bpy.types.UIList)
+
+
+def test_empty_group(draw):
+    layouts = draw_all(draw)
+    group = layouts["MOTION_LDS_PT_group"]
+    assert [c.params["property"] for c in calls_of(group, "prop")] == ["group_name"]
+    assert member_rows(layouts) == []
+    assert operators(group) == ["motion_lds.group_add_selected", "motion_lds.group_remove", "motion_lds.identify"]
+    identify = calls_of(group, "operator")[-1]
+    assert identify.params.get("icon") == 'PLAY' and identify.text is None  # the operator's own label
+
+    body = layouts["MOTION_LDS_PT_body_parts"]
+    assert body.attributes["active"] is True
+    assert operators(body) == ["motion_lds.assign_body_parts", "motion_lds.refresh_blocks"]
+    assert only(calls_of(body, "template_list")).rows == []
+    header = only(calls_of(layouts["header"], "prop"))
+    assert (header.params["property"], header.text) == ("use_blocks", "")
+
+    options = layouts["MOTION_LDS_PT_options"]
+    inputs = bpy.context.scene.motion_lds.bl_rna.properties["inputs"].enum_items
+    assert [c.params["value"] for c in calls_of(options, "prop_enum")] == inputs.keys()
+    assert [c.params["property"] for c in calls_of(options, "prop")] == [
+        "method", "order_auto", "order", "feedthrough", "stable", "normalize", "exclude_root", "auto_spacing",
+        "spacing"]
+    assert options.attributes == {"use_property_split": True, "use_property_decorate": False}
+    order_row = calls_of(options, "row")[0]
+    assert order_row.params["heading"] == "Order" and order_row.layout.calls[1].layout.attributes == {"active": False}
+
+    results = layouts["MOTION_LDS_PT_results"]
+    assert [(c.text, c.params.get("icon")) for c in calls_of(results, "label")] == [("No results yet", 'INFO')]
+    assert operators(results) == []
+
+
+def test_operator_polls_and_their_messages_on_an_empty_group(empty_scene):
+    assert bpy.ops.motion_lds.identify.poll() is False
+    with pytest.raises(RuntimeError, match="Add the armatures of the clips to the motion group first"):
+        bpy.ops.motion_lds.identify()
+    assert bpy.ops.motion_lds.group_remove.poll() is False
+    with pytest.raises(RuntimeError, match="The motion group has no active clip"):
+        bpy.ops.motion_lds.group_remove()
+    assert bpy.ops.motion_lds.assign_body_parts.poll() is False
+    assert bpy.ops.motion_lds.clear_results.poll() is False
+    assert bpy.ops.motion_lds.group_add_selected.poll() is False  # nothing selected
+    with pytest.raises(RuntimeError, match="Select one or more armatures"):
+        bpy.ops.motion_lds.group_add_selected()
+
+
+def test_group_with_clips(draw, group, ext):
+    assert bpy.ops.motion_lds.identify.poll() is True
+    assert bpy.ops.motion_lds.group_remove.poll() is True
+    assert bpy.ops.motion_lds.assign_body_parts.poll() is True
+    layouts = draw_all(draw)
+    rows = member_rows(layouts)
+    assert len(rows) == N_CLIPS
+    for obj, row in zip(group, rows):
+        action = obj.animation_data.action
+        start, end = (int(v) for v in action.frame_range)
+        n_channels = ext.action_io.read_motion(obj).n_channels
+        assert [(c.text, c.params.get("icon")) for c in calls_of(row, "label")] == [
+            (obj.name, 'ARMATURE_DATA'), (action.name, 'ACTION'), (f"{start}-{end}  {n_channels} ch", None)]
+    assert labels(layouts["MOTION_LDS_PT_results"]) == ["No results yet"]
+
+    bpy.context.scene.motion_lds.inputs = set()
+    assert bpy.ops.motion_lds.identify.poll() is False
+    with pytest.raises(RuntimeError, match="Choose at least one input kind"):
+        bpy.ops.motion_lds.identify()
+
+
+def test_clips_without_action_or_object(draw, group):
+    group[0].animation_data_clear()
+    group[1].animation_data.action = None
+    bpy.data.objects.remove(group[2])
+    settings = bpy.context.scene.motion_lds
+    assert settings.members[2].object is None
+    rows = member_rows(draw_all(draw))
+    for obj, row in zip(group[:2], rows):
+        assert [(c.text, c.params.get("icon")) for c in calls_of(row, "label")] == [
+            (obj.name, 'ARMATURE_DATA'), ("no action", 'ERROR')]
+    assert [(c.text, c.params.get("icon")) for c in calls_of(rows[2], "label")] == [("(missing object)", 'ERROR')]
+    assert bpy.ops.motion_lds.identify.poll() is True  # gather_group names the clip without action
+
+
+def test_body_parts_assigned(draw, group):
+    assert bpy.ops.motion_lds.assign_body_parts() == {'FINISHED'}
+    settings = bpy.context.scene.motion_lds
+    body = draw("MOTION_LDS_PT_body_parts")
+    rows = only(calls_of(body, "template_list")).rows
+    assert [block.name for block in settings.blocks] == [c.text for row in rows for c in calls_of(row, "label")]
+    assert BODY_PARTS <= {block.name for block in settings.blocks}
+    for block, row in zip(settings.blocks, rows):
+        checkbox = only(calls_of(row, "prop"))
+        assert checkbox.params["data"] == block and (checkbox.params["property"], checkbox.text) == ("use", "")
+        assert only(calls_of(row, "label")).params["icon"] == 'GROUP_BONE'
+    settings.use_blocks = False
+    assert draw("MOTION_LDS_PT_body_parts").attributes["active"] is False
+
+
+def _result_buttons(layout):
+    return [c for c in calls_of(layout, "operator") if c.params["operator"] == "motion_lds.select_result"]
+
+
+def test_results_table(draw, group):
+    assert bpy.ops.motion_lds.identify() == {'FINISHED'}
+    settings = bpy.context.scene.motion_lds
+    kinds = list(dict.fromkeys(row.kind for row in settings.results))
+    assert set(kinds) == INPUTS and len(settings.results) == N_CLIPS * len(INPUTS)
+    bpy.context.view_layer.objects.active = settings.results[1].object
+
+    results = draw("MOTION_LDS_PT_results")
+    grid = only(calls_of(results, "grid_flow"))
+    assert grid.params["columns"] == len(kinds) + 1
+    assert labels(grid.layout)[:len(kinds) + 1] == ["Clip", *(kind.replace("_", " ") for kind in kinds)]
+    buttons = _result_buttons(results)
+    assert len(buttons) == N_CLIPS * len(INPUTS)
+    for index, (button, row) in enumerate(zip(buttons, settings.results)):
+        assert button.properties == {"index": index}
+        assert button.text == f"{row.rotation_rmse_deg:.2f}" + ("" if row.stable else " !")
+        assert button.params["depress"] is (index == 1)
+    assert labels(results)[0] == f"Medoid: {settings.medoid}"
+    assert operators(results)[-1] == "motion_lds.clear_results"
+    assert bpy.ops.motion_lds.clear_results.poll() is True
+
+
+def test_results_whose_objects_or_rows_are_gone(draw, group):
+    assert bpy.ops.motion_lds.identify() == {'FINISHED'}
+    settings = bpy.context.scene.motion_lds
+    bpy.data.objects.remove(settings.results[1].object)
+    assert settings.results[1].object is None
+    bpy.context.view_layer.objects.active = None
+    with pytest.raises(RuntimeError, match="That result no longer exists"):
+        bpy.ops.motion_lds.select_result(index=1)
+    missing = (settings.results[2].clip, settings.results[2].kind)
+    settings.results.remove(2)
+
+    results = draw("MOTION_LDS_PT_results")
+    buttons = _result_buttons(results)
+    assert len(buttons) == N_CLIPS * len(INPUTS) - 1
+    assert [b.properties["index"] for b in buttons] == list(range(len(settings.results)))
+    assert not any(b.params["depress"] for b in buttons)
+    grid = only(calls_of(results, "grid_flow")).layout
+    cells = [c.text if c.method == "label" else c.params["operator"] for c in grid.calls]
+    assert cells.count("-") == 1
+    clips = list(dict.fromkeys(row.clip for row in settings.results))
+    kinds = list(dict.fromkeys(row.kind for row in settings.results))
+    position = (1 + len(kinds)) * (1 + clips.index(missing[0])) + 1 + kinds.index(missing[1])
+    assert cells[position] == "-"
+    draw_all(draw)  # and every other panel still draws
+
+
+def test_disable_and_enable_twice_keeps_the_scene_settings(extension, draw, group, capfd):
+    scene = bpy.context.scene
+    scene.motion_lds.group_name = "Kept"
+    scene.motion_lds.inputs = {"sine"}
+    try:
+        for _ in range(2):
+            capfd.readouterr()
+            assert bpy.ops.preferences.addon_disable(module=extension.module) == {'FINISHED'}
+            assert extension.module not in bpy.context.preferences.addons
+            assert not hasattr(bpy.types.Scene, "motion_lds")
+            assert not any(hasattr(bpy.types, name) for name in PANELS + UI_LISTS)
+            with pytest.raises(KeyError):
+                bpy.ops.motion_lds.identify.get_rna_type()
+            # The values stay in the scene as ID properties no class describes: user-visible ones on
+            # 4.x (scene["motion_lds"]), "system" ones on 5.0+, which scene[...] no longer reaches.
+            if bpy.app.version < (5, 0, 0):
+                assert scene["motion_lds"]["group_name"] == "Kept"
+            else:
+                assert "motion_lds" not in scene.keys()
+                assert scene.bl_system_properties_get()["motion_lds"]["group_name"] == "Kept"
+
+            assert bpy.ops.preferences.addon_enable(module=extension.module) == {'FINISHED'}
+            _flush_c_streams()
+            out, err = capfd.readouterr()
+            assert "Traceback" not in out + err and "Error" not in out + err, out + err
+            assert extension.module in bpy.context.preferences.addons
+            assert hasattr(bpy.types.Scene, "motion_lds")
+            assert all(isinstance(getattr(bpy.types, name, None), type) for name in PANELS + UI_LISTS)
+            settings = scene.motion_lds
+            assert (settings.group_name, settings.inputs) == ("Kept", {"sine"})
+            assert [member.object for member in settings.members] == group
+            assert bpy.ops.motion_lds.identify.poll() is True
+            assert len(member_rows(draw_all(draw))) == N_CLIPS
+    finally:
+        if extension.module not in bpy.context.preferences.addons:
+            bpy.ops.preferences.addon_enable(module=extension.module)

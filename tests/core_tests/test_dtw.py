@@ -74,6 +74,17 @@ def test_band_matches_reference_dp_with_dtaidistance_window(n, m, band):
         assert start <= j < end
 
 
+@pytest.mark.parametrize("n, m, band", [(150, 170, 7), (170, 150, 12), (130, 130, 30)])
+def test_band_spanning_several_chunks_matches_reference_dp(n, m, band):
+    x, y = random_pair(3 * n + m + band, n, m, 4)
+    assert n > dtw_module._chunk_rows(dtw_module._grid(n, m, band))  # several chunks of rows
+    expected_distance, expected_path = reference_dtw(x, y, band)
+    distance, path = dtw(x, y, band=band)
+    assert distance == pytest.approx(expected_distance, rel=1e-9)
+    assert dtw_distance(x, y, band=band) == pytest.approx(expected_distance, rel=1e-9)
+    np.testing.assert_array_equal(path, expected_path)
+
+
 def test_band_binds_and_is_widened_by_the_length_difference():
     x, y = random_pair(3, 20, 28, 2)
     free, _ = dtw(x, y)

@@ -1,0 +1,208 @@
+"""scripts/motion_lds_batch.py end to end: a real bpy process per run, real files in and out.
+
+The script runs as its own process (``python scripts/motion_lds_batch.py`` with this
+venv's bpy module). With BLENDER_USER_RESOURCES pointing at the test profile it finds
+the installed extension; with an empty profile it loads the checkout.
+"""
+
+import importlib
+import json
+import os
+import subprocess
+import sys
+import xml.etree.ElementTree as ElementTree
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+
+import bpy
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+SCRIPT = REPO_ROOT / "scripts" / "motion_lds_batch.py"
+SCHEMA = json.loads((REPO_ROOT / "docs" / "report.schema.json").read_text())
+INPUTS = ("median", "average", "pose_distance", "sine")
+SVG = "{http://www.w3.org/2000/svg}"
+
+
+def run_batch(arguments, profile, timeout=300):
+    environment = dict(os.environ, BLENDER_USER_RESOURCES=str(profile))
+    return subprocess.run([sys.executable, str(SCRIPT), *map(str, arguments)], capture_output=True, text=True,
+                          env=environment, timeout=timeout, cwd=REPO_ROOT)
+
+
+@pytest.fixture(scope="module")
+def core(extension):
+    class Core:
+        synthetic = importlib.import_module(f"{extension.module}.core.synthetic")
+        experiment = importlib.import_module(f"{extension.module}.core.experiment")
+        bvh = importlib.import_module(f"{extension.module}.core.bvh")
+    return Core
+
+
+@pytest.fixture(scope="module")
+def samples(core, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("samples")
+    return [Path(p) for p in core.synthetic.write_sample_group(folder, actions=("walk",), n_performers=3,
+                                                                n_frames=(60, 80), seed=5)]
+
+
+@pytest.fixture(scope="module")
+def batch_run(extension, samples, tmp_path_factory):
+    out = tmp_path_factory.mktemp("batch") / "results"
+    completed = run_batch(["--bvh", *samples, "--out", out, "--sheet", "--every", "20"], extension.profile)
+    assert completed.returncode == 0, completed.stderr
+    return out, completed
+
+
+def test_every_output_is_written(batch_run):
+    out, completed = batch_run
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["report.json", "report.csv", "rmse.svg", "inputs.svg", "result.blend", "sheet.png"])
+    assert "installed extension bl_ext.user_default.motion_lds" in completed.stdout
+    for kind in INPUTS:
+        assert f"walk_performer1: {kind}" in completed.stdout  # a progress line per clip and input
+    assert completed.stdout.rstrip().splitlines()[-1].startswith("done in")
+
+
+def test_report_validates_and_agrees_with_the_core(batch_run, samples, core, action_io, empty_scene):
+    out, _ = batch_run
+    report = json.loads((out / "report.json").read_text())
+    jsonschema.validate(report, SCHEMA)
+    assert report["blender"] == bpy.app.version_string
+    assert report["group"]["clips"] == [p.stem for p in samples]
+    # the same files through Blender's importer in this process, then the core directly
+    motions = []
+    for path in samples:
+        assert bpy.ops.import_anim.bvh(filepath=str(path), update_scene_fps=True) == {'FINISHED'}
+        obj = bpy.context.view_layer.objects.active
+        obj.name = path.stem
+        motions.append(action_io.read_motion(obj, name=path.stem))
+    expected = core.experiment.run(motions, inputs=INPUTS)
+    assert report["group"]["medoid"] == expected.medoid
+    for clip in report["clips"]:
+        assert clip["frames"] == expected.get(clip["name"], "median").reconstruction.n_frames
+        for kind in INPUTS:
+            item = expected.get(clip["name"], kind)
+            entry = clip["inputs"][kind]
+            assert entry["rotation_rmse_deg"] == pytest.approx(item.rotation_rmse_deg, rel=1e-6)
+            np.testing.assert_allclose(entry["per_frame_rotation_rmse_deg"], item.per_frame_rotation_rmse_deg,
+                                       rtol=1e-6, atol=1e-9)
+            assert entry["order"] == item.order and entry["stable"] == item.stable
+    rows = (out / "report.csv").read_text().splitlines()
+    assert rows[0].startswith("clip,input,") and len(rows) == 1 + len(samples) * len(INPUTS)
+
+
+def test_figures_are_svg_with_one_curve_per_clip_and_input(batch_run, samples):
+    out, _ = batch_run
+    rmse = ElementTree.parse(out / "rmse.svg").getroot()
+    curves = rmse.findall(f".//{SVG}polyline")
+    assert len(curves) == len(samples) * len(INPUTS)
+    assert sorted({c.get("data-series") for c in curves}) == sorted(INPUTS)
+    texts = " ".join(t.text or "" for t in rmse.iter(f"{SVG}text"))
+    assert "rotation RMSE [deg]" in texts and "frame" in texts
+    inputs = ElementTree.parse(out / "inputs.svg").getroot()
+    panels = inputs.findall(f".//{SVG}g[@class='panel']")
+    assert len(panels) == len(samples) * len(INPUTS)
+    median_panel = next(p for p in panels if p.get("data-title").endswith(": median"))
+    series = {c.get("data-series") for c in median_panel.iter(f"{SVG}polyline")}
+    assert series == {"root", "left shoulder", "left elbow", "left hip", "left knee"}
+
+
+def test_sheet_is_a_picture_of_the_poses(batch_run, empty_scene):
+    out, _ = batch_run
+    image = bpy.data.images.load(str(out / "sheet.png"))
+    width, height = image.size
+    pixels = np.empty(width * height * 4, dtype=np.float32)
+    image.pixels.foreach_get(pixels)
+    rgb = pixels.reshape(height, width, 4)[..., :3]
+    cell_width, cell_height = 160, 240  # operators.sheet's default cell; one label column on the left
+    columns = len(range(1, 81, 20))  # poses every 20 frames over the longest clip (at most 80 frames)
+    assert width in {(n + 1) * cell_width for n in range(columns - 1, columns + 1)}
+    assert cell_height * (1 + len(INPUTS)) <= height < cell_height * (2 + len(INPUTS))
+    assert rgb.std() > 0.05  # not blank
+    bpy.data.images.remove(image)
+
+
+def test_checkout_is_used_when_no_extension_is_installed(samples, tmp_path):
+    out = tmp_path / "out"
+    completed = run_batch(["--bvh", *samples[:2], "--out", out, "--inputs", "pose_distance", "--quiet",
+                           "--blocks", "none"], tmp_path / "empty-profile")
+    assert completed.returncode == 0, completed.stderr
+    assert "installed extension" not in completed.stdout
+    assert completed.stdout.strip().splitlines()[-1].startswith("mean")  # --quiet: only the table
+    assert json.loads((out / "report.json").read_text())["settings"]["blocks"] == "none"
+
+
+def _bvh_variants(good: Path, folder: Path):
+    text = good.read_text()
+    header, motion = text.split("MOTION\n")
+    lines = motion.splitlines()
+    frames = len(lines) - 2
+    variants = {
+        "missing.bvh": None,
+        "empty.bvh": "",
+        "binary.bvh": b"\x00\x01\x02BVH\xff\xfe" * 20,
+        "truncated.bvh": header + "MOTION\n" + "\n".join(lines[:2 + frames // 2]) + "\n",
+        "count.bvh": header + "MOTION\n" + f"Frames: {frames + 3}\n" + "\n".join(lines[1:]) + "\n",
+        "nan.bvh": header + "MOTION\n" + "\n".join(lines[:4] + [lines[4].replace(lines[4].split()[5], "nan", 1)]
+                                                  + lines[5:]) + "\n",
+    }
+    paths = {}
+    for name, content in variants.items():
+        path = folder / name
+        if isinstance(content, bytes):
+            path.write_bytes(content)
+        elif content is not None:
+            path.write_text(content)
+        paths[name] = path
+    return paths
+
+
+@pytest.mark.parametrize("case, expected", [
+    ("missing.bvh", "no such file"),
+    ("empty.bvh", "empty"),
+    ("binary.bvh", "binary"),
+    ("truncated.bvh", "frame"),
+    ("count.bvh", "frame"),
+    ("nan.bvh", "nan"),
+])
+def test_bad_files_exit_2_with_one_line_and_leave_the_folder_alone(case, expected, samples, extension, tmp_path):
+    bad = _bvh_variants(samples[0], tmp_path)[case]
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("the user's file")
+    completed = run_batch(["--bvh", samples[1], bad, "--out", out], extension.profile)
+    assert completed.returncode == 2
+    message = completed.stderr.strip()
+    assert len(message.splitlines()) == 1 and "Traceback" not in message, message
+    assert case in message and expected in message.lower(), message
+    assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
+    assert not list(tmp_path.glob(".motion_lds-*"))  # no staging folder left behind
+
+
+def test_too_short_clip_and_mixed_skeletons_exit_2(samples, extension, tmp_path, core):
+    short = tmp_path / "short.bvh"
+    motion = core.bvh.read_bvh(samples[0])
+    core.bvh.write_bvh(motion.with_values(motion.values[:3]), short)
+    completed = run_batch(["--bvh", samples[1], short, "--out", tmp_path / "a"], extension.profile)
+    assert completed.returncode == 2 and "at least" in completed.stderr and "frames" in completed.stderr
+    other = tmp_path / "other.bvh"
+    other.write_text(samples[0].read_text().replace("lForeArm", "lElbow"))
+    completed = run_batch(["--bvh", samples[1], other, "--out", tmp_path / "b"], extension.profile)
+    assert completed.returncode == 2 and "other.bvh" in completed.stderr and "skeleton" in completed.stderr
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_unwritable_output_and_bad_arguments_exit_2(samples, extension, tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    for out in (blocker, blocker / "sub"):
+        completed = run_batch(["--bvh", *samples[:2], "--out", out], extension.profile)
+        assert completed.returncode == 2 and "a-file" in completed.stderr, completed.stderr
+    completed = run_batch(["--bvh", *samples[:2], "--out", tmp_path / "c", "--inputs", "median,bogus"],
+                          extension.profile)
+    assert completed.returncode == 2 and "bogus" in completed.stderr
+    completed = run_batch(["--help"], extension.profile)
+    assert completed.returncode == 0 and "--exclude-root" in completed.stdout
