@@ -33,7 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kinematics import euler_to_matrix, matrix_to_euler
+from ._files import read_text_file
+from .kinematics import continuous_euler, euler_to_matrix, matrix_to_euler
 from .motion import EULER_ORDERS, LOCATION, ROTATION, Channel, Motion, Skeleton
 
 ROOT = "root"
@@ -243,18 +244,7 @@ def _read_text(text_or_path, kind: str, source: str | None) -> tuple[str, str]:
         return text_or_path, source or "<text>"
     path = os.fspath(text_or_path)
     source = source or path
-    try:
-        with open(path, "rb") as stream:
-            data = stream.read()
-    except OSError as exc:
-        raise ValueError(f"{kind} file '{source}': cannot be read ({exc.strerror or exc})") from exc
-    nul = data.find(b"\0")
-    if nul >= 0:
-        raise ValueError(f"{kind} file '{source}': is binary (NUL byte at offset {nul}), not an {kind} text file")
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        text = data.decode("latin-1")  # HDM05 headers carry Latin-1 comments ("f\xfcr Bonn")
+    text = read_text_file(path, kind, source, fallback_encoding="latin-1")  # HDM05 headers: Latin-1 ("f\xfcr Bonn")
     return text, source
 
 
@@ -1012,29 +1002,3 @@ def to_motion(skeleton: AsfSkeleton, motion: AmcMotion, *, scale: float = 1.0, r
                 "scale": scale}
     return Motion(name=name, values=values, channels=tuple(channels), fps=fps, skeleton=rest.skeleton,
                   frame_start=frame_start, metadata=metadata)
-
-
-def continuous_euler(angles: np.ndarray, order: str) -> np.ndarray:
-    """(n_frames, 3) Euler angles [rad] in ``order`` made continuous over time.
-
-    Per frame the nearer (wrapped) of the two equivalent solutions ``(a, b, c)`` and
-    ``(a + pi, pi - b, c + pi)`` (first, middle, last axis of ``order``) to the previous
-    frame's choice, then every component unwrapped.
-    """
-    angles = np.array(angles, dtype=np.float64)
-    first, middle, last = ("XYZ".index(axis) for axis in order)
-    other = angles.copy()
-    other[:, first] += np.pi
-    other[:, middle] = np.pi - other[:, middle]
-    other[:, last] += np.pi
-    choice = angles.copy()
-    for frame in range(1, angles.shape[0]):
-        stay = _wrapped_norm(angles[frame] - choice[frame - 1])
-        switch = _wrapped_norm(other[frame] - choice[frame - 1])
-        if switch < stay:
-            choice[frame] = other[frame]
-    return np.unwrap(choice, axis=0)
-
-
-def _wrapped_norm(difference: np.ndarray) -> float:
-    return float(np.linalg.norm(np.mod(difference + np.pi, 2.0 * np.pi) - np.pi))

@@ -241,30 +241,33 @@ def block_channels(motion: Motion, blocks: Mapping[str, Sequence[str]]) -> dict[
     motion : Motion
         The clip whose channel order the indices refer to.
     blocks : mapping
-        Block name (one of :data:`BLOCK_NAMES`) -> bone names, as from :func:`assign_blocks`.
+        Block name -> bone names, as from :func:`assign_blocks` or the user's own partition
+        (e.g. Blender bone collections of any name).
 
     Returns
     -------
     dict
         Block name -> (n_block_channels,) intp array of column indices, increasing; only
-        non-empty blocks, in :data:`BLOCK_NAMES` order. Root location channels are the root
-        bone's and so go wherever the root is (Torso).
+        non-empty blocks, those of :data:`BLOCK_NAMES` first in that order, then the others
+        in the given order. Root location channels are the root bone's and so go wherever
+        the root is (Torso).
 
     Raises
     ------
     ValueError
-        Unknown block name, a bone in two blocks, or a channel whose bone is in no block
+        An empty block name, a bone in two blocks, or a channel whose bone is in no block
         (naming the clip and the channel).
     """
     owner: dict[str, str] = {}
     for block, bones in blocks.items():
-        if block not in BLOCK_NAMES:
-            raise ValueError(f"unknown block {block!r}; choose from {BLOCK_NAMES}")
+        if not isinstance(block, str) or not block:
+            raise ValueError(f"block names must be non-empty strings, got {block!r}")
         for bone in bones:
             if bone in owner and owner[bone] != block:
                 raise ValueError(f"bone '{bone}' is in blocks '{owner[bone]}' and '{block}'")
             owner[bone] = block
-    columns: dict[str, list[int]] = {block: [] for block in BLOCK_NAMES}
+    order = [b for b in BLOCK_NAMES if b in blocks] + [b for b in blocks if b not in BLOCK_NAMES]
+    columns: dict[str, list[int]] = {block: [] for block in order}
     for column, channel in enumerate(motion.channels):
         if channel.bone not in owner:
             raise ValueError(f"clip '{motion.name}': channel {channel} belongs to no block")

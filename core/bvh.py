@@ -33,6 +33,7 @@ from decimal import Decimal, InvalidOperation
 
 import numpy as np
 
+from ._files import read_text_file
 from .motion import LOCATION, ROTATION, Channel, Motion, Skeleton
 
 _AXIS_LETTERS = "XYZ"
@@ -140,18 +141,7 @@ def read_bvh(path, *, name: str | None = None, skip_frames: int = 0) -> Motion:
         malformed hierarchy, unknown channel, wrong row length, NaN, frame count mismatch.
     """
     source = os.fspath(path)
-    try:
-        with open(source, "rb") as stream:
-            data = stream.read()
-    except OSError as exc:
-        raise ValueError(f"BVH file '{source}': cannot be read ({exc.strerror or exc})") from exc
-    nul = data.find(b"\0")
-    if nul >= 0:
-        raise ValueError(f"BVH file '{source}': is binary (NUL byte at offset {nul}), not a BVH text file")
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise ValueError(f"BVH file '{source}': is not UTF-8 text (undecodable byte at offset {exc.start})") from None
+    text = read_text_file(source, "BVH")
     if name is None:
         name = os.path.splitext(os.path.basename(source))[0]
     return parse_bvh(text, name, source=source, skip_frames=skip_frames)

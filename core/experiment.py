@@ -50,6 +50,12 @@ class Settings:
         The output always keeps every channel, so errors stay comparable.
     band : int or None
         Sakoe-Chiba radius [frames] of every DTW; None for unconstrained.
+    leave_one_out : bool
+        Extract median/average/DBA inputs from the *other* clips of the group only (at
+        least 3 clips). The paper includes the clip itself, so the medoid's median input
+        is the clip and reconstructs it trivially; leaving it out measures generalisation.
+    max_order : int or None
+        Upper bound of the automatic order per block; None for the identification default.
     """
 
     inputs: tuple[str, ...] = PAPER_INPUTS
@@ -62,6 +68,8 @@ class Settings:
     exclude_root: bool = False
     horizon: object = "auto"
     band: int | None = None
+    leave_one_out: bool = False
+    max_order: int | None = None
 
     def __post_init__(self) -> None:
         inputs = (self.inputs,) if isinstance(self.inputs, str) else tuple(self.inputs)
@@ -82,6 +90,8 @@ class Settings:
             value = getattr(self, name)
             if value != "auto" and not (isinstance(value, (int, np.integer)) and value >= 1):
                 raise ValueError(f"settings: {name} must be 'auto' or a positive integer, got {value!r}")
+        if self.max_order is not None and not (isinstance(self.max_order, (int, np.integer)) and self.max_order >= 1):
+            raise ValueError(f"settings: max_order must be None or a positive integer, got {self.max_order!r}")
         if not (self.blocks in ("auto", "none") or isinstance(self.blocks, Mapping)):
             raise ValueError(f"settings: blocks must be 'auto', 'none' or a mapping, got {self.blocks!r}")
 
@@ -90,7 +100,8 @@ class Settings:
         blocks = self.blocks if isinstance(self.blocks, str) else {k: list(v) for k, v in self.blocks.items()}
         return {"inputs": list(self.inputs), "blocks": blocks, "order": self.order, "method": self.method,
                 "feedthrough": self.feedthrough, "stable": self.stable, "normalize": self.normalize,
-                "exclude_root": self.exclude_root, "horizon": self.horizon, "band": self.band}
+                "exclude_root": self.exclude_root, "horizon": self.horizon, "band": self.band,
+                "leave_one_out": self.leave_one_out, "max_order": self.max_order}
 
 
 @dataclass(frozen=True, eq=False)
@@ -185,7 +196,8 @@ class Experiment:
     def __init__(self, group: Sequence[Motion], settings: Settings | None = None) -> None:
         self.settings = settings or Settings()
         needs_group = any(kind in GROUP_INPUTS for kind in self.settings.inputs)
-        self.group = tuple(clip.unwrapped() for clip in check_group(group, minimum=2 if needs_group else 1))
+        minimum = (3 if self.settings.leave_one_out else 2) if needs_group else 1
+        self.group = tuple(clip.unwrapped() for clip in check_group(group, minimum=minimum))
         self.block_columns = self._block_columns()
         self._alignment = None
         self.result = ExperimentResult(self.settings, tuple(c.name for c in self.group), None,
@@ -266,7 +278,11 @@ class Experiment:
             input_indices.append(block_inputs)
         full_input = np.concatenate(inputs, axis=1) if inputs else np.zeros((clip.n_frames, 0))
         combined = combine_blocks(systems, output_indices, input_indices, clip.n_channels, n_inputs)
-        return self._score(clip, kind, estimate, full_input, tuple(input_names), block_orders, combined, started)
+        # per block: the eigenvalues of a block-diagonal A are the blocks', but recomputing them on
+        # the whole matrix can move ill-conditioned ones by more than the stability margin
+        stable = all(system.is_stable for system in systems)
+        return self._score(clip, kind, estimate, full_input, tuple(input_names), block_orders, combined, stable,
+                           started)
 
     def _input_channel_names(self, clip: Motion, columns: np.ndarray, n_inputs: int) -> list[str]:
         """Names of a block's multi-channel input columns: its channels, less the root when excluded."""
@@ -279,7 +295,8 @@ class Experiment:
     def _block_input(self, target: int, kind: str, columns: np.ndarray) -> np.ndarray:
         options = dict(normalize=self.settings.normalize, exclude_root=self.settings.exclude_root)
         if kind in GROUP_INPUTS:
-            return self._get_alignment().input_for(kind, target, channels=columns, **options)
+            return self._get_alignment().input_for(kind, target, channels=columns,
+                                                   exclude_target=self.settings.leave_one_out, **options)
         return signals.make_input(kind, self.group, target, **options)
 
     def _identify_block(self, clip: Motion, block: str, y: np.ndarray, u: np.ndarray) -> LDS:
@@ -287,11 +304,11 @@ class Experiment:
         try:
             return sysid.identify(y, u if u.shape[1] else None, order=s.order, method=s.method,
                                   feedthrough=s.feedthrough, stable=s.stable, estimate_x0=True,
-                                  horizon=s.horizon)
+                                  horizon=s.horizon, max_order=s.max_order)
         except ValueError as error:
             raise ValueError(f"clip '{clip.name}', block '{block}': {error}") from None
 
-    def _score(self, clip, kind, estimate, full_input, input_names, block_orders, combined,
+    def _score(self, clip, kind, estimate, full_input, input_names, block_orders, combined, stable,
                started) -> InputResult:
         reconstruction = clip.with_values(_from_identification_units(clip, estimate))
         per_frame_rmse = metrics.rotation_rmse_per_frame(clip, reconstruction)
@@ -300,7 +317,7 @@ class Experiment:
             clip=clip.name, kind=kind, reconstruction=reconstruction, input=full_input, input_names=input_names,
             per_frame_rotation_rmse_deg=per_frame_rmse, rotation_rmse_deg=float(per_frame_rmse.mean()),
             per_frame_root_position_error=per_frame_root, root_position_error=float(per_frame_root.mean()),
-            block_orders=block_orders, stable=bool(combined.is_stable),
+            block_orders=block_orders, stable=stable,
             seconds=time.perf_counter() - started, model=combined)
 
 
@@ -325,8 +342,8 @@ def _from_identification_units(clip: Motion, values: np.ndarray) -> np.ndarray:
 
 def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks="auto", order="auto",
         method: str = "moesp", feedthrough: bool = True, stable: bool = True, normalize: str = "none",
-        exclude_root: bool = False, horizon="auto", band: int | None = None,
-        progress: Callable[[int, int, str], None] | None = None,
+        exclude_root: bool = False, horizon="auto", band: int | None = None, leave_one_out: bool = False,
+        max_order: int | None = None, progress: Callable[[int, int, str], None] | None = None,
         should_cancel: Callable[[], bool] | None = None) -> ExperimentResult:
     """Reconstruct every clip of ``group`` with every input kind.
 
@@ -336,7 +353,7 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
         Clips of one action by several performers, identical channels.
     inputs : sequence of str
         Input kinds (default: the paper's four).
-    blocks, order, method, feedthrough, stable, normalize, exclude_root, horizon, band
+    blocks, order, method, feedthrough, stable, normalize, exclude_root, horizon, band, leave_one_out, max_order
         As in :class:`Settings`.
     progress : callable(done, total, message), optional
         Called after every step.
@@ -354,7 +371,8 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
     """
     settings = Settings(inputs=tuple(inputs), blocks=blocks, order=order, method=method,
                         feedthrough=feedthrough, stable=stable, normalize=normalize,
-                        exclude_root=exclude_root, horizon=horizon, band=band)
+                        exclude_root=exclude_root, horizon=horizon, band=band, leave_one_out=leave_one_out,
+                        max_order=max_order)
     experiment = Experiment(group, settings)
     for done, message in experiment.steps():
         if progress is not None:

@@ -90,6 +90,50 @@ def matrix_to_euler(matrices, order: str = "XYZ") -> np.ndarray:
     return angles
 
 
+def continuous_euler(angles, order: str) -> np.ndarray:
+    """Euler angles [rad] made continuous over time: the same rotations, without 2 pi wraps or branch jumps.
+
+    Parameters
+    ----------
+    angles : (n_frames, 3) array_like [rad]
+        Angles about X, Y and Z in ``order`` (e.g. :func:`matrix_to_euler`'s principal ones).
+    order : str
+        One of ``EULER_ORDERS``.
+
+    Returns
+    -------
+    (n_frames, 3) float64 array [rad]
+        Frame for frame the same rotation as ``angles``; the input is not modified.
+
+    Notes
+    -----
+    Each frame takes whichever of the two equivalent solutions, (a, b, c) or
+    (a + pi, pi - b, c + pi) (a, b, c: first, middle, last axis of ``order``), continues
+    the branch of frame 0; then every component is unwrapped. The branch switches at a
+    frame where the principal solution lies nearer the previous frame's other solution
+    than its principal one (distances of angle differences wrapped to [-pi, pi)), which
+    is the frame-by-frame choice of the nearer solution, computed without a loop.
+    """
+    angles = np.asarray(angles, dtype=np.float64)
+    first, middle, last = (_AXIS_INDEX[axis] for axis in _check_order(order))
+    other = angles.copy()
+    other[:, first] += np.pi
+    other[:, middle] = np.pi - other[:, middle]
+    other[:, last] += np.pi
+    if angles.shape[0] > 1:
+        stay = _wrapped_distance(angles[1:], angles[:-1])
+        cross = _wrapped_distance(angles[1:], other[:-1])
+        parity = np.concatenate([[0], np.cumsum(cross < stay)]) % 2
+        angles = np.where(parity[:, None] == 1, other, angles)
+    return np.unwrap(angles, axis=0)
+
+
+def _wrapped_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Norm over the last axis of ``a - b`` with every component wrapped to [-pi, pi) [rad]."""
+    difference = np.mod(a - b + np.pi, 2.0 * np.pi) - np.pi
+    return np.linalg.norm(difference, axis=-1)
+
+
 def _bone_channels(motion: Motion, property_name: str) -> np.ndarray:
     """(n_frames, n_bones, 3) values of one channel property per bone; absent channels are 0."""
     skeleton = motion.skeleton

@@ -417,7 +417,11 @@ def stabilise(A: np.ndarray, radius: float = STABLE_RADIUS) -> np.ndarray:
 
     Works on the real Schur form ``A = Z T Zᵀ``: each 1x1 or 2x2 diagonal block of T with
     eigenvalue modulus ρ > radius is scaled by ``min(1/ρ, radius)/ρ``; Z is orthogonal, so
-    the other eigenvalues and the conditioning are untouched.
+    the other eigenvalues and the conditioning are untouched. For a strongly non-normal A
+    (high orders on short clips) rounding in ``Z T Zᵀ`` can move eigenvalues back outside;
+    then the whole matrix is scaled by ``radius / ρ(A)`` until the computed spectral radius
+    is within ``radius`` (mathematically one scaling suffices; the computed eigenvalues of
+    a near-defective matrix are themselves uncertain, so it is checked as computed).
     """
     T, Z = scipy.linalg.schur(A, output="real")
     n = T.shape[0]
@@ -429,7 +433,13 @@ def stabilise(A: np.ndarray, radius: float = STABLE_RADIUS) -> np.ndarray:
         if rho > radius:
             T[k:k + size, k:k + size] = block * (min(1.0 / rho, radius) / rho)
         k += size
-    return Z @ T @ Z.T
+    stabilised = Z @ T @ Z.T
+    for _ in range(50):  # computed eigenvalues of a near-defective A are themselves inexact
+        rho = np.max(np.abs(np.linalg.eigvals(stabilised))) if n else 0.0
+        if rho <= radius:
+            break
+        stabilised = stabilised * (radius / rho)
+    return stabilised
 
 
 def estimate_bdx0(A, C, ys, us, direct, estimate_x0: bool, dynamic=None):

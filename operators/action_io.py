@@ -19,7 +19,7 @@ import functools
 import bpy
 import numpy as np
 
-from ..core.kinematics import euler_to_matrix, matrix_to_euler
+from ..core.kinematics import continuous_euler, euler_to_matrix, matrix_to_euler
 from ..core.motion import EULER_ORDERS, LOCATION, ROTATION, Channel, Motion, Skeleton
 
 OWNER_PROPERTY = "motion_lds_owner"
@@ -533,33 +533,6 @@ def key_custom_property(id_or_obj, prop_name: str, values, frame_start: int):
 
 
 # --- rotation conversions (vectorised, Blender conventions, quaternions as w, x, y, z) --------
-
-def continuous_euler(angles: np.ndarray, order: str) -> np.ndarray:
-    """(n_frames, 3) Euler angles [rad] made continuous over time.
-
-    Each frame takes whichever of the two equivalent solutions, (a, b, c) or
-    (a + pi, pi - b, c + pi) (a, b, c: first, middle, last axis of ``order``), continues
-    the branch of frame 0; then every component is unwrapped. The branch switch at a
-    frame is where the principal solution lies nearer the previous frame's other solution.
-    """
-    angles = np.asarray(angles, dtype=np.float64)
-    first, middle, last = ("XYZ".index(axis) for axis in order)
-    other = angles.copy()
-    other[:, first] += np.pi
-    other[:, middle] = np.pi - other[:, middle]
-    other[:, last] += np.pi
-    if angles.shape[0] > 1:
-        stay = _wrapped_distance(angles[1:], angles[:-1])
-        cross = _wrapped_distance(angles[1:], other[:-1])
-        parity = np.concatenate([[0], np.cumsum(cross < stay)]) % 2
-        angles = np.where(parity[:, None] == 1, other, angles)
-    return np.unwrap(angles, axis=0)
-
-
-def _wrapped_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    difference = np.mod(a - b + np.pi, 2.0 * np.pi) - np.pi
-    return np.linalg.norm(difference, axis=-1)
-
 
 def continuous_quaternions(quaternions: np.ndarray) -> np.ndarray:
     """(n_frames, 4) unit quaternions with signs flipped so neighbours are in one hemisphere (w >= 0 at frame 0)."""

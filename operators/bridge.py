@@ -27,8 +27,10 @@ class GatheredGroup:
     settings: experiment.Settings
 
 
-def gather_group(settings) -> GatheredGroup:
+def gather_group(settings, *, max_order: int | None = None) -> GatheredGroup:
     """Read the scene's motion group and options into core types.
+
+    ``max_order`` bounds the automatic order (the extension's preference).
 
     Raises ValueError (with a message for the user) for an empty group, objects that
     are not armatures or have no action, and mismatched bone sets.
@@ -46,7 +48,7 @@ def gather_group(settings) -> GatheredGroup:
         # e.g. one performer's spine translates a little: give every clip the same channels
         motions = tuple(read_motion(obj, name=_clip_name(obj), location_bones=sorted(location_bones))
                         for obj in objects)
-    return GatheredGroup(objects, motions, _core_settings(settings, objects[0]))
+    return GatheredGroup(objects, motions, _core_settings(settings, objects[0], max_order))
 
 
 def _location_bones(motions) -> set:
@@ -73,7 +75,7 @@ def _check_same_bones(objects) -> None:
             raise ValueError(f"Armature '{obj.name}' {' and '.join(parts)} (compared with '{reference.name}')")
 
 
-def _core_settings(settings, first_object) -> experiment.Settings:
+def _core_settings(settings, first_object, max_order) -> experiment.Settings:
     inputs = tuple(kind for kind in experiment.signals.INPUT_KINDS if kind in settings.inputs)
     if not inputs:
         raise ValueError("Choose at least one input kind")
@@ -81,7 +83,7 @@ def _core_settings(settings, first_object) -> experiment.Settings:
         inputs=inputs, blocks=_partition(settings, first_object) if settings.use_blocks else "none",
         order="auto" if settings.order_auto else settings.order, method=settings.method,
         feedthrough=settings.feedthrough, stable=settings.stable, normalize=settings.normalize,
-        exclude_root=settings.exclude_root)
+        exclude_root=settings.exclude_root, leave_one_out=settings.leave_one_out, max_order=max_order)
 
 
 def _partition(settings, obj):

@@ -11,6 +11,7 @@ import time
 import bpy
 
 from ..core import experiment
+from ..ui.properties import preferences
 from . import bridge
 
 
@@ -41,9 +42,12 @@ class IdentificationJob:
     the scene; only :meth:`finish` writes, so stopping before it leaves nothing behind.
     """
 
-    def __init__(self, context):
+    def __init__(self, context, *, max_order: int | None = None):
+        """``max_order`` bounds the automatic order; default: the extension's preference."""
         self.settings = _settings(context)
-        self.gathered = bridge.gather_group(self.settings)
+        if max_order is None and preferences(context) is not None:
+            max_order = preferences(context).max_auto_order
+        self.gathered = bridge.gather_group(self.settings, max_order=max_order)
         self.experiment = experiment.Experiment(self.gathered.motions, self.gathered.settings)
         self.started = time.perf_counter()
 

@@ -65,6 +65,9 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     method.add_argument("--normalize", default="none", choices=("none", "max", "standard"))
     method.add_argument("--exclude-root", action="store_true", help="leave the root out of multi-channel inputs")
     method.add_argument("--no-feedthrough", action="store_true", help="no direct input-to-output term (D = 0)")
+    method.add_argument("--leave-one-out", action="store_true",
+                        help="median/average/dba inputs from the other clips only (needs 3 clips)")
+    method.add_argument("--max-order", type=int, metavar="N", help="upper bound of the automatic order per block")
     output = parser.add_argument_group("output")
     output.add_argument("--out", required=True, metavar="DIR", help="folder for the reports, figures and .blend")
     output.add_argument("--name", help="group name (default: from the file names)")
@@ -78,6 +81,8 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         raise BatchError("motion_lds_batch: --asf and --amc go together")
     if args.order != "auto" and not (args.order.isdigit() and int(args.order) >= 1):
         raise BatchError(f"motion_lds_batch: --order must be 'auto' or a positive integer, not {args.order!r}")
+    if args.max_order is not None and not 1 <= args.max_order <= 64:
+        raise BatchError("motion_lds_batch: --max-order must be between 1 and 64")
     if args.every < 1 or args.skip_frames < 0:
         raise BatchError("motion_lds_batch: --every must be at least 1 and --skip-frames at least 0")
     return args
@@ -244,6 +249,7 @@ def configure(ext, args, objects, group_name) -> None:
         settings.order = int(args.order)
     settings.method, settings.normalize = args.method, args.normalize
     settings.exclude_root, settings.feedthrough = args.exclude_root, not args.no_feedthrough
+    settings.leave_one_out = args.leave_one_out
     settings.use_blocks = args.blocks != "none"
     if args.blocks == "none":
         return
@@ -259,10 +265,10 @@ def configure(ext, args, objects, group_name) -> None:
             block.use = block.name in wanted
 
 
-def identify(ext, say):
+def identify(ext, args, say):
     import bpy
 
-    job = ext.operators.identify.IdentificationJob(bpy.context)
+    job = ext.operators.identify.IdentificationJob(bpy.context, max_order=args.max_order)
     for done, message in job.steps():
         say(f"[{done:>3}/{job.n_steps}] {message}")
     job.finish(bpy.context)
@@ -290,7 +296,7 @@ def write_outputs(ext, args, job, files, staging: Path, say) -> list[Path]:
             paths.append(staging / name)
     if args.sheet:
         say("rendering the comparison sheet")
-        with silenced():  # Blender prints a few lines per rendered frame
+        with silenced(stderr=True):  # Blender's render chatter and the headless EGL warning
             paths.append(render_sheet(ext, args, job, staging / "sheet.png"))
     with silenced():
         bpy.ops.wm.save_as_mainfile(filepath=str(staging / "result.blend"), copy=True, check_existing=False)
@@ -338,22 +344,30 @@ def check_output_folder(out: Path) -> tuple[Path, Path]:
 
 
 @contextlib.contextmanager
-def silenced(enabled: bool = True):
-    """Mute stdout, including Blender's own C-level prints ("Info: Saved ..."), while enabled."""
+def silenced(enabled: bool = True, *, stderr: bool = False):
+    """Mute stdout (and stderr if asked), including Blender's C-level prints, while enabled.
+
+    Errors still surface: they are exceptions, printed by :func:`main` after this exits.
+    """
     if not enabled:
         yield
         return
+    descriptors = (1, 2) if stderr else (1,)
     sys.stdout.flush()
-    saved = os.dup(1)
+    sys.stderr.flush()
+    saved = {fd: os.dup(fd) for fd in descriptors}
     try:
         with open(os.devnull, "w") as devnull:
-            os.dup2(devnull.fileno(), 1)
+            for fd in descriptors:
+                os.dup2(devnull.fileno(), fd)
             with contextlib.redirect_stdout(devnull):
                 yield
     finally:
         sys.stdout.flush()
-        os.dup2(saved, 1)
-        os.close(saved)
+        sys.stderr.flush()
+        for fd, copy in saved.items():
+            os.dup2(copy, fd)
+            os.close(copy)
 
 
 def run(args, say) -> int:
@@ -376,7 +390,7 @@ def run(args, say) -> int:
             scratch_file.unlink()
         with silenced():
             configure(ext, args, objects, group_name)
-        job = identify(ext, say)
+        job = identify(ext, args, say)
         with silenced(args.quiet):
             paths = write_outputs(ext, args, job, [*args.bvh, *args.amc], staging, say)
         published = publish(paths, out)

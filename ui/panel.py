@@ -105,6 +105,7 @@ class MOTION_LDS_PT_options(MotionLDSPanel, bpy.types.Panel):
         layout.prop(settings, "stable")
         layout.prop(settings, "normalize")
         layout.prop(settings, "exclude_root")
+        layout.prop(settings, "leave_one_out")
         row = layout.row(heading="Spacing")
         row.prop(settings, "auto_spacing", text="Auto")
         sub = row.row()

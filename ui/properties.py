@@ -74,6 +74,9 @@ class MotionLDSSettings(bpy.types.PropertyGroup):
         ("standard", "Standard", "Each input channel to zero mean and unit variance")))
     exclude_root: BoolProperty(name="Exclude Root", default=False,
                                description="Leave the root bone's channels out of multi-channel inputs")
+    leave_one_out: BoolProperty(name="Leave Clip Out", default=False,
+                                description="Extract median/average/DBA inputs from the other clips only "
+                                            "(needs 3 clips; the paper includes the clip itself)")
     auto_spacing: BoolProperty(name="Automatic Spacing", default=True,
                                description="Space the result rows and columns by the armatures' size")
     spacing: FloatProperty(name="Spacing", default=2.0, min=0.0, subtype='DISTANCE',
@@ -82,7 +85,26 @@ class MotionLDSSettings(bpy.types.PropertyGroup):
     medoid: StringProperty(name="Medoid", description="Clip chosen as the group's DTW medoid")
 
 
-classes = (MotionLDSMember, MotionLDSBlock, MotionLDSResult, MotionLDSSettings)
+class MotionLDSPreferences(bpy.types.AddonPreferences):
+    """Extension preferences (Edit > Preferences > Add-ons > Motion LDS)."""
+
+    bl_idname = __name__.rsplit(".", 2)[0]  # the extension's package: "bl_ext.<repo>.motion_lds"
+
+    max_auto_order: IntProperty(name="Maximum Automatic Order", default=24, min=1, max=64,
+                                description="Upper bound of the automatic model order of each body-part block")
+
+    def draw(self, context):
+        self.layout.prop(self, "max_auto_order")
+
+
+def preferences(context):
+    """This extension's preferences (an AddonPreferences) keyed by the package name, or None
+    when the package was registered without the add-on system (a script loading a checkout)."""
+    addon = context.preferences.addons.get(MotionLDSPreferences.bl_idname)
+    return addon.preferences if addon is not None else None
+
+
+classes = (MotionLDSMember, MotionLDSBlock, MotionLDSResult, MotionLDSSettings, MotionLDSPreferences)
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
 
 

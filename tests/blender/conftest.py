@@ -6,7 +6,8 @@ or written. The session fixture ``extension`` builds the linux-x64 zip for the r
 Python (3.11: the Blender 4.2-5.0 package, 3.13: the 5.1+ package) with
 scripts/build_extension.py (wheels cached in build/wheels/, so later runs work offline),
 installs it with ``extensions.package_install_files`` and yields its facts; tests import
-the extension's modules from the installed ``bl_ext`` package, never from the checkout.
+the extension's modules from the installed ``bl_ext`` package, never from the checkout
+(the fixtures ``core`` and ``action_io`` give them).
 """
 
 from __future__ import annotations
@@ -105,3 +106,42 @@ def empty_scene(extension):
 def action_io(extension):
     """The installed extension's ``operators.action_io`` module."""
     return importlib.import_module(f"{extension.module}.operators.action_io")
+
+
+class InstalledPackage:
+    """A package of the installed extension whose attributes are its submodules, imported on first use."""
+
+    def __init__(self, name: str):
+        self._name = name  # e.g. "bl_ext.user_default.motion_lds.core"
+
+    def __getattr__(self, module: str):
+        if module.startswith("_"):  # no submodule is private; keeps copy, pickle and repr probes off imports
+            raise AttributeError(module)
+        return importlib.import_module(f"{self._name}.{module}")
+
+
+@pytest.fixture(scope="session")
+def core(extension) -> InstalledPackage:
+    """The installed extension's ``core`` package: ``core.synthetic``, ``core.experiment``, ``core.bvh``, ..."""
+    return InstalledPackage(f"{extension.module}.core")
+
+
+@pytest.fixture(scope="session")
+def import_walk_group(core):
+    """Write a synthetic walk group as BVH files and import each with Blender's BVH importer.
+
+    ``import_walk_group(folder, n_performers=, n_frames=, seed=, update_scene_duration=False)``
+    returns the imported armature objects in file order.
+    """
+    def import_walk_group(folder, *, n_performers: int, n_frames: tuple[int, int], seed: int,
+                          update_scene_duration: bool = False) -> list:
+        paths = core.synthetic.write_sample_group(folder, actions=("walk",), n_performers=n_performers,
+                                                  n_frames=n_frames, seed=seed)
+        objects = []
+        for path in paths:
+            outcome = bpy.ops.import_anim.bvh(filepath=str(path), update_scene_duration=update_scene_duration)
+            assert outcome == {'FINISHED'}
+            objects.append(bpy.context.view_layer.objects.active)
+        return objects
+
+    return import_walk_group

@@ -277,7 +277,7 @@ def test_euler_helpers_agree_with_blender(action_io):
         path[:, last] = np.linspace(0.3, -3.5, 50)
         principal = kinematics.matrix_to_euler(kinematics.euler_to_matrix(path, order), order)
         assert np.abs(np.diff(principal, axis=0)).max() > 1.0
-        smooth = action_io.continuous_euler(principal, order)
+        smooth = kinematics.continuous_euler(principal, order)
         np.testing.assert_allclose(kinematics.euler_to_matrix(smooth, order),
                                    kinematics.euler_to_matrix(path, order), atol=1e-9)
         assert np.abs(np.diff(smooth, axis=0)).max() < 0.2

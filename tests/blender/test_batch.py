@@ -5,7 +5,6 @@ venv's bpy module). With BLENDER_USER_RESOURCES pointing at the test profile it 
 the installed extension; with an empty profile it loads the checkout.
 """
 
-import importlib
 import json
 import os
 import subprocess
@@ -30,15 +29,6 @@ def run_batch(arguments, profile, timeout=300):
     environment = dict(os.environ, BLENDER_USER_RESOURCES=str(profile))
     return subprocess.run([sys.executable, str(SCRIPT), *map(str, arguments)], capture_output=True, text=True,
                           env=environment, timeout=timeout, cwd=REPO_ROOT)
-
-
-@pytest.fixture(scope="module")
-def core(extension):
-    class Core:
-        synthetic = importlib.import_module(f"{extension.module}.core.synthetic")
-        experiment = importlib.import_module(f"{extension.module}.core.experiment")
-        bvh = importlib.import_module(f"{extension.module}.core.bvh")
-    return Core
 
 
 @pytest.fixture(scope="module")

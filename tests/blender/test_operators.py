@@ -16,17 +16,6 @@ N_PERFORMERS = 3
 GROUP = "Test Walk"
 
 
-def import_group(folder, core, n_performers=N_PERFORMERS, n_frames=(60, 80)):
-    """Write a synthetic walk group as BVH and import every file with Blender's BVH importer."""
-    paths = core.synthetic.write_sample_group(folder, actions=("walk",), n_performers=n_performers,
-                                              n_frames=n_frames, seed=3)
-    objects = []
-    for path in paths:
-        assert bpy.ops.import_anim.bvh(filepath=str(path), update_scene_duration=True) == {'FINISHED'}
-        objects.append(bpy.context.view_layer.objects.active)
-    return objects
-
-
 def select_only(objects):
     for obj in bpy.context.view_layer.objects:
         obj.select_set(obj in objects)
@@ -43,18 +32,10 @@ def key_snapshot(action_io, obj):
     return snapshot
 
 
-@pytest.fixture(scope="module")
-def core(extension):
-    class Core:
-        synthetic = importlib.import_module(f"{extension.module}.core.synthetic")
-        experiment = importlib.import_module(f"{extension.module}.core.experiment")
-        metrics = importlib.import_module(f"{extension.module}.core.metrics")
-    return Core
-
-
 @pytest.fixture
-def group(empty_scene, tmp_path, core):
-    objects = import_group(tmp_path, core)
+def group(empty_scene, tmp_path, import_walk_group):
+    objects = import_walk_group(tmp_path, n_performers=N_PERFORMERS, n_frames=(60, 80), seed=3,
+                                update_scene_duration=True)
     select_only(objects)
     settings = empty_scene.motion_lds
     settings.group_name = GROUP
@@ -188,8 +169,8 @@ def test_armature_without_action_cancels(group):
     assert _datablock_counts() == counts
 
 
-def test_too_short_clip_cancels_with_the_minimum(empty_scene, tmp_path, core):
-    objects = import_group(tmp_path, core, n_performers=2, n_frames=(3, 3))
+def test_too_short_clip_cancels_with_the_minimum(empty_scene, tmp_path, import_walk_group):
+    objects = import_walk_group(tmp_path, n_performers=2, n_frames=(3, 3), seed=3, update_scene_duration=True)
     select_only(objects)
     assert bpy.ops.motion_lds.group_add_selected() == {'FINISHED'}
     counts = _datablock_counts()

@@ -22,26 +22,24 @@ INK = 0.85  # a pixel darker than this (any channel) is not background
 @pytest.fixture(scope="module")
 def modules(extension):
     class Modules:
-        synthetic = importlib.import_module(f"{extension.module}.core.synthetic")
         bridge = importlib.import_module(f"{extension.module}.operators.bridge")
         sheet = importlib.import_module(f"{extension.module}.operators.sheet")
     return Modules
 
 
-def import_walkers(folder, synthetic, n_performers):
-    paths = synthetic.write_sample_group(folder, actions=("walk",), n_performers=n_performers,
-                                         n_frames=(60, 70), seed=5)
-    objects = []
-    for path in paths:
-        assert bpy.ops.import_anim.bvh(filepath=str(path), update_scene_duration=True) == {'FINISHED'}
-        objects.append(bpy.context.view_layer.objects.active)
-    return objects
+@pytest.fixture
+def import_walkers(import_walk_group):
+    """``import_walkers(folder, n_performers)``: this module's sample, walks of 60-70 frames (seed 5)."""
+    def import_walkers(folder, n_performers):
+        return import_walk_group(folder, n_performers=n_performers, n_frames=(60, 70), seed=5,
+                                 update_scene_duration=True)
+    return import_walkers
 
 
 @pytest.fixture
-def identified(empty_scene, tmp_path, modules):
+def identified(empty_scene, tmp_path, modules, import_walkers):
     """Two walkers identified with two inputs; returns the rows of the first clip."""
-    objects = import_walkers(tmp_path, modules.synthetic, n_performers=2)
+    objects = import_walkers(tmp_path, n_performers=2)
     for obj in bpy.context.view_layer.objects:
         obj.select_set(obj in objects)
     bpy.context.view_layer.objects.active = objects[0]
@@ -80,8 +78,8 @@ def group_vertices(obj, group_name) -> np.ndarray:
     return np.array([v.index for v in obj.data.vertices if any(g.group == index for g in v.groups)])
 
 
-def test_stick_figure_follows_the_forearm(empty_scene, tmp_path, modules):
-    armature = import_walkers(tmp_path, modules.synthetic, n_performers=1)[0]
+def test_stick_figure_follows_the_forearm(empty_scene, tmp_path, modules, import_walkers):
+    armature = import_walkers(tmp_path, n_performers=1)[0]
     armature.location = (1.0, 2.0, 0.5)  # the figure moves with its armature object
     figure, = modules.sheet.add_stick_figures([armature], group_name=GROUP)
     assert figure.parent == armature and figure[modules.bridge.OWNER_KEY] == GROUP
@@ -173,11 +171,11 @@ def test_clear_results_and_remove_sheet_data_leave_nothing_tagged(identified, tm
     assert tagged(owner) == []
 
 
-def test_bad_arguments_are_refused(empty_scene, tmp_path, modules):
+def test_bad_arguments_are_refused(empty_scene, tmp_path, modules, import_walkers):
     mesh_object = bpy.data.objects.new("not an armature", bpy.data.meshes.new("m"))
     with pytest.raises(ValueError, match="not an armature"):
         modules.sheet.add_stick_figures([mesh_object], group_name=GROUP)
-    armature = import_walkers(tmp_path, modules.synthetic, n_performers=1)[0]
+    armature = import_walkers(tmp_path, n_performers=1)[0]
     with pytest.raises(ValueError, match="every"):
         modules.sheet.render_sheet(bpy.context, [("a", [armature])], every=0, filepath=tmp_path / "x.png",
                                    group_name=GROUP)

@@ -27,7 +27,6 @@ again by the recorder with one checked layout per row, so the rows can be assert
 from __future__ import annotations
 
 import ctypes
-import importlib
 import re
 from dataclasses import dataclass, field
 from types import SimpleNamespace
@@ -383,24 +382,10 @@ def only(calls):
 # States
 # ---------------------------------------------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def ext(extension):
-    class Ext:
-        synthetic = importlib.import_module(f"{extension.module}.core.synthetic")
-        action_io = importlib.import_module(f"{extension.module}.operators.action_io")
-        properties = importlib.import_module(f"{extension.module}.ui.properties")
-    return Ext
-
-
 @pytest.fixture
-def group(empty_scene, tmp_path, ext):
+def group(empty_scene, tmp_path, import_walk_group):
     """N_CLIPS synthetic walks imported with Blender's BVH importer and added to the motion group."""
-    paths = ext.synthetic.write_sample_group(tmp_path, actions=("walk",), n_performers=N_CLIPS,
-                                             n_frames=(60, 80), seed=3)
-    objects = []
-    for path in paths:
-        assert bpy.ops.import_anim.bvh(filepath=str(path)) == {'FINISHED'}
-        objects.append(bpy.context.view_layer.objects.active)
+    objects = import_walk_group(tmp_path, n_performers=N_CLIPS, n_frames=(60, 80), seed=3)
     for obj in bpy.context.view_layer.objects:
         obj.select_set(obj in objects)
     settings = empty_scene.motion_lds
@@ -482,8 +467,8 @@ def test_empty_group(draw):
     inputs = bpy.context.scene.motion_lds.bl_rna.properties["inputs"].enum_items
     assert [c.params["value"] for c in calls_of(options, "prop_enum")] == inputs.keys()
     assert [c.params["property"] for c in calls_of(options, "prop")] == [
-        "method", "order_auto", "order", "feedthrough", "stable", "normalize", "exclude_root", "auto_spacing",
-        "spacing"]
+        "method", "order_auto", "order", "feedthrough", "stable", "normalize", "exclude_root", "leave_one_out",
+        "auto_spacing", "spacing"]
     assert options.attributes == {"use_property_split": True, "use_property_decorate": False}
     order_row = calls_of(options, "row")[0]
     assert order_row.params["heading"] == "Order" and order_row.layout.calls[1].layout.attributes == {"active": False}
@@ -507,7 +492,7 @@ def test_operator_polls_and_their_messages_on_an_empty_group(empty_scene):
         bpy.ops.motion_lds.group_add_selected()
 
 
-def test_group_with_clips(draw, group, ext):
+def test_group_with_clips(draw, group, action_io):
     assert bpy.ops.motion_lds.identify.poll() is True
     assert bpy.ops.motion_lds.group_remove.poll() is True
     assert bpy.ops.motion_lds.assign_body_parts.poll() is True
@@ -517,7 +502,7 @@ def test_group_with_clips(draw, group, ext):
     for obj, row in zip(group, rows):
         action = obj.animation_data.action
         start, end = (int(v) for v in action.frame_range)
-        n_channels = ext.action_io.read_motion(obj).n_channels
+        n_channels = action_io.read_motion(obj).n_channels
         assert [(c.text, c.params.get("icon")) for c in calls_of(row, "label")] == [
             (obj.name, 'ARMATURE_DATA'), (action.name, 'ACTION'), (f"{start}-{end}  {n_channels} ch", None)]
     assert labels(layouts["MOTION_LDS_PT_results"]) == ["No results yet"]

@@ -330,15 +330,6 @@ def test_native_channels_are_the_dofs(skeleton, motion):
     np.testing.assert_allclose(root, motion.values["root"][:, :3] @ c, atol=1e-12)
 
 
-def test_continuous_euler_unwinds_full_turns():
-    angles = np.zeros((40, 3))
-    angles[:, 1] = np.linspace(0, 4 * np.pi, 40)
-    matrices = kinematics.euler_to_matrix(angles, "XYZ")
-    recovered = acclaim.continuous_euler(kinematics.matrix_to_euler(matrices, "XYZ"), "XYZ")
-    assert np.abs(np.diff(recovered, axis=0)).max() < 0.5
-    np.testing.assert_allclose(kinematics.euler_to_matrix(recovered, "XYZ"), matrices, atol=1e-12)
-
-
 # --- bad input ---------------------------------------------------------------------------------
 
 def line_of(text, needle):

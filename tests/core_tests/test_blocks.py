@@ -193,8 +193,11 @@ def test_block_channels_leaves_out_empty_blocks_and_rejects_uncovered_channels()
     assert list(block_channels(motion, blocks)) == ["Torso"]
     with pytest.raises(ValueError, match=r"clip 'hdm': channel lfemur\.rotation_euler\[0\] belongs to no block"):
         block_channels(motion, {"Torso": tuple(n for n in HDM_NAMES if n != "lfemur")})
-    with pytest.raises(ValueError, match="unknown block 'Tail'"):
-        block_channels(motion, {"Tail": HDM_NAMES})
+    with pytest.raises(ValueError, match="block names must be non-empty strings"):
+        block_channels(motion, {"": HDM_NAMES})
+    custom = block_channels(motion, {"Tail": HDM_NAMES[:1], "Torso": HDM_NAMES[1:]})  # user collections
+    assert list(custom) == ["Torso", "Tail"]
+    assert sorted(np.concatenate(list(custom.values())).tolist()) == list(range(motion.n_channels))
     with pytest.raises(ValueError, match="bone 'root' is in blocks"):
         block_channels(motion, {"Torso": HDM_NAMES, "Left Arm": ("root",)})
 

@@ -159,34 +159,30 @@ def test_warp_on_a_known_warp():
     assert warp(reference, target).shape == (3, 1)
 
 
-def test_path_memory_is_one_byte_per_cell():
-    x, y = random_pair(12, 3000, 3000, 8)
+def traced_peak(call) -> int:
+    """Peak memory [bytes] that tracemalloc sees allocated while ``call()`` runs."""
     tracemalloc.start()
     try:
-        dtw(x, y)
+        call()
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
+    return peak
+
+
+def test_path_memory_is_one_byte_per_cell():
+    x, y = random_pair(12, 3000, 3000, 8)
+    peak = traced_peak(lambda: dtw(x, y))
     full_float_matrix = 3000 * 3000 * 8
     assert peak < 0.5 * full_float_matrix  # 9 MB of directions + a few MB of chunk buffers
     x, y = random_pair(13, 3000, 2800, 8)
-    tracemalloc.start()
-    try:
-        dtw(x, y, band=20)
-        _, peak = tracemalloc.get_traced_memory()
-    finally:
-        tracemalloc.stop()
+    peak = traced_peak(lambda: dtw(x, y, band=20))
     assert peak < 0.1 * full_float_matrix  # grows with the band, not with n * m
 
 
 def test_distance_only_memory_is_linear():
     x, y = random_pair(14, 4000, 4000, 8)
-    tracemalloc.start()
-    try:
-        dtw_distance(x, y)
-        _, peak = tracemalloc.get_traced_memory()
-    finally:
-        tracemalloc.stop()
+    peak = traced_peak(lambda: dtw_distance(x, y))
     assert peak < 4000 * 4000  # far below one byte per cell
 
 

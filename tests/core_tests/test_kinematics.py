@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from core.kinematics import euler_to_matrix, joint_positions, matrix_to_euler, pose_distance
+from core.kinematics import continuous_euler, euler_to_matrix, joint_positions, matrix_to_euler, pose_distance
 from core.motion import EULER_ORDERS, Channel, Motion, Skeleton
 
 
@@ -60,6 +60,66 @@ def test_matrix_to_euler_at_gimbal_lock_gives_the_same_rotation(order):
 def test_unknown_order_is_rejected_with_choices():
     with pytest.raises(ValueError, match="unknown Euler order 'XXY'.*XYZ"):
         euler_to_matrix(np.zeros(3), "XXY")
+
+
+def nearest_solution_per_frame(angles, order):
+    """The definition, one frame at a time: of (a, b, c) and (a + pi, pi - b, c + pi) the one nearer the last choice."""
+    first, middle, last = ("XYZ".index(axis) for axis in order)
+    choice = np.array(angles, dtype=np.float64)
+    for frame in range(1, len(choice)):
+        other = choice[frame].copy()
+        other[[first, last]] += np.pi
+        other[middle] = np.pi - other[middle]
+
+        def wrapped(a):
+            return np.linalg.norm(np.mod(a - choice[frame - 1] + np.pi, 2 * np.pi) - np.pi)
+
+        if wrapped(other) < wrapped(choice[frame]):
+            choice[frame] = other
+    return np.unwrap(choice, axis=0)
+
+
+def test_continuous_euler_unwinds_full_turns():
+    angles = np.zeros((40, 3))
+    angles[:, 1] = np.linspace(0, 4 * np.pi, 40)
+    matrices = euler_to_matrix(angles, "XYZ")
+    recovered = continuous_euler(matrix_to_euler(matrices, "XYZ"), "XYZ")
+    assert np.abs(np.diff(recovered, axis=0)).max() < 0.5
+    np.testing.assert_allclose(euler_to_matrix(recovered, "XYZ"), matrices, atol=1e-12)
+
+
+@pytest.mark.parametrize("order", EULER_ORDERS)
+def test_continuous_euler_follows_a_path_through_the_middle_angle_limit(order):
+    path = np.zeros((50, 3))
+    first, middle, last = ("XYZ".index(axis) for axis in order)
+    path[:, first] = np.linspace(-0.5, 2.5, 50)
+    path[:, middle] = np.linspace(1.0, 2.2, 50)  # past pi/2: the principal solution changes branch
+    path[:, last] = np.linspace(0.3, -3.5, 50)
+    principal = matrix_to_euler(euler_to_matrix(path, order), order)
+    before = principal.copy()
+    assert np.abs(np.diff(principal, axis=0)).max() > 1.0
+    smooth = continuous_euler(principal, order)
+    np.testing.assert_array_equal(principal, before)  # input not modified
+    np.testing.assert_allclose(euler_to_matrix(smooth, order), euler_to_matrix(path, order), atol=1e-9)
+    assert np.abs(np.diff(smooth, axis=0)).max() < 0.2
+    np.testing.assert_allclose(smooth, path, atol=1e-9)  # frame 0 is principal, so the branch is the path's
+
+
+@pytest.mark.parametrize("order", EULER_ORDERS)
+def test_continuous_euler_is_the_nearest_solution_frame_by_frame(order):
+    rng = np.random.default_rng(4)
+    for scale in (0.3, 1.5):  # small steps, and steps large enough to switch branch often
+        path = np.cumsum(rng.normal(0.0, scale, (80, 3)), axis=0)
+        principal = matrix_to_euler(euler_to_matrix(path, order), order)
+        np.testing.assert_allclose(continuous_euler(principal, order), nearest_solution_per_frame(principal, order),
+                                   rtol=0, atol=1e-12)
+
+
+def test_continuous_euler_of_zero_and_one_frames_and_bad_order():
+    assert continuous_euler(np.zeros((0, 3)), "XYZ").shape == (0, 3)
+    np.testing.assert_array_equal(continuous_euler([[3.0, -1.0, 0.5]], "ZYX"), [[3.0, -1.0, 0.5]])
+    with pytest.raises(ValueError, match="unknown Euler order 'XXY'.*XYZ"):
+        continuous_euler(np.zeros((2, 3)), "XXY")
 
 
 def rest_matrix(rotation, head):

@@ -1,0 +1,53 @@
+"""Reading the text files the core parses (BVH, ASF, AMC), with one ValueError per way a file can be unusable."""
+
+from __future__ import annotations
+
+import os
+
+# Letters whose English name starts with a vowel sound: a format's initialism takes "an" ("an ASF", "a BVH").
+_AN_LETTERS = frozenset("AEFHILMNORSX")
+
+
+def read_text_file(path, kind: str, source: str | None = None, *, fallback_encoding: str | None = None) -> str:
+    """The text of a ``kind`` file (e.g. ``"BVH"``), decoded as UTF-8 with or without a BOM.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    kind : str
+        The format's name, used in error messages.
+    source : str, optional
+        Names the file in error messages; default ``path``.
+    fallback_encoding : str, optional
+        Decodes a file that is not UTF-8; ``None``: such a file is an error.
+
+    Returns
+    -------
+    str
+        The whole file, line endings as written.
+
+    Raises
+    ------
+    ValueError
+        ``"<kind> file '<source>': ..."`` for a file that is missing or unreadable, is binary
+        (has a NUL byte) or, without ``fallback_encoding``, is not UTF-8.
+    """
+    path = os.fspath(path)
+    source = path if source is None else source
+    try:
+        with open(path, "rb") as stream:
+            data = stream.read()
+    except OSError as exc:
+        raise ValueError(f"{kind} file '{source}': cannot be read ({exc.strerror or exc})") from exc
+    nul = data.find(b"\0")
+    if nul >= 0:
+        article = "an" if kind[0] in _AN_LETTERS else "a"
+        raise ValueError(f"{kind} file '{source}': is binary (NUL byte at offset {nul}), "
+                         f"not {article} {kind} text file")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        if fallback_encoding is None:
+            raise ValueError(f"{kind} file '{source}': is not UTF-8 text "
+                             f"(undecodable byte at offset {exc.start})") from None
+        return data.decode(fallback_encoding)

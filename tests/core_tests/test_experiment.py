@@ -1,0 +1,133 @@
+"""core.experiment: the paper's pipeline on a synthetic group, end to end on real numbers."""
+
+import numpy as np
+import pytest
+
+from core import experiment, metrics, synthetic
+from core.motion import ROTATION
+
+KINDS = ("median", "average", "pose_distance", "sine", "zero")
+
+
+@pytest.fixture(scope="module")
+def group():
+    return synthetic.make_group("walk", 3, n_frames=(50, 64), seed=11)
+
+
+@pytest.fixture(scope="module")
+def result(group):
+    return experiment.run(group, inputs=KINDS)
+
+
+def test_every_clip_and_input_is_reconstructed_and_scored(group, result):
+    assert result.clips == tuple(clip.name for clip in group)
+    assert set(result.results) == {(clip.name, kind) for clip in group for kind in KINDS}
+    for clip in group:
+        for kind in KINDS:
+            item = result.get(clip.name, kind)
+            assert item.reconstruction.channels == clip.channels
+            assert item.reconstruction.n_frames == clip.n_frames
+            expected = metrics.rotation_rmse_per_frame(clip, item.reconstruction)
+            np.testing.assert_allclose(item.per_frame_rotation_rmse_deg, expected)
+            assert item.rotation_rmse_deg == pytest.approx(expected.mean())
+            assert item.order == sum(item.block_orders.values()) and item.order >= 1
+            assert set(item.block_orders) == {"Torso", "Left Arm", "Right Arm", "Left Leg", "Right Leg"}
+            assert item.seconds > 0 and item.stable
+
+
+def test_input_shapes_and_names(group, result):
+    n_channels = group[0].n_channels
+    median = result.get(group[1].name, "median")
+    assert median.input.shape == (group[1].n_frames, n_channels)
+    assert len(median.input_names) == n_channels and median.input_names[0].startswith("hip.")
+    for kind in ("pose_distance", "sine"):
+        item = result.get(group[0].name, kind)
+        assert item.input.shape == (group[0].n_frames, 1) and item.input_names == (kind,)
+    assert result.get(group[0].name, "zero").input.shape == (group[0].n_frames, 0)
+
+
+def test_recombined_model_reproduces_the_reconstruction(group, result):
+    clip = group[2]
+    item = result.get(clip.name, "median")
+    simulated = item.model.simulate(item.input)  # rotations in degrees, as identified
+    rotations = clip.rotation_mask
+    # the same systems summed in another order: agreement to rounding amplified by near-defective A's
+    np.testing.assert_allclose(np.deg2rad(simulated[:, rotations]), item.reconstruction.values[:, rotations],
+                               atol=1e-6)
+    np.testing.assert_allclose(simulated[:, ~rotations], item.reconstruction.values[:, ~rotations], atol=1e-4)
+
+
+def test_group_inputs_beat_the_baselines_and_the_medoid_reproduces_itself(group, result):
+    mean = {kind: np.mean([result.get(c.name, kind).rotation_rmse_deg for c in group]) for kind in KINDS}
+    assert mean["median"] < mean["sine"] and mean["average"] < mean["zero"]
+    assert result.medoid in result.clips
+    assert result.get(result.medoid, "median").rotation_rmse_deg < 1e-6  # the paper: input = the clip itself
+
+
+def test_leave_one_out_takes_the_clip_out_of_its_own_input(group, result):
+    left_out = experiment.run(group, inputs=("median",), leave_one_out=True)
+    assert left_out.get(result.medoid, "median").rotation_rmse_deg > 1e-3
+    with pytest.raises(ValueError, match="at least 3"):
+        experiment.run(group[:2], inputs=("median",), leave_one_out=True)
+
+
+def test_blocks_none_and_a_mapping(group):
+    whole = experiment.run(group[:2], inputs=("pose_distance",), blocks="none")
+    assert set(whole.get(group[0].name, "pose_distance").block_orders) == {"Body"}
+    bones = [c.bone for c in group[0].channels]
+    half = len(set(bones)) // 2
+    names = list(dict.fromkeys(bones))
+    mapping = {"Upper": tuple(names[:half]), "Lower": tuple(names[half:])}
+    split = experiment.run(group[:2], inputs=("pose_distance",), blocks=mapping)
+    assert set(split.get(group[0].name, "pose_distance").block_orders) == {"Upper", "Lower"}
+    with pytest.raises(ValueError, match=r"channel rShldr\.rotation_euler\[0\] belongs to no block"):
+        experiment.run(group[:2], inputs=("pose_distance",), blocks={"Upper": tuple(names[:half])})
+
+
+def test_fixed_order_and_options_reach_identification(group):
+    result = experiment.run(group[:2], inputs=("sine",), order=3, blocks="none", feedthrough=False,
+                            method="n4sid", horizon=5)
+    item = result.get(group[0].name, "sine")
+    assert item.order == 3
+    assert np.all(item.model.D == 0)
+
+
+def test_progress_and_cancel(group):
+    calls = []
+    experiment.run(group[:2], inputs=("sine", "zero"), progress=lambda done, total, message: calls.append(done))
+    assert calls[-1] == 4 and calls == sorted(calls)
+    with pytest.raises(experiment.ExperimentCancelled):
+        experiment.run(group[:2], inputs=("sine",), should_cancel=lambda: True)
+
+
+def test_format_table_lists_every_clip_and_a_mean(result):
+    table = result.format_table()
+    for clip in result.clips:
+        assert clip in table
+    assert table.splitlines()[-1].startswith("mean")
+
+
+@pytest.mark.parametrize("options, words", [
+    ({"inputs": ("median", "bogus")}, "unknown input kind 'bogus'"),
+    ({"inputs": ()}, "no input kinds"),
+    ({"method": "pca"}, "unknown method 'pca'"),
+    ({"normalize": "minmax"}, "unknown normalisation"),
+    ({"order": 0}, "order must be 'auto' or a positive integer"),
+    ({"blocks": "legs"}, "blocks must be"),
+    ({"max_order": 0}, "max_order"),
+])
+def test_bad_settings_name_the_problem(group, options, words):
+    with pytest.raises(ValueError, match=words):
+        experiment.run(group[:2], **options)
+
+
+def test_bad_groups_name_the_clip(group):
+    with pytest.raises(ValueError, match="at least 2"):
+        experiment.run(group[:1], inputs=("median",))
+    other = group[1].select(np.arange(group[1].n_channels - 1))
+    with pytest.raises(ValueError, match=f"clip '{other.name}' lacks channel"):
+        experiment.run([group[0], other], inputs=("sine",))
+    short = group[0].with_values(group[0].values[:3], name="short")
+    with pytest.raises(ValueError, match="clip 'short'.*at least 4 frames"):
+        experiment.run([short, group[1]], inputs=("sine",))
+    assert all(c.property in ("location", ROTATION) for c in group[0].channels)

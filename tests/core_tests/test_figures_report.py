@@ -1,0 +1,103 @@
+"""core.figures (SVG) and core.report (report.json / report.csv) on a real experiment result."""
+
+import csv
+import io
+import json
+import xml.etree.ElementTree as ElementTree
+
+import numpy as np
+import pytest
+
+from core import experiment, figures, report, synthetic
+
+SVG = "{http://www.w3.org/2000/svg}"
+KINDS = ("median", "pose_distance", "zero")
+
+
+@pytest.fixture(scope="module")
+def group():
+    return synthetic.make_group("push", 2, n_frames=(40, 48), seed=2)
+
+
+@pytest.fixture(scope="module")
+def result(group):
+    return experiment.run(group, inputs=KINDS, blocks="none")
+
+
+def test_nice_ticks_cover_the_range_with_round_steps():
+    for low, high in [(1, 70), (0, 0.34), (-3, 2.5), (5, 5), (0, 1e-9)]:
+        ticks = figures.nice_ticks(low, high)
+        assert ticks[0] <= low and ticks[-1] >= high and len(ticks) >= 2
+        steps = np.diff(ticks)
+        np.testing.assert_allclose(steps, steps[0])
+        mantissa = steps[0] / 10 ** np.floor(np.log10(steps[0]))
+        assert any(np.isclose(mantissa, m) for m in (1, 2, 5, 10))
+    with pytest.raises(ValueError, match="not finite"):
+        figures.nice_ticks(0, np.inf)
+
+
+def test_rmse_figure_has_a_panel_per_clip_and_a_curve_per_input(result):
+    root = ElementTree.fromstring(figures.rmse_figure(result))
+    panels = root.findall(f"{SVG}g[@class='panel']")
+    assert [p.get("data-title") for p in panels] == list(result.clips)
+    for panel in panels:
+        curves = panel.findall(f"{SVG}polyline")
+        assert [c.get("data-series") for c in curves] == list(KINDS)
+        for curve, kind in zip(curves, KINDS):
+            n_points = len(curve.get("points").split())
+            assert n_points == result.get(panel.get("data-title"), kind).reconstruction.n_frames
+    texts = [t.text for t in root.iter(f"{SVG}text")]
+    assert "rotation RMSE [deg]" in texts and "frame" in texts
+
+
+def test_curves_stay_inside_their_plot_box(result):
+    root = ElementTree.fromstring(figures.rmse_figure(result))
+    for panel in root.findall(f"{SVG}g[@class='panel']"):
+        box = panel.find(f"{SVG}rect")
+        x0, y0 = float(box.get("x")), float(box.get("y"))
+        x1, y1 = x0 + float(box.get("width")), y0 + float(box.get("height"))
+        for curve in panel.findall(f"{SVG}polyline"):
+            points = np.array([p.split(",") for p in curve.get("points").split()], dtype=float)
+            assert (points[:, 0] >= x0 - 0.1).all() and (points[:, 0] <= x1 + 0.1).all()
+            assert (points[:, 1] >= y0 - 0.1).all() and (points[:, 1] <= y1 + 0.1).all()
+
+
+def test_inputs_figure_plots_the_papers_joints_and_skips_zero(result):
+    root = ElementTree.fromstring(figures.inputs_figure(result))
+    titles = [p.get("data-title") for p in root.findall(f"{SVG}g[@class='panel']")]
+    assert titles == [f"{clip}: {kind}" for clip in result.clips for kind in ("median", "pose_distance")]
+    median = root.find(f"{SVG}g[@data-title='{result.clips[0]}: median']")
+    assert [c.get("data-series") for c in median.findall(f"{SVG}polyline")] == [
+        "root", "left shoulder", "left elbow", "left hip", "left knee"]
+
+
+def test_render_svg_rejects_bad_series():
+    bad = figures.Panel("p", (figures.Series("s", np.arange(3.0), np.array([0.0, np.nan, 1.0])),))
+    with pytest.raises(ValueError, match="series 's' of panel 'p' is not finite"):
+        figures.render_svg([bad])
+    with pytest.raises(ValueError, match="no panels"):
+        figures.render_svg([])
+
+
+def test_report_carries_the_results_and_round_trips_as_json(result, group):
+    data = report.build_report(result, group, blender="none", files=[f"/data/{c.name}.bvh" for c in group])
+    again = json.loads(report.report_json(data))
+    assert again == data
+    assert again["schema"] == 1 and again["group"] == {"clips": list(result.clips), "medoid": result.medoid}
+    assert again["settings"]["inputs"] == list(KINDS)
+    for clip, motion in zip(again["clips"], group):
+        assert clip["name"] == motion.name and clip["frames"] == motion.n_frames and clip["fps"] == motion.fps
+        assert clip["file"] == f"/data/{motion.name}.bvh"
+        for kind in KINDS:
+            item = result.get(motion.name, kind)
+            entry = clip["inputs"][kind]
+            assert entry["rotation_rmse_deg"] == item.rotation_rmse_deg
+            assert entry["per_frame_rotation_rmse_deg"] == item.per_frame_rotation_rmse_deg.tolist()
+            assert entry["order"] == item.order and entry["block_orders"] == item.block_orders
+
+
+def test_report_csv_has_one_row_per_clip_and_input(result, group):
+    rows = list(csv.DictReader(io.StringIO(report.report_csv(report.build_report(result, group, blender="x")))))
+    assert [(r["clip"], r["input"]) for r in rows] == [(c, k) for c in result.clips for k in KINDS]
+    first = result.get(rows[0]["clip"], rows[0]["input"])
+    assert float(rows[0]["rotation_rmse_deg"]) == pytest.approx(first.rotation_rmse_deg, abs=1e-6)
