@@ -103,7 +103,8 @@ def load(context, asf_path, amc_paths=(), *, use_metres=True, global_scale=1.0, 
     amc_fps : float
         Frame rate of the AMC files [Hz] (not stored in them; CMU and HDM05: 120).
     global_matrix : mathutils.Matrix, optional
-        3x3 or 4x4 rotation from the ASF frame to Blender's (default identity).
+        Rotation from the ASF frame to Blender's; default: ASF forward -Z, up Y (the
+        operator's default) to Blender's Z up, as the BVH importer does.
     report : callable
         ``report(type_set, message)``, e.g. ``Operator.report``.
 
@@ -122,6 +123,8 @@ def load(context, asf_path, amc_paths=(), *, use_metres=True, global_scale=1.0, 
     rest = acclaim.armature_rest(skeleton, scale=scale,
                                  rotation_order=None if rotate_mode == 'NATIVE' else rotate_mode)
     _check_bone_names(rest.skeleton)
+    if global_matrix is None:
+        global_matrix = axis_conversion(from_forward='-Z', from_up='Y').to_4x4()
     turned = _turned(rest, global_matrix)
     clips = []
     for path in amc_paths:

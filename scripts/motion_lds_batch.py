@@ -49,11 +49,13 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
                      epilog="Run inside Blender with '-- ARGS' after the script, or with the bpy module directly.")
     source = parser.add_argument_group("clips (one group of one action)")
     source.add_argument("--bvh", nargs="+", default=[], metavar="FILE", help="BVH files, one clip each")
-    source.add_argument("--asf", metavar="SKELETON.asf", help="Acclaim skeleton of the --amc motions")
+    source.add_argument("--asf", nargs="+", default=[], metavar="SKELETON.asf",
+                        help="Acclaim skeleton(s) of the --amc motions; with several (one per performer, as in "
+                             "HDM05), each motion takes the one whose name is the longest prefix of its own")
     source.add_argument("--amc", nargs="+", default=[], metavar="FILE", help="Acclaim motions, one clip each")
     source.add_argument("--amc-fps", type=float, default=120.0, help="frame rate of the AMC files [Hz] (120)")
     source.add_argument("--skip-frames", type=int, default=0, metavar="N",
-                        help="drop the first N frames of every clip (CMU BVH: 1, a reference pose)")
+                        help="drop the first N frames of every BVH clip (CMU BVH: 1, a reference pose)")
     method = parser.add_argument_group("identification")
     method.add_argument("--inputs", default=PAPER_INPUTS,
                         help="comma-separated input kinds: median,average,dba,pose_distance,sine,zero "
@@ -161,7 +163,8 @@ def ensure_scipy(say) -> None:
     site = REPO_ROOT / "build" / "site-packages" / wheel.stem
     if not (site / "scipy").is_dir():
         say(f"unpacking {wheel.name}")
-        partial = Path(tempfile.mkdtemp(dir=site.parent.mkdir(parents=True, exist_ok=True) or site.parent))
+        site.parent.mkdir(parents=True, exist_ok=True)
+        partial = Path(tempfile.mkdtemp(dir=site.parent))  # renamed into place when complete
         with zipfile.ZipFile(wheel) as archive:
             archive.extractall(partial)
         os.replace(partial, site)
@@ -175,15 +178,25 @@ def ensure_scipy(say) -> None:
 def read_clips(ext, args) -> list:
     """Parse every file with the core readers first: their errors name the file and line."""
     from_bvh = [ext.core.bvh.read_bvh(path, skip_frames=args.skip_frames) for path in args.bvh]
-    from_amc = []
-    if args.amc:
-        skeleton = ext.core.acclaim.parse_asf(Path(args.asf))
-        from_amc = [ext.core.acclaim.parse_amc(Path(path), skeleton) for path in args.amc]
+    skeletons = {path: ext.core.acclaim.parse_asf(Path(path)) for path in args.asf}
+    from_amc = [ext.core.acclaim.parse_amc(Path(path), skeletons[skeleton_of(args, path)]) for path in args.amc]
     return from_bvh, from_amc
 
 
+def skeleton_of(args, amc_path: str) -> str:
+    """The --asf file of an AMC motion: the only one, or the one whose name prefixes the motion's most."""
+    if len(args.asf) == 1:
+        return args.asf[0]
+    stem = Path(amc_path).stem
+    matches = [asf for asf in args.asf if stem.startswith(Path(asf).stem)]
+    if not matches:
+        raise BatchError(f"motion_lds_batch: '{amc_path}': no --asf file's name is a prefix of the motion's "
+                         f"({', '.join(Path(a).name for a in args.asf)})")
+    return max(matches, key=lambda asf: len(Path(asf).stem))
+
+
 def check_files(args) -> None:
-    for path in [*args.bvh, *args.amc, *([args.asf] if args.asf else [])]:
+    for path in [*args.bvh, *args.amc, *args.asf]:
         if not Path(path).is_file():
             raise BatchError(f"motion_lds_batch: '{path}': no such file")
         if not os.access(path, os.R_OK):
@@ -221,8 +234,9 @@ def import_clips(ext, args, motions_bvh, frame_total, scratch: Path) -> list:
         objects.append(obj)
     for path in args.amc:
         context.scene.render.fps, context.scene.render.fps_base = round(args.amc_fps), 1.0
-        obj = ext.operators.import_acclaim.load(context, str(Path(args.asf).resolve()), [str(Path(path).resolve())],
-                                                amc_fps=args.amc_fps, report=lambda *_: None)
+        obj = ext.operators.import_acclaim.load(context, str(Path(skeleton_of(args, path)).resolve()),
+                                                [str(Path(path).resolve())], amc_fps=args.amc_fps,
+                                                report=lambda *_: None)
         obj.name = Path(path).stem
         objects.append(obj)
     context.scene.frame_start, context.scene.frame_end = 1, frame_total
