@@ -5,6 +5,7 @@ venv's bpy module). With BLENDER_USER_RESOURCES pointing at the test profile it 
 the installed extension; with an empty profile it loads the checkout.
 """
 
+import importlib.util
 import json
 import os
 import subprocess
@@ -196,3 +197,35 @@ def test_unwritable_output_and_bad_arguments_exit_2(samples, extension, tmp_path
     assert completed.returncode == 2 and "bogus" in completed.stderr
     completed = run_batch(["--help"], extension.profile)
     assert completed.returncode == 0 and "--exclude-root" in completed.stdout
+
+
+def _acclaim_test_data():
+    """The ASF text and AMC generator of test_import_acclaim.py (a 7-bone skeleton)."""
+    spec = importlib.util.spec_from_file_location("acclaim_test_data", Path(__file__).with_name(
+        "test_import_acclaim.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.ASF, module.amc_text
+
+
+def test_acclaim_group_with_one_skeleton_per_performer(extension, tmp_path):
+    asf, amc_text = _acclaim_test_data()
+    for performer in ("ann", "bob"):
+        (tmp_path / f"{performer}.asf").write_text(asf)
+    motions = {"ann_reach_1": 1, "ann_reach_2": 2, "bob_reach_1": 3}
+    for name, seed in motions.items():
+        (tmp_path / f"{name}.amc").write_text(amc_text(60, seed))
+    out = tmp_path / "out"
+    completed = run_batch(["--asf", tmp_path / "ann.asf", tmp_path / "bob.asf",
+                           "--amc", *(tmp_path / f"{name}.amc" for name in motions),
+                           "--inputs", "median,pose_distance", "--blocks", "none", "--out", out], extension.profile)
+    assert completed.returncode == 0, completed.stderr
+    report = json.loads((out / "report.json").read_text())
+    jsonschema.validate(report, SCHEMA)
+    assert report["group"]["clips"] == list(motions)
+    assert [clip["frames"] for clip in report["clips"]] == [60, 60, 60]
+    (tmp_path / "cat_reach_1.amc").write_text(amc_text(60, 4))
+    completed = run_batch(["--asf", tmp_path / "ann.asf", tmp_path / "bob.asf", "--amc",
+                           tmp_path / "ann_reach_1.amc", tmp_path / "cat_reach_1.amc", "--out", tmp_path / "x"],
+                          extension.profile)
+    assert completed.returncode == 2 and "cat_reach_1.amc" in completed.stderr and "prefix" in completed.stderr
