@@ -283,3 +283,28 @@ def test_euler_helpers_agree_with_blender(action_io):
         assert np.abs(np.diff(smooth, axis=0)).max() < 0.2
     q = np.array(Quaternion((0.3, -0.2, 0.9, 0.1)).normalized())
     np.testing.assert_allclose(action_io._quaternion_to_matrix(q), np.array(Quaternion(q).to_matrix()), atol=1e-6)
+
+
+@pytest.mark.parametrize("mode", [None, 'QUATERNION'])
+def test_core_forward_kinematics_matches_blender_pose_bones(action_io, armature, core, mode):
+    """Pose distance rests on this: core FK of read_motion's channels and the bones' rest
+    matrices puts every bone head where Blender's own pose evaluation does."""
+    if mode is not None:  # a bone Blender animates by quaternions: read_motion converts to Euler
+        bone = armature.pose.bones["Spine"]
+        bone.rotation_mode = mode
+        curves = action_io.fcurve_owner(armature).fcurves
+        for fcurve in [f for f in curves if f.data_path == 'pose.bones["Spine"].rotation_euler']:
+            curves.remove(fcurve)
+        for frame in (1, 15, 30):
+            bone.rotation_quaternion = (np.cos(0.02 * frame), np.sin(0.02 * frame), 0.3, -0.2)
+            bone.rotation_quaternion.normalize()
+            bone.keyframe_insert("rotation_quaternion", frame=frame)
+    motion = action_io.read_motion(armature)
+    heads = core.kinematics.joint_positions(motion)
+    names = motion.skeleton.bone_names
+    scene = bpy.context.scene
+    size = np.ptp(heads.reshape(-1, 3), axis=0).max()
+    for frame in (1, 7, 20, N_FRAMES - 1):
+        scene.frame_set(motion.frame_start + frame)
+        blender = np.array([armature.pose.bones[name].head for name in names])
+        np.testing.assert_allclose(heads[frame], blender, atol=1e-5 * size)
