@@ -1,7 +1,8 @@
 """Between Blender data and the core: gather a motion group, write an experiment back as a scene.
 
 Everything the extension creates is tagged with the custom property ``motion_lds_owner``
-(the group's name), so a re-run or Clear Results removes exactly that and nothing else.
+whose value is the run's owner tag (scene and group name, :func:`owner_tag`), so a re-run
+or Clear Results removes exactly that and nothing else, whatever the user renamed since.
 """
 
 from dataclasses import dataclass
@@ -41,6 +42,10 @@ def gather_group(settings, *, max_order: int | None = None) -> GatheredGroup:
     for obj in objects:
         if obj.type != 'ARMATURE':
             raise ValueError(f"Object '{obj.name}' is not an armature")
+        if OWNER_KEY in obj:  # it would be deleted by the run that reads it
+            raise ValueError(f"'{obj.name}' is a Motion LDS result; remove it from the motion group")
+        if obj.animation_data is not None and obj.animation_data.use_tweak_mode:
+            raise ValueError(f"'{obj.name}' is in NLA tweak mode; exit tweak mode first")
     _check_same_bones(objects)
     motions = tuple(read_motion(obj, name=_clip_name(obj)) for obj in objects)
     location_bones = _location_bones(motions)
@@ -112,21 +117,26 @@ def _partition(settings, obj):
 # Writing results
 
 
-def owned_ids(group_name: str):
-    """Every object, action and collection the extension created for ``group_name``."""
+def owner_tag(scene, group_name: str) -> str:
+    """The tag of one group's results: groups of the same name in two scenes stay apart."""
+    return f"{scene.name}/{group_name}"
+
+
+def owned_ids(owner: str):
+    """Every object, action and collection the extension created under the tag ``owner``."""
     for collection in (bpy.data.objects, bpy.data.actions, bpy.data.collections):
         for datablock in collection:
-            if datablock.get(OWNER_KEY) == group_name:
+            if datablock.get(OWNER_KEY) == owner:
                 yield datablock
 
 
-def clear_results(group_name: str) -> int:
-    """Remove what the extension created for the group; returns how many datablocks went.
+def clear_results(owner: str) -> int:
+    """Remove what the extension created under ``owner``; returns how many datablocks went.
 
     That includes the comparison sheet's stick-figure meshes, cameras and images.
     """
     removed = 0
-    for datablock in list(owned_ids(group_name)):
+    for datablock in list(owned_ids(owner)):
         if isinstance(datablock, bpy.types.Object):
             bpy.data.objects.remove(datablock)
         elif isinstance(datablock, bpy.types.Action):
@@ -134,51 +144,68 @@ def clear_results(group_name: str) -> int:
         else:
             bpy.data.collections.remove(datablock)
         removed += 1
-    return removed + sheet.remove_sheet_data(group_name)
+    return removed + sheet.remove_sheet_data(owner)
+
+
+def check_still_there(gathered: GatheredGroup) -> None:
+    """ValueError if an armature of the group was deleted (or undone away) since it was read."""
+    for motion, obj in zip(gathered.motions, gathered.objects):
+        try:
+            obj.name
+        except ReferenceError:
+            raise ValueError(f"The armature of clip '{motion.name}' was removed during the run; "
+                             "nothing was written") from None
 
 
 def write_results(context, gathered: GatheredGroup, result: experiment.ExperimentResult, *,
-                  group_name: str, spacing: float | None) -> dict:
+                  owner: str, group_name: str, spacing: float | None) -> dict:
     """Lay the results out in rows (original, then one per input) and columns (clips).
 
-    Returns {(clip, kind): result object}; kind "original" for the top row.
+    Everything is tagged ``owner`` (remove the previous run's results first). Returns
+    {(clip, kind): result object}; kind "original" for the top row.
     """
-    clear_results(group_name)
+    clear_results(owner)
     collection = bpy.data.collections.new(f"Motion LDS: {group_name}")
-    collection[OWNER_KEY] = group_name
+    collection[OWNER_KEY] = owner
     context.scene.collection.children.link(collection)
     column_step, row_step = _grid_steps(gathered, spacing)
     created = {}
     for column, (source, motion) in enumerate(zip(gathered.objects, gathered.motions)):
-        base = source.matrix_world.translation.copy()
-        original = _duplicate(source, f"{motion.name} original", collection, group_name)
-        original.location = base + _offset(column, 0, column_step, row_step)
+        original = _duplicate(source, f"{motion.name} original", collection, owner)
+        original.matrix_world = _offset(column, 0, column_step, row_step) @ source.matrix_world
         created[(motion.name, "original")] = original
         template = None  # every input's reconstruction of a clip has the same curves: copy the first
         for row, kind in enumerate(result.settings.inputs, start=1):
             item = result.get(motion.name, kind)
-            obj = _duplicate(source, f"{motion.name} {kind}", collection, group_name)
-            obj.location = base + _offset(column, row, column_step, row_step)
+            obj = _duplicate(source, f"{motion.name} {kind}", collection, owner)
+            obj.matrix_world = _offset(column, row, column_step, row_step) @ source.matrix_world
             action = write_action(obj, item.reconstruction, action_name=f"{motion.name} {kind} (Motion LDS)",
-                                  tag=group_name, template=template)
+                                  tag=owner, template=template)
             template = template or action
             _key_diagnostics(obj, item, motion)
             created[(motion.name, kind)] = obj
     return created
 
 
-def _duplicate(source, name, collection, group_name):
-    """A new object sharing the armature data, with the same action until replaced."""
+def _duplicate(source, name, collection, owner):
+    """A new object sharing the armature data, with the same action until replaced.
+
+    Its NLA tracks are dropped: a reconstruction must show its own action alone.
+    """
     obj = source.copy()
     obj.name = name
-    obj[OWNER_KEY] = group_name
+    obj[OWNER_KEY] = owner
+    if obj.animation_data is not None:
+        for track in list(obj.animation_data.nla_tracks):
+            obj.animation_data.nla_tracks.remove(track)
     collection.objects.link(obj)
     return obj
 
 
 def _offset(column, row, column_step, row_step):
-    from mathutils import Vector
-    return Vector((column * column_step, 0.0, -row * row_step))
+    """World translation [scene units] of grid cell (column, row) from the source's place."""
+    from mathutils import Matrix
+    return Matrix.Translation((column * column_step, 0.0, -row * row_step))
 
 
 def _grid_steps(gathered, spacing):

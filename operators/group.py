@@ -3,6 +3,7 @@
 import bpy
 
 from ..core import blocks as body_parts
+from .action_io import OWNER_PROPERTY as OWNER_KEY
 from .action_io import skeleton_from_armature
 
 
@@ -47,8 +48,10 @@ class MOTION_LDS_OT_group_add_selected(bpy.types.Operator):
         present = set(group_objects(settings))
         added = 0
         for obj in sorted(context.selected_objects, key=lambda o: o.name):
-            if obj.type == 'ARMATURE' and obj not in present:
-                settings.members.add().object = obj
+            # results of a run are not clips: the next run would delete what it reads
+            if obj.type == 'ARMATURE' and obj not in present and OWNER_KEY not in obj:
+                member = settings.members.add()
+                member.object, member.name = obj, obj.name  # the name lets the list filter and sort
                 added += 1
         if not added:
             self.report({'INFO'}, "The selected armatures are already in the group")

@@ -19,6 +19,12 @@ def _settings(context):
     return context.scene.motion_lds
 
 
+def _owner(context) -> str:
+    """The tag of the results shown: the last run's, else the current scene and group name."""
+    settings = _settings(context)
+    return settings.results_owner or bridge.owner_tag(context.scene, settings.group_name)
+
+
 def store_result_table(settings, result, created) -> None:
     """Fill the panel's results table (clip x input mean RMSE, with the result object)."""
     settings.results.clear()
@@ -60,12 +66,20 @@ class IdentificationJob:
         return self.experiment.steps()
 
     def finish(self, context) -> dict:
-        """Write the result objects and the panel's table; returns {(clip, kind): object}."""
+        """Write the result objects and the panel's table; returns {(clip, kind): object}.
+
+        ValueError (nothing written) if an armature of the group was removed meanwhile.
+        """
+        bridge.check_still_there(self.gathered)
         spacing = None if self.settings.auto_spacing else self.settings.spacing
-        created = bridge.write_results(context, self.gathered, self.experiment.result,
-                                       group_name=self.settings.group_name, spacing=spacing)
-        store_result_table(self.settings, self.experiment.result, created)
-        return created
+        if self.settings.results_owner:  # the previous run's, even if the group was renamed since
+            bridge.clear_results(self.settings.results_owner)
+        owner = bridge.owner_tag(context.scene, self.settings.group_name)
+        self.created = bridge.write_results(context, self.gathered, self.experiment.result, owner=owner,
+                                            group_name=self.settings.group_name, spacing=spacing)
+        self.settings.results_owner = owner
+        store_result_table(self.settings, self.experiment.result, self.created)
+        return self.created
 
     def summary(self) -> str:
         seconds = time.perf_counter() - self.started
@@ -82,10 +96,14 @@ class MOTION_LDS_OT_identify(bpy.types.Operator):
     bl_options = {'REGISTER', 'UNDO'}
 
     _timer = None
+    _running = False  # a modal run is in progress (one at a time)
 
     @classmethod
     def poll(cls, context):
         settings = _settings(context)
+        if MOTION_LDS_OT_identify._running:
+            cls.poll_message_set("An identification is running; press Esc to cancel it")
+            return False
         if not any(member.object is not None for member in settings.members):
             cls.poll_message_set("Add the armatures of the clips to the motion group first")
             return False
@@ -112,7 +130,11 @@ class MOTION_LDS_OT_identify(bpy.types.Operator):
         return False
 
     def _finish(self, context):
-        self._job.finish(context)
+        try:
+            self._job.finish(context)
+        except ValueError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
         self.report({'INFO'}, self._job.summary())
         return {'FINISHED'}
 
@@ -136,6 +158,7 @@ class MOTION_LDS_OT_identify(bpy.types.Operator):
         window_manager.progress_begin(0, self._job.n_steps)
         self._timer = window_manager.event_timer_add(0.01, window=context.window)
         window_manager.modal_handler_add(self)
+        MOTION_LDS_OT_identify._running = True
         self._progress = (0, "starting")
         return {'RUNNING_MODAL'}
 
@@ -160,7 +183,12 @@ class MOTION_LDS_OT_identify(bpy.types.Operator):
         self._end_modal(context)
         return self._finish(context)
 
+    def cancel(self, context):
+        """Blender ends the modal run (e.g. a file is loaded): clean up, write nothing."""
+        self._end_modal(context)
+
     def _end_modal(self, context):
+        MOTION_LDS_OT_identify._running = False
         window_manager = context.window_manager
         if self._timer is not None:
             window_manager.event_timer_remove(self._timer)
@@ -180,16 +208,17 @@ class MOTION_LDS_OT_clear_results(bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         settings = _settings(context)
-        if not settings.results and not any(True for _ in bridge.owned_ids(settings.group_name)):
+        if not settings.results and not any(True for _ in bridge.owned_ids(_owner(context))):
             cls.poll_message_set("There are no results of this group to clear")
             return False
         return True
 
     def execute(self, context):
         settings = _settings(context)
-        removed = bridge.clear_results(settings.group_name)
+        removed = bridge.clear_results(_owner(context))
         settings.results.clear()
         settings.medoid = ""
+        settings.results_owner = ""
         self.report({'INFO'}, f"Removed {removed} result datablock(s)")
         return {'FINISHED'}
 

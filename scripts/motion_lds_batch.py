@@ -195,6 +195,14 @@ def skeleton_of(args, amc_path: str) -> str:
     return max(matches, key=lambda asf: len(Path(asf).stem))
 
 
+def check_same_rate(files, rates) -> None:
+    """Clips are compared frame by frame: one frame rate [fps] for the whole group."""
+    for path, rate in zip(files[1:], rates[1:]):
+        if abs(rate - rates[0]) > 1e-6 * rates[0]:
+            raise BatchError(f"motion_lds_batch: '{path}' runs at {rate:g} fps and '{files[0]}' at "
+                             f"{rates[0]:g} fps: resample the clips to one frame rate first")
+
+
 def check_files(args) -> None:
     for path in [*args.bvh, *args.amc, *args.asf]:
         if not Path(path).is_file():
@@ -323,16 +331,16 @@ def _has_inputs(result) -> bool:
 
 
 def render_sheet(ext, args, job, path: Path) -> Path:
+    """The medoid's rows (original, each input) every ``--every`` frames, as in Figs. 3-4."""
     import bpy
 
-    sheet = ext.operators.sheet
     settings = bpy.context.scene.motion_lds
-    objects = {(row.clip, row.kind): row.object for row in settings.results}
-    clip = job.experiment.result.medoid or job.experiment.result.clips[0]
-    rows = [("original", [bpy.data.objects[f"{clip} original"]])]
-    rows += [(kind, [objects[(clip, kind)]]) for kind in job.experiment.settings.inputs]
-    sheet.add_stick_figures([obj for _, row in rows for obj in row], group_name=settings.group_name)
-    return sheet.render_sheet(bpy.context, rows, every=args.every, filepath=path, group_name=settings.group_name)
+    result = job.experiment.result
+    clip = result.medoid or result.clips[0]
+    rows = [(kind, [job.created[(clip, kind)]]) for kind in ("original", *result.settings.inputs)]
+    owner = settings.results_owner
+    ext.operators.sheet.add_stick_figures([obj for _, row in rows for obj in row], group_name=owner)
+    return ext.operators.sheet.render_sheet(bpy.context, rows, every=args.every, filepath=path, group_name=owner)
 
 
 def publish(paths: list[Path], out: Path) -> list[Path]:
@@ -393,6 +401,7 @@ def run(args, say) -> int:
     motions_bvh, motions_amc = read_clips(ext, args)
     if len(motions_bvh) > 1:  # Acclaim clips share their one ASF; mixed groups are checked on the armatures
         check_same_skeleton([(p, m.skeleton.bone_names) for p, m in zip(args.bvh, motions_bvh)])
+    check_same_rate([*args.bvh, *args.amc], [m.fps for m in motions_bvh] + [args.amc_fps] * len(motions_amc))
     frames = [m.n_frames for m in [*motions_bvh, *motions_amc]]
     group_name = args.name or _group_name([*args.bvh, *args.amc])
     staging = Path(tempfile.mkdtemp(prefix=".motion_lds-", dir=writable))  # same file system: atomic moves
@@ -436,6 +445,9 @@ def main() -> int:
         print(f"motion_lds_batch: {error}", file=sys.stderr)
     except RuntimeError as error:  # bpy.ops reports an operator's ERROR as RuntimeError("Error: ...")
         print(f"motion_lds_batch: {str(error).strip().removeprefix('Error: ').splitlines()[0]}", file=sys.stderr)
+    except Exception as error:  # a bug, not bad input: still one line, and a different status
+        print(f"motion_lds_batch: internal error: {type(error).__name__}: {error}", file=sys.stderr)
+        return 1
     return 2
 
 

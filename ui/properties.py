@@ -82,6 +82,8 @@ class MotionLDSSettings(bpy.types.PropertyGroup):
     spacing: FloatProperty(name="Spacing", default=2.0, min=0.0, subtype='DISTANCE',
                            description="Distance between result columns (clips) and rows (inputs)")
     results: CollectionProperty(type=MotionLDSResult)
+    results_owner: StringProperty(name="Results Tag", options={'HIDDEN'},
+                                  description="Tag of the datablocks the last run created (scene/group)")
     medoid: StringProperty(name="Medoid", description="Clip chosen as the group's DTW medoid")
 
 

@@ -229,3 +229,13 @@ def test_acclaim_group_with_one_skeleton_per_performer(extension, tmp_path):
                            tmp_path / "ann_reach_1.amc", tmp_path / "cat_reach_1.amc", "--out", tmp_path / "x"],
                           extension.profile)
     assert completed.returncode == 2 and "cat_reach_1.amc" in completed.stderr and "prefix" in completed.stderr
+
+
+def test_clips_at_different_frame_rates_exit_2(samples, extension, tmp_path):
+    text = samples[0].read_text()
+    frame_time = next(line for line in text.splitlines() if line.startswith("Frame Time:"))
+    faster = tmp_path / "faster.bvh"
+    faster.write_text(text.replace(frame_time, "Frame Time: 0.008333"))
+    completed = run_batch(["--bvh", samples[1], faster, "--out", tmp_path / "out"], extension.profile)
+    assert completed.returncode == 2 and "faster.bvh" in completed.stderr and "fps" in completed.stderr
+    assert not (tmp_path / "out").exists()

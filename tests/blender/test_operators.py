@@ -45,7 +45,8 @@ def group(empty_scene, tmp_path, import_walk_group):
 
 
 def owned(module_bridge):
-    return sorted((type(d).__name__, d.name) for d in module_bridge.owned_ids(GROUP))
+    owner = module_bridge.owner_tag(bpy.context.scene, GROUP)
+    return sorted((type(d).__name__, d.name) for d in module_bridge.owned_ids(owner))
 
 
 @pytest.fixture(scope="module")
@@ -94,7 +95,8 @@ def test_identify_writes_rows_of_results_and_leaves_originals_untouched(group, a
         for kind in kinds:
             result = bpy.data.objects[f"{obj.name} {kind}"]
             action = result.animation_data.action
-            assert action != originals[obj.name] and action.get(bridge.OWNER_KEY) == GROUP
+            assert action != originals[obj.name]
+            assert action.get(bridge.OWNER_KEY) == bridge.owner_tag(bpy.context.scene, GROUP)
             assert tuple(action.frame_range) == tuple(originals[obj.name].frame_range)
             written = action_io.read_motion(result)
             assert written.channels == source.channels and written.n_frames == source.n_frames
@@ -184,3 +186,50 @@ def test_identify_is_disabled_for_an_empty_group(empty_scene):
     assert not bpy.ops.motion_lds.group_add_selected.poll()
     with pytest.raises(RuntimeError):
         bpy.ops.motion_lds.identify()
+
+
+def test_results_are_not_clips(group, bridge):
+    assert bpy.ops.motion_lds.identify() == {'FINISHED'}
+    results = [obj for obj in bpy.data.objects if bridge.OWNER_KEY in obj]
+    select_only(results)
+    assert bpy.ops.motion_lds.group_add_selected() == {'CANCELLED'}  # nothing added: all are results
+    settings = bpy.context.scene.motion_lds
+    settings.members.add().object = results[0]  # forced in from Python
+    before = owned(bridge)
+    with pytest.raises(RuntimeError, match="is a Motion LDS result"):
+        bpy.ops.motion_lds.identify()
+    assert owned(bridge) == before
+
+
+def test_clear_finds_the_results_after_the_group_is_renamed(group, bridge):
+    assert bpy.ops.motion_lds.identify() == {'FINISHED'}
+    assert owned(bridge)
+    settings = bpy.context.scene.motion_lds
+    settings.group_name = "Renamed"
+    assert bpy.ops.motion_lds.clear_results() == {'FINISHED'}
+    assert owned(bridge) == [] and not [d for d in bpy.data.objects if bridge.OWNER_KEY in d]
+
+
+def test_parented_armature_results_sit_in_world_space_beside_it(group):
+    parent = bpy.data.objects.new("Mover", None)
+    bpy.context.scene.collection.objects.link(parent)
+    parent.location = (10.0, 0.0, 0.0)
+    bpy.context.view_layer.update()
+    group[0].parent = parent
+    bpy.context.view_layer.update()
+    expected = group[0].matrix_world.translation.copy()
+    assert bpy.ops.motion_lds.identify() == {'FINISHED'}
+    bpy.context.view_layer.update()
+    original = bpy.data.objects[f"{group[0].name} original"]
+    assert (original.matrix_world.translation - expected).length < 1e-6
+
+
+def test_nla_tweak_mode_is_refused_before_any_work(group):
+    animation = group[0].animation_data
+    track = animation.nla_tracks.new()
+    track.strips.new("clip", 1, animation.action)
+    animation.use_tweak_mode = True
+    counts = _datablock_counts()
+    with pytest.raises(RuntimeError, match="tweak mode"):
+        bpy.ops.motion_lds.identify()
+    assert _datablock_counts() == counts
