@@ -2,7 +2,7 @@
 
 Usage::
 
-    .venv/core-py311/bin/python bench/acclaim_hdm05.py [--data /work/shared/mocap/hdm05]
+    .venv/core-py311/bin/python bench/acclaim_hdm05.py [--data ../shared/mocap/hdm05]
     .venv/blender-4.2/bin/python bench/acclaim_hdm05.py --blender
 
 For every ``asf_amc/HDM_<actor>.asf`` and each ``HDM_<actor>_*.amc`` it prints frames, bones,
@@ -115,9 +115,12 @@ def compare_in_blender(data: Path) -> None:
     module.unregister()
 
 
+MOCAP_HDM05 = Path(__file__).resolve().parents[2] / "shared" / "mocap" / "hdm05"  # beside the checkout
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", type=Path, default=Path("/work/shared/mocap/hdm05"))
+    parser.add_argument("--data", type=Path, default=MOCAP_HDM05)
     parser.add_argument("--blender", action="store_true", help="also import through the Blender operator")
     args = parser.parse_args()
     compare_with_bvh(args.data)

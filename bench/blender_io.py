@@ -49,7 +49,7 @@ import bpy  # noqa: E402  (after the profile is redirected)
 import numpy as np  # noqa: E402
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_FOLDER = Path("/work/shared/mocap/cmu")
+DEFAULT_FOLDER = REPO_ROOT.parent / "shared" / "mocap" / "cmu"  # the clips beside the checkout
 INPUTS = ("median", "average", "pose_distance", "sine")
 MULTICHANNEL_INPUTS = {"median", "average"}
 GOAL = 0.2

@@ -32,7 +32,7 @@ sys.path.insert(0, str(REPO_ROOT))
 from core import sysid  # noqa: E402
 from core.lds import LDS  # noqa: E402
 
-MOCAP = Path("/work/shared/mocap/cmu")
+MOCAP = Path(__file__).resolve().parents[2] / "shared" / "mocap" / "cmu"  # the clips beside the checkout
 
 
 def read_bvh(path: Path):

@@ -4,6 +4,7 @@ import glob
 import os
 import re
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -42,8 +43,8 @@ Frame Time: 0.04
 -1 0 4 0 0 0 5 6 7 -170 0.5 180
 """
 TINY_LINES = TINY.splitlines()
-MOCAP = "/work/shared/mocap"
-# Frames and joints per file, from /work/shared/mocap/README.md.
+MOCAP = str(Path(__file__).resolve().parents[3] / "shared" / "mocap")  # beside the checkout, if present
+# Frames and joints per file, from ../shared/mocap/README.md.
 README_COUNTS = {"02_01": (344, 43), "05_01": (599, 43), "06_01": (495, 43), "07_01": (317, 43),
                  "HDM_bd_grabHighR_001_120": (253, 31), "HDM_bd_jogLeftCircle4StepsRstart_001_120": (244, 31),
                  "HDM_bd_squat1Reps_001_120": (140, 31), "HDM_bk_grabHighR_005_120": (223, 31),
