@@ -196,13 +196,13 @@ class Experiment:
     def __init__(self, group: Sequence[Motion], settings: Settings | None = None) -> None:
         self.settings = settings or Settings()
         needs_group = any(kind in GROUP_INPUTS for kind in self.settings.inputs)
-        minimum = (3 if self.settings.leave_one_out else 2) if needs_group else 1
         group = tuple(group)
-        if len(group) < minimum:
+        minimum = 3 if self.settings.leave_one_out else 2
+        if needs_group and len(group) < minimum:
             raise ValueError(f"group has {len(group)} clip(s); median/average/dba inputs need at least {minimum}"
                              f"{' with leave-one-out' if self.settings.leave_one_out else ''} "
                              "(pose_distance, sine and zero work on one clip)")
-        self.group = tuple(clip.unwrapped() for clip in check_group(group, minimum=minimum))
+        self.group = tuple(clip.unwrapped() for clip in check_group(group))
         self.block_columns = self._block_columns()
         self._alignment = None
         self.result = ExperimentResult(self.settings, tuple(c.name for c in self.group), None,

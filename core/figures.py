@@ -169,6 +169,14 @@ def plotted_input_columns(input_names, root_bone: str | None) -> list[tuple[str,
     return chosen
 
 
+def plotted_inputs(item) -> list[tuple[str, int]]:
+    """[(label, column)] of an InputResult's input worth showing: a one-channel input's single
+    column, else :func:`plotted_input_columns` of the clip's root (possibly empty)."""
+    if item.input.shape[1] == 1:
+        return [(item.input_names[0], 0)]
+    return plotted_input_columns(item.input_names, item.reconstruction.root_bones[0])
+
+
 def inputs_figure(result) -> str:
     """The input signal of every clip and input kind (the paper's Figs. A.3-A.6).
 
@@ -183,15 +191,9 @@ def inputs_figure(result) -> str:
             if item.input.shape[1] == 0:
                 continue
             frames = item.reconstruction.frame_start + np.arange(item.input.shape[0])
-            if item.input.shape[1] == 1:
-                series = (Series(item.input_names[0], frames, item.input[:, 0]),)
-                y_label = "input [1]"
-            else:
-                skeleton = item.reconstruction.skeleton
-                root = skeleton.root_names[0] if skeleton is not None else item.reconstruction.channels[0].bone
-                columns = plotted_input_columns(item.input_names, root) or [(item.input_names[0], 0)]
-                series = tuple(Series(label, frames, item.input[:, column]) for label, column in columns)
-                y_label = "input [deg]"
+            columns = plotted_inputs(item) or [(item.input_names[0], 0)]
+            series = tuple(Series(label, frames, item.input[:, column]) for label, column in columns)
+            y_label = "input [1]" if item.input.shape[1] == 1 else "input [deg]"
             panels.append(Panel(f"{clip}: {kind}", series, y_label=y_label))
     if not panels:
         raise ValueError("figure: no input has any channel (only 'zero' inputs were run)")

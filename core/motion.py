@@ -153,12 +153,14 @@ class Motion:
         return np.array([c.property == ROTATION for c in self.channels], dtype=bool)
 
     @property
+    def root_bones(self) -> tuple[str, ...]:
+        """The root bones: parent -1 in the skeleton, or the first channel's bone without one."""
+        return self.skeleton.root_names if self.skeleton is not None else (self.channels[0].bone,)
+
+    @property
     def root_mask(self) -> np.ndarray:
-        """(n_channels,) bool: True for channels of root bones (parent -1, or the first bone without skeleton)."""
-        if self.skeleton is not None:
-            roots = set(self.skeleton.root_names)
-        else:
-            roots = {self.channels[0].bone}
+        """(n_channels,) bool: True for channels of :attr:`root_bones`."""
+        roots = set(self.root_bones)
         return np.array([c.bone in roots for c in self.channels], dtype=bool)
 
     def with_values(self, values: np.ndarray, name: str | None = None) -> "Motion":

@@ -241,11 +241,6 @@ def _key_diagnostics(obj, item, motion):
     ``motion_lds_input_<joint>``, so a result does not carry a hundred extra curves.
     """
     key_custom_property(obj, RMSE_PROPERTY, item.per_frame_rotation_rmse_deg, motion.frame_start)
-    if item.input.shape[1] == 1:
-        columns = [(item.input_names[0], 0)]
-    else:
-        root = motion.skeleton.root_names[0] if motion.skeleton is not None else motion.channels[0].bone
-        columns = figures.plotted_input_columns(item.input_names, root)
-    for label, column in columns:
+    for label, column in figures.plotted_inputs(item):
         name = f"{INPUT_PROPERTY_PREFIX}_{label.replace(' ', '_')}"
         key_custom_property(obj, name, item.input[:, column], motion.frame_start)

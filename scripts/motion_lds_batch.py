@@ -338,9 +338,9 @@ def render_sheet(ext, args, job, path: Path) -> Path:
     result = job.experiment.result
     clip = result.medoid or result.clips[0]
     rows = [(kind, [job.created[(clip, kind)]]) for kind in ("original", *result.settings.inputs)]
-    owner = settings.results_owner
-    ext.operators.sheet.add_stick_figures([obj for _, row in rows for obj in row], group_name=owner)
-    return ext.operators.sheet.render_sheet(bpy.context, rows, every=args.every, filepath=path, group_name=owner)
+    # render_sheet gives every armature without one its stick figure
+    return ext.operators.sheet.render_sheet(bpy.context, rows, every=args.every, filepath=path,
+                                            group_name=settings.results_owner)
 
 
 def publish(paths: list[Path], out: Path) -> list[Path]:

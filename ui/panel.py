@@ -80,6 +80,15 @@ class MOTION_LDS_PT_body_parts(MotionLDSPanel, bpy.types.Panel):
                              rows=3)
 
 
+def _auto_or_value(layout, settings, heading: str, auto: str, value: str) -> None:
+    """One row: an "Auto" checkbox, and the value it overrides (greyed out while Auto is on)."""
+    row = layout.row(heading=heading)
+    row.prop(settings, auto, text="Auto")
+    sub = row.row()
+    sub.active = not getattr(settings, auto)
+    sub.prop(settings, value, text="")
+
+
 class MOTION_LDS_PT_options(MotionLDSPanel, bpy.types.Panel):
     bl_idname = "MOTION_LDS_PT_options"
     bl_label = "Identification"
@@ -96,21 +105,13 @@ class MOTION_LDS_PT_options(MotionLDSPanel, bpy.types.Panel):
         layout.use_property_split = True
         layout.use_property_decorate = False
         layout.prop(settings, "method")
-        row = layout.row(heading="Order")
-        row.prop(settings, "order_auto", text="Auto")
-        sub = row.row()
-        sub.active = not settings.order_auto
-        sub.prop(settings, "order", text="")
+        _auto_or_value(layout, settings, "Order", "order_auto", "order")
         layout.prop(settings, "feedthrough")
         layout.prop(settings, "stable")
         layout.prop(settings, "normalize")
         layout.prop(settings, "exclude_root")
         layout.prop(settings, "leave_one_out")
-        row = layout.row(heading="Spacing")
-        row.prop(settings, "auto_spacing", text="Auto")
-        sub = row.row()
-        sub.active = not settings.auto_spacing
-        sub.prop(settings, "spacing", text="")
+        _auto_or_value(layout, settings, "Spacing", "auto_spacing", "spacing")
 
 
 class MOTION_LDS_PT_results(MotionLDSPanel, bpy.types.Panel):
