@@ -1,10 +1,11 @@
-"""Reconstruction errors: per-frame rotation RMSE [deg], root position error, MATLAB-style fit %."""
+"""Reconstruction errors: per-frame rotation RMSE and geodesic angle [deg], root position error, MATLAB-style fit %."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from .motion import LOCATION, Motion
+from .rotations import EulerLayout, geodesic_angle
 
 
 def _check_pair(original: Motion, reconstruction: Motion) -> None:
@@ -139,3 +140,31 @@ def mean_fit_percent(y, y_hat) -> float:
     fits = fit_percent(y_arr, y_hat)
     varying = np.linalg.norm(y_arr - y_arr.mean(axis=0), axis=0) > _tolerance(y_arr)
     return float(fits[varying].mean() if varying.any() else fits.mean())
+
+
+def geodesic_rmse_per_frame(original: Motion, reconstruction: Motion) -> np.ndarray:
+    """Per-frame RMS over bones of the geodesic angle between original and reconstructed rotations.
+
+    Parameters
+    ----------
+    original, reconstruction : Motion
+        Same channels (rotations in radians, Euler in each bone's skeleton order) and frame count.
+
+    Returns
+    -------
+    (n_frames,) float64 array [deg]
+        ``sqrt(mean_b angle(R_orig[t, b], R_rec[t, b])**2)`` over the bones with all three
+        Euler channels. Branch-independent: equivalent Euler triples (other solution, whole
+        turns, gimbal-lock splits) are 0 apart, unlike :func:`rotation_rmse_per_frame`.
+
+    Raises
+    ------
+    ValueError
+        Different channels or frame counts, or no bone with three rotation channels (naming the clip).
+    """
+    _check_pair(original, reconstruction)
+    layout = EulerLayout.of(original)
+    if not layout.n_bones:
+        raise ValueError(f"clip '{original.name}' has no bone with all three rotation_euler channels")
+    angles = geodesic_angle(layout.quaternions(original.values), layout.quaternions(reconstruction.values))
+    return np.rad2deg(np.sqrt(np.mean(angles ** 2, axis=1)))
