@@ -3,8 +3,10 @@ a DBA barycenter, the sine baseline and the zero (Motion Texture) input.
 
 Every generator returns the input for one target clip of a group as an
 (n_frames_target, n_inputs) float64 array. Motion-valued inputs (median, average, dba) are in
-the units the pose is identified in (:mod:`core.experiment`): rotation channels unwrapped, in
-degrees, on the target's own 2*pi branch; location channels in scene units.
+the units the pose is identified in (:mod:`core.experiment`): rotation channels in degrees,
+frame by frame on the target's own Euler branch (or, in the ``rotation_vector``
+representation, per-bone rotation vectors [deg] relative to the group's mean orientation);
+location channels in scene units.
 """
 
 from __future__ import annotations
@@ -15,16 +17,17 @@ from typing import Sequence
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from . import dtw, kinematics
+from . import dtw, kinematics, rotations
 from .motion import Motion, check_group
 
 INPUT_KINDS = ("median", "average", "dba", "pose_distance", "sine", "zero")
 GROUP_KINDS = ("median", "average", "dba")
 NORMALIZATIONS = ("none", "max", "standard")
-FEATURES = ("standard", "degrees")
+FEATURES = ("rotation_vector", "standard", "degrees")
+REPRESENTATIONS = ("euler", "rotation_vector")
 
 # Options each kind understands; make_input drops the other known ones (band means nothing to a sine).
-_GROUP_OPTIONS = ("band", "normalize", "exclude_root", "channels", "exclude_target", "features")
+_GROUP_OPTIONS = ("band", "normalize", "exclude_root", "channels", "exclude_target", "features", "representation")
 _OPTIONS = {
     "median": _GROUP_OPTIONS,
     "average": _GROUP_OPTIONS,
@@ -56,6 +59,20 @@ def _input_units(clip: Motion) -> np.ndarray:
     rotations = clip.rotation_mask
     values[:, rotations] = np.rad2deg(values[:, rotations])
     return values
+
+
+def _radians(values: np.ndarray, rotations_mask: np.ndarray) -> np.ndarray:
+    """Input units with the rotation columns in radians."""
+    out = values.copy()
+    out[:, rotations_mask] = np.deg2rad(out[:, rotations_mask])
+    return out
+
+
+def _degrees(values: np.ndarray, rotations_mask: np.ndarray) -> np.ndarray:
+    """Values with the rotation columns from radians to degrees (input units)."""
+    out = values.copy()
+    out[:, rotations_mask] = np.rad2deg(out[:, rotations_mask])
+    return out
 
 
 def _to_branch(values: np.ndarray, reference: np.ndarray, rotations: np.ndarray) -> np.ndarray:
@@ -107,6 +124,16 @@ def _columns(clip: Motion, channels, exclude_root: bool) -> np.ndarray:
     return columns
 
 
+def group_orientation(group: Sequence[Motion], layout: "rotations.EulerLayout") -> np.ndarray:
+    """(n_bones, 4) per-bone mean orientation over every frame of every clip (:func:`core.rotations.mean_orientation`).
+
+    The reference of the group's rotation vectors: near all of the group's poses, so the log
+    map stays far from its singularity at pi.
+    """
+    pooled = np.concatenate([layout.quaternions(clip.values) for clip in group])
+    return rotations.mean_orientation(pooled)
+
+
 class GroupAlignment:
     """The DTW work for one group, done once and reused for every target, block and input kind.
 
@@ -116,13 +143,17 @@ class GroupAlignment:
         At least two clips with the same channels (:func:`core.motion.check_group`).
     band : int, optional
         Sakoe-Chiba radius [frames] for every DTW (dtaidistance ``window`` semantics).
-    features : {"standard", "degrees"}
-        What DTW compares, per frame, over the full pose vector. Rotations are unwrapped, in
-        degrees and brought onto the first clip's 2*pi branch. ``"degrees"``: rotations [deg]
-        and locations [scene units] as they are, so their weighting depends on the scene
-        scale. ``"standard"`` (default): every channel standardised with the mean and standard
-        deviation pooled over all frames of all clips (constant channels contribute 0), so
-        degrees and scene units weigh alike.
+    features : {"rotation_vector", "standard", "degrees"}
+        What DTW compares, averages and barycenters, per frame, over the full pose vector.
+        ``"rotation_vector"`` (default): each bone with three Euler channels as its rotation
+        vector [deg] relative to the group's mean orientation of that bone
+        (:func:`group_orientation`), so equivalent Euler triples (the other branch, whole turns,
+        gimbal-lock jumps) are the same feature; then standardised as in ``"standard"``.
+        The other two compare Euler values: rotations unwrapped, in degrees and brought onto the
+        first clip's 2*pi branch. ``"degrees"``: rotations [deg] and locations [scene units] as
+        they are, so their weighting depends on the scene scale. ``"standard"``: every channel
+        standardised with the mean and standard deviation pooled over all frames of all clips
+        (constant channels contribute 0), so degrees and scene units weigh alike.
 
     Notes
     -----
@@ -131,14 +162,17 @@ class GroupAlignment:
     medoid's timeline and averaged frame by frame (:func:`core.dtw.average_on_medoid`).
     DBA: :func:`core.dtw.barycenter`, started from the medoid. Each reference is then warped
     onto the target by DTW against the target's own features; warped references are cached
-    per (kind, target), so per-block inputs only select and scale columns. Because the
-    features are an affine per-channel map of the values, references are computed in feature
-    space and mapped back exactly. When the target is the medoid, its median input is the
-    target itself (the paper's definition); ``exclude_target=True`` instead uses the
-    medoid/average/barycenter of the other clips (leave-one-out; needs three clips).
+    per (kind, target), so per-block inputs only select and scale columns. References are
+    computed in feature space; an Euler input takes, frame by frame, the Euler triple of the
+    reference's rotation nearest the target's own frame (:func:`core.rotations.euler_nearest`),
+    so it lies on the target's branch whatever branch the other clips were on. When the
+    target is the medoid, its median input is the target itself (the paper's definition);
+    ``exclude_target=True`` instead uses the medoid/average/barycenter of the other clips
+    (leave-one-out; needs three clips).
     """
 
-    def __init__(self, group: Sequence[Motion], *, band: int | None = None, features: str = "standard") -> None:
+    def __init__(self, group: Sequence[Motion], *, band: int | None = None,
+                 features: str = "rotation_vector") -> None:
         self.group = check_group(group)
         if len(self.group) < 2:
             raise ValueError(f"the median, average and dba inputs need a group of at least 2 clips; "
@@ -147,12 +181,39 @@ class GroupAlignment:
         self.band = band
         self.features = features
         self._rotations = self.group[0].rotation_mask
+        self.layout = rotations.EulerLayout.of(self.group[0])
+        self.orientation = group_orientation(self.group, self.layout)
         first = _input_units(self.group[0])
-        self._values = [_to_branch(_input_units(clip), first, self._rotations) for clip in self.group]
+        self._values = [self._feature_units(_to_branch(_input_units(clip), first, self._rotations))
+                        for clip in self.group]
         self._offset, self._scale = self._feature_map(np.concatenate(self._values))
         self._features = [(v - self._offset) / self._scale for v in self._values]
         self._distances: np.ndarray | None = None
         self._cache: dict = {}
+
+    def _feature_units(self, euler_degrees: np.ndarray) -> np.ndarray:
+        """Input units with, for rotation-vector features, every full Euler triple as a rotation vector [deg]."""
+        return self._rotation_vectors_of(euler_degrees) if self.features == "rotation_vector" else euler_degrees
+
+    def _euler_units(self, values: np.ndarray, clip: Motion) -> np.ndarray:
+        """Feature units back to Euler input units [deg], frame by frame nearest ``clip``'s own values."""
+        own = _input_units(clip)
+        if self.features == "rotation_vector":
+            radians = rotations.from_rotation_vector_values(_radians(values, self._rotations), self.layout,
+                                                            self.orientation, branch=_radians(own, self._rotations))
+            values = _degrees(radians, self._rotations)
+        return _to_branch(values, own, self._rotations)
+
+    def _rotation_vector_units(self, values: np.ndarray, clip: Motion) -> np.ndarray:
+        """Feature units as rotation-vector input units [deg] relative to :attr:`orientation`."""
+        if self.features == "rotation_vector":
+            return values
+        return self._rotation_vectors_of(self._euler_units(values, clip))
+
+    def _rotation_vectors_of(self, euler_degrees: np.ndarray) -> np.ndarray:
+        """Euler input units [deg] with every full triple as its rotation vector [deg] relative to :attr:`orientation`."""
+        return _degrees(rotations.to_rotation_vector_values(_radians(euler_degrees, self._rotations), self.layout,
+                                                            self.orientation), self._rotations)
 
     def _feature_map(self, pooled: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per-channel offset and scale: features = (values - offset) / scale."""
@@ -193,10 +254,11 @@ class GroupAlignment:
                   iterations: int = 10) -> np.ndarray:
         """(n_medoid_frames, n_channels) median/average/DBA motion on the medoid's timeline.
 
-        In input units (rotations [deg] on the first clip's branch, locations [scene units]).
-        ``target`` matters only with ``exclude_target``.
+        In Euler input units (rotations [deg] frame by frame on the medoid's branch, locations
+        [scene units]). ``target`` matters only with ``exclude_target``.
         """
-        return self._reference_features(kind, target, exclude_target, iterations) * self._scale + self._offset
+        values = self._reference_features(kind, target, exclude_target, iterations) * self._scale + self._offset
+        return self._euler_units(values, self.group[self.medoid_for(target, exclude_target)])
 
     def _reference_features(self, kind: str, target, exclude_target: bool, iterations: int) -> np.ndarray:
         _check_choice("group input kind", kind, GROUP_KINDS)
@@ -221,25 +283,33 @@ class GroupAlignment:
         reference = self._reference_features(kind, target, exclude_target, iterations)
         return dtw.dtw(reference, self._features[target], band=self.band)[1]
 
-    def warped(self, kind: str, target: int, *, exclude_target: bool = False, iterations: int = 10) -> np.ndarray:
-        """(n_target_frames, n_channels) the ``kind`` reference warped onto the target, all channels,
-        in input units on the target's 2*pi branch; cached."""
+    def warped(self, kind: str, target: int, *, exclude_target: bool = False, iterations: int = 10,
+               representation: str = "euler") -> np.ndarray:
+        """(n_target_frames, n_channels) the ``kind`` reference warped onto the target, all channels; cached.
+
+        ``representation`` "euler": rotations [deg] frame by frame on the target's own Euler branch;
+        "rotation_vector": each full Euler triple's columns hold the bone's rotation vector [deg]
+        relative to :attr:`orientation`. Locations [scene units] either way.
+        """
         target = _check_target(self.group, target)
-        key = ("warped", kind, target, exclude_target, iterations if kind == "dba" else None)
+        _check_choice("representation", representation, REPRESENTATIONS)
+        key = ("warped", kind, target, exclude_target, iterations if kind == "dba" else None, representation)
         if key not in self._cache:
             reference = self._reference_features(kind, target, exclude_target, iterations)
             on_target = dtw.warp(reference, self._features[target], band=self.band)
             values = np.asarray(on_target, dtype=np.float64) * self._scale + self._offset
-            original = _input_units(self.group[target])
-            self._cache[key] = _to_branch(values, original, self._rotations)
+            convert = self._euler_units if representation == "euler" else self._rotation_vector_units
+            self._cache[key] = convert(values, self.group[target])
         return self._cache[key]
 
     def input_for(self, kind: str, target: int, *, normalize: str = "none", exclude_root: bool = False,
-                  channels=None, exclude_target: bool = False, iterations: int = 10) -> np.ndarray:
+                  channels=None, exclude_target: bool = False, iterations: int = 10,
+                  representation: str = "euler") -> np.ndarray:
         """(n_target_frames, n_inputs) input of any kind of :data:`INPUT_KINDS` for ``target``.
 
         ``channels`` (column indices, e.g. a body-part block's) and ``exclude_root`` select the
-        columns of the median/average/dba inputs; the one- and zero-channel kinds ignore them.
+        columns of the median/average/dba inputs; the one- and zero-channel kinds ignore them,
+        and ``representation`` (see :meth:`warped`).
         """
         _check_choice("input kind", kind, INPUT_KINDS)
         _check_choice("normalization", normalize, NORMALIZATIONS)
@@ -247,7 +317,8 @@ class GroupAlignment:
         if kind not in GROUP_KINDS:
             return make_input(kind, self.group, target, normalize=normalize)
         columns = _columns(self.group[target], channels, exclude_root)
-        warped = self.warped(kind, target, exclude_target=exclude_target, iterations=iterations)
+        warped = self.warped(kind, target, exclude_target=exclude_target, iterations=iterations,
+                             representation=representation)
         return _normalized(warped[:, columns], normalize)
 
     def median(self, target: int, *, normalize: str = "none", exclude_root: bool = False, channels=None,
@@ -268,9 +339,10 @@ class GroupAlignment:
         return self.input_for("dba", target, normalize=normalize, exclude_root=exclude_root,
                               channels=channels, exclude_target=exclude_target, iterations=iterations)
 
+
 def median(group: Sequence[Motion], target: int, *, band: int | None = None, normalize: str = "none",
            exclude_root: bool = False, channels=None, exclude_target: bool = False,
-           features: str = "standard") -> np.ndarray:
+           features: str = "rotation_vector", representation: str = "euler") -> np.ndarray:
     """Median-motion input (paper 3.2.1): the group's DTW medoid warped onto the target.
 
     Parameters
@@ -291,38 +363,41 @@ def median(group: Sequence[Motion], target: int, *, band: int | None = None, nor
     exclude_target : bool
         Leave-one-out: the medoid of the other clips. Default False is the paper's definition,
         under which the medoid's own input is the medoid itself.
-    features : {"standard", "degrees"}
+    features : {"rotation_vector", "standard", "degrees"}
         DTW features, see :class:`GroupAlignment`.
+    representation : {"euler", "rotation_vector"}
+        Rotations of the result, see :meth:`GroupAlignment.warped`.
 
     Returns
     -------
     (n_frames_target, n_inputs) float64 array
-        Rotations [deg] (unwrapped, on the target's branch), locations [scene units].
+        Rotations [deg] (frame by frame on the target's Euler branch, or rotation vectors),
+        locations [scene units].
         Call :class:`GroupAlignment` directly to share the DTW work between calls.
     """
     return GroupAlignment(group, band=band, features=features).input_for(
         "median", target, normalize=normalize, exclude_root=exclude_root, channels=channels,
-        exclude_target=exclude_target)
+        exclude_target=exclude_target, representation=representation)
 
 
 def average(group: Sequence[Motion], target: int, *, band: int | None = None, normalize: str = "none",
             exclude_root: bool = False, channels=None, exclude_target: bool = False,
-            features: str = "standard") -> np.ndarray:
+            features: str = "rotation_vector", representation: str = "euler") -> np.ndarray:
     """Average-motion input (paper 3.2.2): every clip warped onto the medoid's timeline, averaged
     frame by frame, then warped onto the target. Parameters and result as :func:`median`."""
     return GroupAlignment(group, band=band, features=features).input_for(
         "average", target, normalize=normalize, exclude_root=exclude_root, channels=channels,
-        exclude_target=exclude_target)
+        exclude_target=exclude_target, representation=representation)
 
 
 def dba(group: Sequence[Motion], target: int, *, iterations: int = 10, band: int | None = None,
         normalize: str = "none", exclude_root: bool = False, channels=None, exclude_target: bool = False,
-        features: str = "standard") -> np.ndarray:
+        features: str = "rotation_vector", representation: str = "euler") -> np.ndarray:
     """DBA-barycenter input (Petitjean 2011, started from the medoid, ``iterations`` rounds),
     warped onto the target. Parameters and result as :func:`median`."""
     return GroupAlignment(group, band=band, features=features).input_for(
         "dba", target, normalize=normalize, exclude_root=exclude_root, channels=channels,
-        exclude_target=exclude_target, iterations=iterations)
+        exclude_target=exclude_target, iterations=iterations, representation=representation)
 
 
 def pose_distance(group: Sequence[Motion], target: int, *, normalize: str = "none") -> np.ndarray:

@@ -139,7 +139,8 @@ def test_dtw_work_is_done_once_per_group(monkeypatch):
 def test_normalisation_properties_and_constant_channels_stay_finite():
     group = tuple(clip(f"c{i}", np.column_stack([base_values() [:, :8] * (1 + 0.1 * i), np.full(60, 0.25)]))
                   for i in range(3))
-    alignment = signals.GroupAlignment(group)
+    # Euler features: a rotation-vector average of the knee need not keep its Euler Z constant
+    alignment = signals.GroupAlignment(group, features="standard")
     scaled = alignment.median(0, normalize="max")
     np.testing.assert_allclose(np.abs(scaled).max(axis=0), 1.0)
     standard = alignment.average(0, normalize="standard")
@@ -250,3 +251,95 @@ def test_bad_groups_and_targets_are_errors_naming_clips():
         signals.median(group, 0, channels=[9])
     with pytest.raises(ValueError, match="unknown DTW features"):
         signals.GroupAlignment(group, features="radians")
+
+
+# --- rotations through gimbal lock ---------------------------------------------------------------
+
+def _bone_columns(motion, bone):
+    return [i for i, c in enumerate(motion.channels) if c.bone == bone and c.property == "rotation_euler"]
+
+
+def _on_the_other_branch_after_lock(motion, bone):
+    """The clip as Blender's BVH importer leaves it: past the frame where ``bone`` flexes beyond
+    -90 deg about its middle axis X (order YXZ), the other Euler solution (Y + 180, 180 - X, Z + 180),
+    every angle wrapped to [-180, 180) -- the same poses on the other branch."""
+    columns = _bone_columns(motion, bone)
+    values = motion.values.copy()
+    crossing = int(np.argmax(values[:, columns[0]] < -np.pi / 2))
+    assert crossing > 0, "the generated clip must cross gimbal lock"
+    x, y, z = values[crossing:, columns].T
+    other = np.stack([np.pi - x, y + np.pi, z + np.pi], axis=1)
+    values[crossing:, columns] = np.mod(other + np.pi, 2 * np.pi) - np.pi
+    return motion.with_values(values)
+
+
+@pytest.fixture(scope="module")
+def push_through_bvh(tmp_path_factory):
+    """The demo's push group, performers 1 and 2 on the other branch after the elbow's lock, via BVH."""
+    from core import synthetic
+    from core.bvh import read_bvh, write_bvh
+    folder = tmp_path_factory.mktemp("push")
+    group = []
+    for index, motion in enumerate(synthetic.make_group("push", 4)):
+        if index < 2:
+            motion = _on_the_other_branch_after_lock(motion, "lForeArm")
+        write_bvh(motion, folder / f"{motion.name}.bvh")
+        group.append(read_bvh(folder / f"{motion.name}.bvh"))
+    return tuple(group)
+
+
+def _elbow_angle_from_rest_deg(u, motion):
+    """(n_frames,) geodesic angle [deg] between the input's lForeArm rotation and the rest pose (-10, 0, 0)."""
+    from core import rotations
+    columns = _bone_columns(motion, "lForeArm")
+    order = motion.skeleton.rotation_orders[motion.skeleton.bone_index("lForeArm")]
+    q = rotations.euler_to_quaternion(np.deg2rad(u[:, columns]), order)
+    rest = rotations.euler_to_quaternion(np.deg2rad([-10.0, 0.0, 0.0]), order)
+    return np.rad2deg(rotations.geodesic_angle(q, rest))
+
+
+def test_push_average_returns_to_the_rest_pose_on_every_branch(push_through_bvh):
+    group = push_through_bvh
+    alignment = signals.GroupAlignment(group)
+    for target in range(len(group)):
+        for kind in ("median", "average", "dba"):
+            u = alignment.input_for(kind, target)
+            assert _elbow_angle_from_rest_deg(u, group[target])[-5:].max() < 6.0, (kind, target)
+            # and on the target's own (unwrapped) branch, frame by frame: its branch flips are kept
+            columns = _bone_columns(group[target], "lForeArm")
+            own = np.rad2deg(group[target].unwrapped().values[-5:, columns])
+            assert np.abs(u[-5:, columns] - own).max() < 15.0, (kind, target)
+
+
+def test_euler_features_mix_branches_in_the_push_average(push_through_bvh):
+    """What the rotation-vector features fix: averaging Euler values of both branches."""
+    alignment = signals.GroupAlignment(push_through_bvh, features="standard")
+    u = alignment.input_for("average", 2)
+    assert _elbow_angle_from_rest_deg(u, push_through_bvh[2])[-5:].max() > 30.0
+
+
+def test_equivalent_euler_triples_give_equal_inputs():
+    from core import synthetic
+    group = tuple(synthetic.make_group("push", 3, n_frames=(90, 110)))
+    flipped = (_on_the_other_branch_after_lock(group[0], "lForeArm"),) + group[1:]
+    plain, other = signals.GroupAlignment(group), signals.GroupAlignment(flipped)
+    assert plain.medoid == other.medoid
+    for kind in ("median", "average", "dba"):
+        for target in (1, 2):
+            np.testing.assert_allclose(other.input_for(kind, target), plain.input_for(kind, target), atol=1e-7,
+                                       err_msg=kind)
+            np.testing.assert_allclose(other.input_for(kind, target, representation="rotation_vector"),
+                                       plain.input_for(kind, target, representation="rotation_vector"), atol=1e-7)
+
+
+def test_rotation_vector_inputs_are_relative_to_the_group_orientation():
+    from core import rotations, synthetic
+    group = tuple(synthetic.make_group("walk", 3, n_frames=(60, 70)))
+    alignment = signals.GroupAlignment(group)
+    u = alignment.input_for("median", alignment.medoid, representation="rotation_vector")
+    clip_values = group[alignment.medoid].unwrapped().values
+    expected = rotations.to_rotation_vector_values(clip_values, alignment.layout, alignment.orientation)
+    expected[:, group[0].rotation_mask] = np.rad2deg(expected[:, group[0].rotation_mask])
+    np.testing.assert_allclose(u, expected, atol=1e-9)
+    with pytest.raises(ValueError, match="representation"):
+        alignment.input_for("median", 0, representation="quaternion")
