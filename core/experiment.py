@@ -15,7 +15,7 @@ from typing import Callable, Iterator, Mapping, Sequence
 import numpy as np
 
 from . import blocks as body_parts
-from . import metrics, signals, sysid
+from . import metrics, rotations, signals, sysid
 from .lds import LDS, combine_blocks
 from .motion import Motion, check_group
 
@@ -56,6 +56,12 @@ class Settings:
         is the clip and reconstructs it trivially; leaving it out measures generalisation.
     max_order : int or None
         Upper bound of the automatic order per block; None for the identification default.
+    representation : str
+        Rotations of the identified output y and of multi-channel inputs, one of
+        :data:`core.signals.REPRESENTATIONS`: ``"euler"`` (the paper: Euler angles [deg]) or
+        ``"rotation_vector"`` (per bone, the rotation vector [deg] relative to the group's
+        mean orientation, free of Euler branches and gimbal lock; the simulated output goes
+        back to Euler angles frame by frame nearest the clip's own).
     """
 
     inputs: tuple[str, ...] = PAPER_INPUTS
@@ -70,6 +76,7 @@ class Settings:
     band: int | None = None
     leave_one_out: bool = False
     max_order: int | None = None
+    representation: str = "euler"
 
     def __post_init__(self) -> None:
         inputs = (self.inputs,) if isinstance(self.inputs, str) else tuple(self.inputs)
@@ -92,6 +99,9 @@ class Settings:
                 raise ValueError(f"settings: {name} must be 'auto' or a positive integer, got {value!r}")
         if self.max_order is not None and not (isinstance(self.max_order, (int, np.integer)) and self.max_order >= 1):
             raise ValueError(f"settings: max_order must be None or a positive integer, got {self.max_order!r}")
+        if self.representation not in signals.REPRESENTATIONS:
+            raise ValueError(f"settings: unknown representation {self.representation!r}; "
+                             f"choose from {signals.REPRESENTATIONS}")
         if not (self.blocks in ("auto", "none") or isinstance(self.blocks, Mapping)):
             raise ValueError(f"settings: blocks must be 'auto', 'none' or a mapping, got {self.blocks!r}")
 
@@ -101,7 +111,8 @@ class Settings:
         return {"inputs": list(self.inputs), "blocks": blocks, "order": self.order, "method": self.method,
                 "feedthrough": self.feedthrough, "stable": self.stable, "normalize": self.normalize,
                 "exclude_root": self.exclude_root, "horizon": self.horizon, "band": self.band,
-                "leave_one_out": self.leave_one_out, "max_order": self.max_order}
+                "leave_one_out": self.leave_one_out, "max_order": self.max_order,
+                "representation": self.representation}
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,6 +132,11 @@ class InputResult:
     per_frame_rotation_rmse_deg : (n_frames,) float array [deg]
     rotation_rmse_deg : float [deg]
         Mean over frames of the per-frame rotation RMSE.
+    per_frame_geodesic_rmse_deg : (n_frames,) float array [deg]
+        Per frame the RMS over bones of the geodesic angle between original and reconstructed
+        rotations (:func:`core.metrics.geodesic_rmse_per_frame`): branch-independent.
+    geodesic_rmse_deg : float [deg]
+        Mean over frames of the per-frame geodesic RMSE.
     per_frame_root_position_error : (n_frames,) float array [scene units]
     root_position_error : float [scene units]
     block_orders : dict of str to int
@@ -140,6 +156,8 @@ class InputResult:
     input_names: tuple
     per_frame_rotation_rmse_deg: np.ndarray
     rotation_rmse_deg: float
+    per_frame_geodesic_rmse_deg: np.ndarray
+    geodesic_rmse_deg: float
     per_frame_root_position_error: np.ndarray
     root_position_error: float
     block_orders: dict
@@ -205,6 +223,7 @@ class Experiment:
         self.group = tuple(clip.unwrapped() for clip in check_group(group))
         self.block_columns = self._block_columns()
         self._alignment = None
+        self._chart = None
         self.result = ExperimentResult(self.settings, tuple(c.name for c in self.group), None,
                                        {name: [str(self.group[0].channels[i]) for i in cols]
                                         for name, cols in self.block_columns.items()})
@@ -229,6 +248,16 @@ class Experiment:
         if self._alignment is None:
             self._alignment = signals.GroupAlignment(self.group, band=self.settings.band)
         return self._alignment
+
+    def _rotation_chart(self) -> rotations.RotationVectorChart | None:
+        """The rotation-vector chart of the group (None in the Euler representation), made once."""
+        if self.settings.representation == "euler":
+            return None
+        if self._chart is None:
+            layout = rotations.EulerLayout.of(self.group[0])
+            layout.require_full(self.group[0])
+            self._chart = rotations.RotationVectorChart(layout, signals.group_orientation(self.group, layout))
+        return self._chart
 
     def _block_columns(self) -> dict[str, np.ndarray]:
         clip = self.group[0]
@@ -255,7 +284,7 @@ class Experiment:
     def _reconstruct(self, target: int, kind: str) -> InputResult:
         started = time.perf_counter()
         clip = self.group[target]
-        y = _identification_units(clip)
+        y = _identification_units(clip, self._rotation_chart())
         estimate = np.empty_like(y)
         systems, block_orders, inputs, input_names, output_indices, input_indices = [], {}, [], [], [], []
         n_inputs = 0
@@ -301,7 +330,8 @@ class Experiment:
         options = dict(normalize=self.settings.normalize, exclude_root=self.settings.exclude_root)
         if kind in GROUP_INPUTS:
             return self._get_alignment().input_for(kind, target, channels=columns,
-                                                   exclude_target=self.settings.leave_one_out, **options)
+                                                   exclude_target=self.settings.leave_one_out,
+                                                   representation=self.settings.representation, **options)
         return signals.make_input(kind, self.group, target, **options)
 
     def _identify_block(self, clip: Motion, block: str, y: np.ndarray, u: np.ndarray) -> LDS:
@@ -315,40 +345,50 @@ class Experiment:
 
     def _score(self, clip, kind, estimate, full_input, input_names, block_orders, combined, stable,
                started) -> InputResult:
-        reconstruction = clip.with_values(_from_identification_units(clip, estimate))
+        reconstruction = clip.with_values(_from_identification_units(clip, estimate, self._rotation_chart()))
         per_frame_rmse = metrics.rotation_rmse_per_frame(clip, reconstruction)
+        per_frame_geodesic = metrics.geodesic_rmse_per_frame(clip, reconstruction)
         per_frame_root = metrics.root_position_error(clip, reconstruction)
         return InputResult(
             clip=clip.name, kind=kind, reconstruction=reconstruction, input=full_input, input_names=input_names,
             per_frame_rotation_rmse_deg=per_frame_rmse, rotation_rmse_deg=float(per_frame_rmse.mean()),
+            per_frame_geodesic_rmse_deg=per_frame_geodesic, geodesic_rmse_deg=float(per_frame_geodesic.mean()),
             per_frame_root_position_error=per_frame_root, root_position_error=float(per_frame_root.mean()),
             block_orders=block_orders, stable=stable,
             seconds=time.perf_counter() - started, model=combined)
 
 
-def _identification_units(clip: Motion) -> np.ndarray:
+def _identification_units(clip: Motion, chart: rotations.RotationVectorChart | None = None) -> np.ndarray:
     """(n_frames, n_channels) values with rotations in degrees, as the paper identifies them.
 
     Degrees and centimetre-like locations keep both kinds of channel on comparable
-    scales, which the weighted SVD of subspace identification is sensitive to.
+    scales, which the weighted SVD of subspace identification is sensitive to. With a
+    ``chart`` the rotation columns hold rotation vectors [deg] instead of Euler angles.
     """
-    values = clip.values.copy()
-    rotations = clip.rotation_mask
-    values[:, rotations] = np.rad2deg(values[:, rotations])
-    return values
-
-
-def _from_identification_units(clip: Motion, values: np.ndarray) -> np.ndarray:
+    values = clip.values if chart is None else chart.to_rotation_vectors(clip.values)
     values = values.copy()
-    rotations = clip.rotation_mask
-    values[:, rotations] = np.deg2rad(values[:, rotations])
+    mask = clip.rotation_mask
+    values[:, mask] = np.rad2deg(values[:, mask])
     return values
+
+
+def _from_identification_units(clip: Motion, values: np.ndarray,
+                               chart: rotations.RotationVectorChart | None = None) -> np.ndarray:
+    """Inverse of :func:`_identification_units`: Euler angles [rad], with a chart frame by frame nearest
+    ``clip``'s own angles when the frame counts agree, else continuous over frames."""
+    values = values.copy()
+    mask = clip.rotation_mask
+    values[:, mask] = np.deg2rad(values[:, mask])
+    if chart is None:
+        return values
+    branch = clip.values if clip.n_frames == values.shape[0] else None
+    return chart.to_euler(values, branch)
 
 
 def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks="auto", order="auto",
         method: str = "moesp", feedthrough: bool = True, stable: bool = True, normalize: str = "none",
         exclude_root: bool = False, horizon="auto", band: int | None = None, leave_one_out: bool = False,
-        max_order: int | None = None, progress: Callable[[int, int, str], None] | None = None,
+        max_order: int | None = None, representation: str = "euler", progress: Callable[[int, int, str], None] | None = None,
         should_cancel: Callable[[], bool] | None = None) -> ExperimentResult:
     """Reconstruct every clip of ``group`` with every input kind.
 
@@ -358,7 +398,8 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
         Clips of one action by several performers, identical channels.
     inputs : sequence of str
         Input kinds (default: the paper's four).
-    blocks, order, method, feedthrough, stable, normalize, exclude_root, horizon, band, leave_one_out, max_order
+    blocks, order, method, feedthrough, stable, normalize, exclude_root, horizon, band, leave_one_out, max_order,
+    representation
         As in :class:`Settings`.
     progress : callable(done, total, message), optional
         Called after every step.
@@ -377,7 +418,7 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
     settings = Settings(inputs=tuple(inputs), blocks=blocks, order=order, method=method,
                         feedthrough=feedthrough, stable=stable, normalize=normalize,
                         exclude_root=exclude_root, horizon=horizon, band=band, leave_one_out=leave_one_out,
-                        max_order=max_order)
+                        max_order=max_order, representation=representation)
     experiment = Experiment(group, settings)
     for done, message in experiment.steps():
         if progress is not None:

@@ -354,3 +354,27 @@ def from_rotation_vector_values(values, layout: EulerLayout, reference, branch=N
         near = None if branch is None else np.asarray(branch, dtype=np.float64)[:, layout.columns]
         out[:, layout.columns] = layout.matrices_to_eulers(matrices, near)
     return out
+
+
+@dataclass(frozen=True, eq=False)
+class RotationVectorChart:
+    """A clip's rotations as rotation vectors relative to a per-bone reference orientation.
+
+    Attributes
+    ----------
+    layout : EulerLayout
+        Every rotated bone must have all three Euler channels.
+    reference : (n_bones, 4) float array
+        Reference orientation of each bone of ``layout`` (e.g. the group's mean orientation).
+    """
+
+    layout: EulerLayout
+    reference: np.ndarray
+
+    def to_rotation_vectors(self, values) -> np.ndarray:
+        """(n_frames, n_channels) values, Euler [rad] -> rotation vectors [rad] in the same columns."""
+        return to_rotation_vector_values(values, self.layout, self.reference)
+
+    def to_euler(self, values, branch=None) -> np.ndarray:
+        """(n_frames, n_channels) values, rotation vectors [rad] -> Euler [rad], nearest ``branch`` or continuous."""
+        return from_rotation_vector_values(values, self.layout, self.reference, branch)

@@ -131,3 +131,62 @@ def test_bad_groups_name_the_clip(group):
     with pytest.raises(ValueError, match="clip 'short'.*at least 4 frames"):
         experiment.run([short, group[1]], inputs=("sine",))
     assert all(c.property in ("location", ROTATION) for c in group[0].channels)
+
+
+def test_geodesic_error_is_reported_beside_the_euler_rmse(group, result):
+    for clip in group:
+        item = result.get(clip.name, "median")
+        expected = metrics.geodesic_rmse_per_frame(clip, item.reconstruction)
+        np.testing.assert_allclose(item.per_frame_geodesic_rmse_deg, expected)
+        assert item.geodesic_rmse_deg == pytest.approx(expected.mean())
+
+
+def _elbow_on_the_other_branch(motion):
+    """``motion`` with lForeArm (order YXZ) on the other Euler solution from its first frame past -90 deg."""
+    columns = [i for i, c in enumerate(motion.channels) if c.bone == "lForeArm" and c.property == ROTATION]
+    values = motion.values.copy()
+    crossing = int(np.argmax(values[:, columns[0]] < -np.pi / 2))
+    assert crossing > 0
+    x, y, z = values[crossing:, columns].T
+    values[crossing:, columns] = np.stack([np.pi - x, y - np.pi, z + np.pi], axis=1)
+    return motion.with_values(values)
+
+
+@pytest.fixture(scope="module")
+def push_pair():
+    """A push group and the same group with one clip's elbow on the other branch past gimbal lock."""
+    from core import synthetic
+    plain = synthetic.make_group("push", 3, n_frames=(90, 110), seed=3)
+    return plain, [_elbow_on_the_other_branch(plain[0])] + plain[1:]
+
+
+def test_rotation_vector_representation_is_branch_independent(push_pair):
+    plain, flipped = push_pair
+    options = dict(inputs=("median", "pose_distance"), representation="rotation_vector", max_order=12)
+    first, second = experiment.run(plain, **options), experiment.run(flipped, **options)
+    assert first.settings.as_dict()["representation"] == "rotation_vector"
+    for kind in options["inputs"]:
+        a, b = first.get(plain[0].name, kind), second.get(plain[0].name, kind)
+        np.testing.assert_allclose(b.per_frame_geodesic_rmse_deg, a.per_frame_geodesic_rmse_deg, atol=1e-5)
+        # the reconstruction follows the clip's own branch frame by frame: Euler RMSE as small as before
+        assert b.rotation_rmse_deg == pytest.approx(a.rotation_rmse_deg, rel=0.05, abs=0.05)
+        assert b.rotation_rmse_deg < 2 * b.geodesic_rmse_deg + 1.0
+    medoid = first.get(first.medoid, "median")
+    assert medoid.geodesic_rmse_deg < 1e-6 and medoid.rotation_rmse_deg < 1e-6
+
+
+def test_euler_representation_counts_the_other_branch_as_an_error(push_pair):
+    """The paper's representation identifies the branch jump itself: a worse fit on the same poses."""
+    plain, flipped = push_pair
+    options = dict(inputs=("pose_distance",), max_order=12)
+    a = experiment.run(plain, **options).get(plain[0].name, "pose_distance")
+    b = experiment.run(flipped, **options).get(plain[0].name, "pose_distance")
+    assert b.geodesic_rmse_deg > a.geodesic_rmse_deg + 0.5
+
+
+def test_rotation_vector_representation_needs_full_euler_triples(group):
+    partial = [clip.select(np.arange(clip.n_channels - 1)) for clip in group[:2]]
+    with pytest.raises(ValueError, match="bone '.*' has fewer than 3 rotation_euler channels"):
+        experiment.run(partial, inputs=("sine",), representation="rotation_vector")
+    with pytest.raises(ValueError, match="unknown representation 'quaternion'"):
+        experiment.run(group[:2], inputs=("sine",), representation="quaternion")
