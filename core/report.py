@@ -12,8 +12,8 @@ import json
 import math
 
 SCHEMA_VERSION = 1
-CSV_COLUMNS = ("clip", "input", "frames", "fps", "rotation_rmse_deg", "root_position_error", "order", "stable",
-               "seconds")
+CSV_COLUMNS = ("clip", "input", "frames", "fps", "rotation_rmse_deg", "geodesic_rmse_deg", "root_position_error",
+               "order", "stable", "seconds")
 
 
 def _finite(value: float, what: str) -> float:
@@ -46,6 +46,9 @@ def build_report(result, group, *, blender: str, files=None) -> dict:
                 "rotation_rmse_deg": _finite(item.rotation_rmse_deg, f"{where}: rotation RMSE"),
                 "per_frame_rotation_rmse_deg": [_finite(v, f"{where}: per-frame RMSE")
                                                 for v in item.per_frame_rotation_rmse_deg.tolist()],
+                "geodesic_rmse_deg": _finite(item.geodesic_rmse_deg, f"{where}: geodesic RMSE"),
+                "per_frame_geodesic_rmse_deg": [_finite(v, f"{where}: per-frame geodesic RMSE")
+                                                for v in item.per_frame_geodesic_rmse_deg.tolist()],
                 "root_position_error": _finite(item.root_position_error, f"{where}: root position error"),
                 "order": int(item.order),
                 "block_orders": {name: int(n) for name, n in item.block_orders.items()},
@@ -72,6 +75,6 @@ def report_csv(report: dict) -> str:
     for clip in report["clips"]:
         for kind, values in clip["inputs"].items():
             writer.writerow([clip["name"], kind, clip["frames"], clip["fps"], f"{values['rotation_rmse_deg']:.6f}",
-                             f"{values['root_position_error']:.6f}", values["order"], values["stable"],
+                             f"{values['geodesic_rmse_deg']:.6f}", f"{values['root_position_error']:.6f}", values["order"], values["stable"],
                              f"{values['seconds']:.3f}"])
     return buffer.getvalue()

@@ -88,7 +88,8 @@ def _core_settings(settings, first_object, max_order) -> experiment.Settings:
         inputs=inputs, blocks=_partition(settings, first_object) if settings.use_blocks else "none",
         order="auto" if settings.order_auto else settings.order, method=settings.method,
         feedthrough=settings.feedthrough, stable=settings.stable, normalize=settings.normalize,
-        exclude_root=settings.exclude_root, leave_one_out=settings.leave_one_out, max_order=max_order)
+        exclude_root=settings.exclude_root, leave_one_out=settings.leave_one_out, max_order=max_order,
+        representation=settings.representation)
 
 
 def _partition(settings, obj):

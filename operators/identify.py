@@ -26,7 +26,7 @@ def _owner(context) -> str:
 
 
 def store_result_table(settings, result, created) -> None:
-    """Fill the panel's results table (clip x input mean RMSE, with the result object)."""
+    """Fill the panel's results table (clip x input mean Euler and geodesic RMSE, with the result object)."""
     settings.results.clear()
     settings.medoid = result.medoid or ""
     for clip in result.clips:
@@ -35,6 +35,7 @@ def store_result_table(settings, result, created) -> None:
             row = settings.results.add()
             row.clip, row.kind = clip, kind
             row.rotation_rmse_deg = item.rotation_rmse_deg
+            row.geodesic_rmse_deg = item.geodesic_rmse_deg
             row.order = item.order
             row.stable = item.stable
             row.object = created[(clip, kind)]

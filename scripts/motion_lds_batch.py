@@ -69,6 +69,9 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     method.add_argument("--no-feedthrough", action="store_true", help="no direct input-to-output term (D = 0)")
     method.add_argument("--leave-one-out", action="store_true",
                         help="median/average/dba inputs from the other clips only (needs 3 clips)")
+    method.add_argument("--representation", default="euler", metavar="euler|rotation_vector",
+                        help="rotations of the identified output and multi-channel inputs: euler (the paper) "
+                             "or rotation_vector (per bone, relative to the group's mean orientation)")
     method.add_argument("--max-order", type=int, metavar="N", help="upper bound of the automatic order per block")
     output = parser.add_argument_group("output")
     output.add_argument("--out", required=True, metavar="DIR", help="folder for the reports, figures and .blend")
@@ -272,6 +275,10 @@ def configure(ext, args, objects, group_name) -> None:
     settings.method, settings.normalize = args.method, args.normalize
     settings.exclude_root, settings.feedthrough = args.exclude_root, not args.no_feedthrough
     settings.leave_one_out = args.leave_one_out
+    if args.representation not in ext.core.signals.REPRESENTATIONS:
+        raise BatchError(f"motion_lds_batch: unknown representation {args.representation!r}; "
+                         f"choose from {','.join(ext.core.signals.REPRESENTATIONS)}")
+    settings.representation = args.representation
     settings.use_blocks = args.blocks != "none"
     if args.blocks == "none":
         return

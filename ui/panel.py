@@ -111,6 +111,7 @@ class MOTION_LDS_PT_options(MotionLDSPanel, bpy.types.Panel):
         layout.prop(settings, "normalize")
         layout.prop(settings, "exclude_root")
         layout.prop(settings, "leave_one_out")
+        layout.prop(settings, "representation")
         _auto_or_value(layout, settings, "Spacing", "auto_spacing", "spacing")
 
 
@@ -130,7 +131,7 @@ class MOTION_LDS_PT_results(MotionLDSPanel, bpy.types.Panel):
         kinds = list(dict.fromkeys(row.kind for row in settings.results))
         clips = list(dict.fromkeys(row.clip for row in settings.results))
         cell = {(row.clip, row.kind): index for index, row in enumerate(settings.results)}
-        layout.label(text="Mean rotation RMSE [deg]; click to select")
+        layout.label(text="Mean RMSE [deg], Euler / geodesic; click to select")
         grid = layout.grid_flow(row_major=True, columns=len(kinds) + 1, even_columns=False, align=True)
         grid.label(text="Clip")
         for kind in kinds:
@@ -143,7 +144,7 @@ class MOTION_LDS_PT_results(MotionLDSPanel, bpy.types.Panel):
                     grid.label(text="-")
                     continue
                 row = settings.results[index]
-                text = f"{row.rotation_rmse_deg:.2f}" + ("" if row.stable else " !")
+                text = f"{row.rotation_rmse_deg:.2f} / {row.geodesic_rmse_deg:.2f}" + ("" if row.stable else " !")
                 grid.operator("motion_lds.select_result", text=text,
                               depress=row.object is not None and row.object == context.active_object).index = index
         layout.operator("motion_lds.clear_results", icon='TRASH')

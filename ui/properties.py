@@ -39,6 +39,10 @@ class MotionLDSResult(bpy.types.PropertyGroup):
     kind: StringProperty(name="Input")
     rotation_rmse_deg: FloatProperty(name="Rotation RMSE", unit='NONE', precision=3,
                                      description="Mean over frames of the per-frame rotation RMSE [deg]")
+    geodesic_rmse_deg: FloatProperty(name="Geodesic RMSE", unit='NONE', precision=3,
+                                     description="Mean over frames of the RMS over bones of the angle between "
+                                                 "original and reconstructed rotations [deg]; the same for "
+                                                 "every Euler branch")
     order: IntProperty(name="Order", description="Total number of states of the recombined model")
     stable: BoolProperty(name="Stable")
     object: PointerProperty(name="Result", type=bpy.types.Object)
@@ -77,6 +81,11 @@ class MotionLDSSettings(bpy.types.PropertyGroup):
     leave_one_out: BoolProperty(name="Leave Clip Out", default=False,
                                 description="Extract median/average/DBA inputs from the other clips only "
                                             "(needs 3 clips; the paper includes the clip itself)")
+    representation: EnumProperty(name="Rotations", default="euler", items=(
+        ("euler", "Euler", "Identify Euler angles, as the paper does"),
+        ("rotation_vector", "Rotation Vectors",
+         "Identify per-bone rotation vectors relative to the group's mean orientation: "
+         "no Euler branches or gimbal lock")))
     auto_spacing: BoolProperty(name="Automatic Spacing", default=True,
                                description="Space the result rows and columns by the armatures' size")
     spacing: FloatProperty(name="Spacing", default=2.0, min=0.0, subtype='DISTANCE',

@@ -80,6 +80,9 @@ def test_report_validates_and_agrees_with_the_core(batch_run, samples, core, act
             assert entry["rotation_rmse_deg"] == pytest.approx(item.rotation_rmse_deg, rel=1e-6)
             np.testing.assert_allclose(entry["per_frame_rotation_rmse_deg"], item.per_frame_rotation_rmse_deg,
                                        rtol=1e-6, atol=1e-9)
+            assert entry["geodesic_rmse_deg"] == pytest.approx(item.geodesic_rmse_deg, rel=1e-6)
+            np.testing.assert_allclose(entry["per_frame_geodesic_rmse_deg"], item.per_frame_geodesic_rmse_deg,
+                                       rtol=1e-6, atol=1e-9)
             assert entry["order"] == item.order and entry["stable"] == item.stable
     rows = (out / "report.csv").read_text().splitlines()
     assert rows[0].startswith("clip,input,") and len(rows) == 1 + len(samples) * len(INPUTS)
@@ -195,8 +198,25 @@ def test_unwritable_output_and_bad_arguments_exit_2(samples, extension, tmp_path
     completed = run_batch(["--bvh", *samples[:2], "--out", tmp_path / "c", "--inputs", "median,bogus"],
                           extension.profile)
     assert completed.returncode == 2 and "bogus" in completed.stderr
+    completed = run_batch(["--bvh", *samples[:2], "--out", tmp_path / "d", "--representation", "quaternion"],
+                          extension.profile)
+    assert completed.returncode == 2 and "quaternion" in completed.stderr and len(completed.stderr.splitlines()) == 1
     completed = run_batch(["--help"], extension.profile)
-    assert completed.returncode == 0 and "--exclude-root" in completed.stdout
+    assert completed.returncode == 0 and "--exclude-root" in completed.stdout and "--representation" in completed.stdout
+
+
+def test_rotation_vector_representation_reaches_the_report(samples, extension, tmp_path):
+    out = tmp_path / "rv"
+    completed = run_batch(["--bvh", *samples[:2], "--out", out, "--inputs", "median,pose_distance",
+                           "--representation", "rotation_vector"], extension.profile)
+    assert completed.returncode == 0, completed.stderr
+    report = json.loads((out / "report.json").read_text())
+    jsonschema.validate(report, SCHEMA)
+    assert report["settings"]["representation"] == "rotation_vector"
+    median = report["clips"][0]["inputs"]["median"]
+    assert median["geodesic_rmse_deg"] >= 0 and len(median["per_frame_geodesic_rmse_deg"]) == report["clips"][0]["frames"]
+    header = (out / "report.csv").read_text().splitlines()[0].split(",")
+    assert header[header.index("rotation_rmse_deg") + 1] == "geodesic_rmse_deg"
 
 
 def _acclaim_test_data():

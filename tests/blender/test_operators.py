@@ -128,6 +128,7 @@ def test_rmse_equals_the_core_run_on_the_same_data(group, action_io, core, use_b
     assert table.keys() == expected.results.keys()
     for key, row in table.items():
         assert row.rotation_rmse_deg == pytest.approx(expected.results[key].rotation_rmse_deg, rel=1e-5)
+        assert row.geodesic_rmse_deg == pytest.approx(expected.results[key].geodesic_rmse_deg, rel=1e-5)
         assert row.order == expected.results[key].order
         assert row.object.name == f"{key[0]} {key[1]}"
 

@@ -561,7 +561,7 @@ def test_results_table(draw, group):
     assert len(buttons) == N_CLIPS * len(INPUTS)
     for index, (button, row) in enumerate(zip(buttons, settings.results)):
         assert button.properties == {"index": index}
-        assert button.text == f"{row.rotation_rmse_deg:.2f}" + ("" if row.stable else " !")
+        assert button.text == f"{row.rotation_rmse_deg:.2f} / {row.geodesic_rmse_deg:.2f}" + ("" if row.stable else " !")
         assert button.params["depress"] is (index == 1)
     assert labels(results)[0] == f"Medoid: {settings.medoid}"
     assert operators(results)[-1] == "motion_lds.clear_results"

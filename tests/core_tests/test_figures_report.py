@@ -93,6 +93,8 @@ def test_report_carries_the_results_and_round_trips_as_json(result, group):
             entry = clip["inputs"][kind]
             assert entry["rotation_rmse_deg"] == item.rotation_rmse_deg
             assert entry["per_frame_rotation_rmse_deg"] == item.per_frame_rotation_rmse_deg.tolist()
+            assert entry["geodesic_rmse_deg"] == item.geodesic_rmse_deg
+            assert entry["per_frame_geodesic_rmse_deg"] == item.per_frame_geodesic_rmse_deg.tolist()
             assert entry["order"] == item.order and entry["block_orders"] == item.block_orders
 
 
@@ -101,3 +103,4 @@ def test_report_csv_has_one_row_per_clip_and_input(result, group):
     assert [(r["clip"], r["input"]) for r in rows] == [(c, k) for c in result.clips for k in KINDS]
     first = result.get(rows[0]["clip"], rows[0]["input"])
     assert float(rows[0]["rotation_rmse_deg"]) == pytest.approx(first.rotation_rmse_deg, abs=1e-6)
+    assert float(rows[0]["geodesic_rmse_deg"]) == pytest.approx(first.geodesic_rmse_deg, abs=1e-6)
