@@ -1,9 +1,10 @@
-"""Real-data reconstruction: mean rotation RMSE per clip and input for folders of BVH clips.
+"""Real-data reconstruction (in-sample): mean rotation and geodesic RMSE per clip and input for folders of BVH clips.
 
 Usage::
 
     ./dev bench reconstruction ../shared/mocap/cmu --skip-frames 1
     ./dev bench reconstruction ../shared/mocap/hdm05/bvh --by-action
+    ./dev bench reconstruction ../shared/mocap/cmu --skip-frames 1 --representation rotation_vector
 
 Each folder (or, with ``--by-action``, each HDM05 action ``HDM_<actor>_<action>_<take>``
 found in it) is one group of clips of one action by several performers. Clips are read
@@ -51,6 +52,7 @@ def main(argv=None) -> int:
     parser.add_argument("--normalize", default="none", choices=signals.NORMALIZATIONS)
     parser.add_argument("--exclude-root", action="store_true")
     parser.add_argument("--leave-one-out", action="store_true", help="group inputs from the other clips only")
+    parser.add_argument("--representation", default="euler", choices=signals.REPRESENTATIONS)
     args = parser.parse_args(argv)
     as_int = lambda text: text if text == "auto" else int(text)  # noqa: E731
     for group_name, paths in find_groups(args.folders, args.by_action).items():
@@ -59,12 +61,15 @@ def main(argv=None) -> int:
         result = experiment.run(group, inputs=args.inputs.split(","), order=as_int(args.order),
                                 horizon=as_int(args.horizon), method=args.method, blocks=args.blocks,
                                 normalize=args.normalize, exclude_root=args.exclude_root,
-                                leave_one_out=args.leave_one_out)
+                                leave_one_out=args.leave_one_out, representation=args.representation)
         seconds = time.perf_counter() - started
         orders = {kind: np.mean([result.get(c, kind).order for c in result.clips]) for kind in result.settings.inputs}
         print(f"\n{group_name}: {len(group)} clips ({', '.join(str(c.n_frames) for c in group)} frames), "
               f"medoid {result.medoid}, {seconds:.1f} s")
         print(result.format_table())
+        geodesic = {kind: np.mean([result.get(c, kind).geodesic_rmse_deg for c in result.clips])
+                    for kind in result.settings.inputs}
+        print("mean geodesic".ljust(12) + "".join(f"{geodesic[k]:>14.3f}°" for k in result.settings.inputs))
         print("mean total order".ljust(12) + "".join(f"{orders[k]:>15.1f}" for k in result.settings.inputs))
         unstable = [(c, k) for (c, k), r in result.results.items() if not r.stable]
         if unstable:

@@ -21,6 +21,8 @@ import numpy as np
 
 from ..core.kinematics import continuous_euler, euler_to_matrix, matrix_to_euler
 from ..core.motion import EULER_ORDERS, LOCATION, ROTATION, Channel, Motion, Skeleton
+from ..core.rotations import (axis_angle_to_quaternion, continuous_quaternions, euler_continuous,
+                              matrix_to_quaternion, quaternion_to_axis_angle, quaternion_to_matrix)
 
 OWNER_PROPERTY = "motion_lds_owner"
 DEFAULT_EULER_ORDER = "XYZ"
@@ -251,8 +253,8 @@ def _read_rotation(sampler: _Sampler, bone: str, mode: str, order: str) -> np.nd
     if mode in EULER_ORDERS:
         return sampler.property(bone, ROTATION)
     values = sampler.property(bone, _MODE_PROPERTY[mode])
-    quaternions = _axis_angle_to_quaternion(values) if mode == "AXIS_ANGLE" else values
-    matrices = _quaternion_to_matrix(quaternions)
+    quaternions = axis_angle_to_quaternion(values) if mode == "AXIS_ANGLE" else values
+    matrices = quaternion_to_matrix(quaternions)
     return continuous_euler(matrix_to_euler(matrices, order), order)
 
 
@@ -456,19 +458,28 @@ def _curves_to_write(obj, motion: Motion) -> dict:
 
 
 def _rotation_curves(obj, motion: Motion, bone: str, rotation) -> dict:
-    """The F-Curve values of one bone's Euler rotation in the bone's own rotation mode."""
+    """The F-Curve values of one bone's Euler rotation in the bone's own rotation mode.
+
+    Euler values are compatible frame to frame (each frame the equivalent triple nearest the
+    previous one, like ``Euler.make_compatible``; frame 0 as given), so Blender's linear
+    interpolation never sweeps through a branch jump or a whole turn between two keys.
+    """
     mode = obj.pose.bones[bone].rotation_mode
     source_order = _motion_order(motion, bone, mode)
-    if mode == source_order:
+    if mode == source_order and any(v is None for v in rotation):
+        # a partial triple is no rotation of its own to re-express: written as it is
         return {(bone, ROTATION, i): v for i, v in enumerate(rotation) if v is not None}
     angles = np.stack([np.zeros(motion.n_frames) if v is None else v for v in rotation], axis=1)
+    if mode == source_order:
+        values = continuous_euler(angles, mode)
+        return {(bone, ROTATION, i): values[:, i] for i in range(3)}
     matrices = euler_to_matrix(angles, source_order)
     if mode in EULER_ORDERS:
-        values = continuous_euler(matrix_to_euler(matrices, mode), mode)
+        values = euler_continuous(matrices, mode)
         return {(bone, ROTATION, i): values[:, i] for i in range(3)}
-    values = continuous_quaternions(_matrix_to_quaternion(matrices))
+    values = continuous_quaternions(matrix_to_quaternion(matrices))
     if mode == "AXIS_ANGLE":
-        values = _quaternion_to_axis_angle(values)
+        values = quaternion_to_axis_angle(values)
     return {(bone, _MODE_PROPERTY[mode], i): values[:, i] for i in range(4)}
 
 
@@ -530,67 +541,3 @@ def key_custom_property(id_or_obj, prop_name: str, values, frame_start: int):
     fcurve = _new_fcurve(owner, path, 0, CUSTOM_PROPERTY_GROUP)
     _write_fcurve(fcurve, int(frame_start) + np.arange(values.size, dtype=np.float64), values)
     return fcurve
-
-
-# --- rotation conversions (vectorised, Blender conventions, quaternions as w, x, y, z) --------
-
-def continuous_quaternions(quaternions: np.ndarray) -> np.ndarray:
-    """(n_frames, 4) unit quaternions with signs flipped so neighbours are in one hemisphere (w >= 0 at frame 0)."""
-    q = np.asarray(quaternions, dtype=np.float64)
-    flips = np.ones(q.shape[0])
-    flips[0] = -1.0 if q[0, 0] < 0 else 1.0
-    flips[1:] = np.where(np.einsum("ij,ij->i", q[1:], q[:-1]) < 0, -1.0, 1.0)
-    return q * np.cumprod(flips)[:, None]
-
-
-def _quaternion_to_matrix(quaternions: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) rotation matrices of (..., 4) quaternions (w, x, y, z), normalised first."""
-    q = np.asarray(quaternions, dtype=np.float64)
-    norm = np.linalg.norm(q, axis=-1, keepdims=True)
-    q = np.where(norm > 0, q / np.where(norm > 0, norm, 1.0), [1.0, 0.0, 0.0, 0.0])
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
-    ], axis=-2)
-
-
-def _matrix_to_quaternion(matrices: np.ndarray) -> np.ndarray:
-    """(..., 4) unit quaternions (w, x, y, z) of (..., 3, 3) rotation matrices (Shepperd's method)."""
-    m = np.asarray(matrices, dtype=np.float64)
-    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
-    candidates = np.stack([  # 4 * q * q_k for the largest of w, x, y, z (k = 0..3)
-        np.stack([1 + trace, m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0],
-                  m[..., 1, 0] - m[..., 0, 1]], axis=-1),
-        np.stack([m[..., 2, 1] - m[..., 1, 2], 1 + 2 * m[..., 0, 0] - trace,
-                  m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0]], axis=-1),
-        np.stack([m[..., 0, 2] - m[..., 2, 0], m[..., 0, 1] + m[..., 1, 0],
-                  1 + 2 * m[..., 1, 1] - trace, m[..., 1, 2] + m[..., 2, 1]], axis=-1),
-        np.stack([m[..., 1, 0] - m[..., 0, 1], m[..., 0, 2] + m[..., 2, 0],
-                  m[..., 1, 2] + m[..., 2, 1], 1 + 2 * m[..., 2, 2] - trace], axis=-1),
-    ], axis=-2)
-    diagonal = np.stack([trace, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], axis=-1)
-    best = np.argmax(diagonal, axis=-1)
-    q = np.take_along_axis(candidates, best[..., None, None], axis=-2)[..., 0, :]
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
-
-
-def _axis_angle_to_quaternion(values: np.ndarray) -> np.ndarray:
-    """(..., 4) quaternions of Blender axis-angle values (angle [rad], x, y, z); a zero axis is Y."""
-    angle = values[..., 0]
-    axis = values[..., 1:]
-    norm = np.linalg.norm(axis, axis=-1, keepdims=True)
-    axis = np.where(norm > 0, axis / np.where(norm > 0, norm, 1.0), [0.0, 1.0, 0.0])
-    return np.concatenate([np.cos(angle / 2)[..., None], np.sin(angle / 2)[..., None] * axis], axis=-1)
-
-
-def _quaternion_to_axis_angle(quaternions: np.ndarray) -> np.ndarray:
-    """(..., 4) Blender axis-angle values (angle [rad], x, y, z) of unit quaternions; identity gives axis Y."""
-    w = quaternions[..., 0]
-    vector = quaternions[..., 1:]
-    norm = np.linalg.norm(vector, axis=-1)
-    angle = 2.0 * np.arctan2(norm, w)
-    axis = np.where(norm[..., None] > 1e-12, vector / np.where(norm > 1e-12, norm, 1.0)[..., None],
-                    [0.0, 1.0, 0.0])
-    return np.concatenate([angle[..., None], axis], axis=-1)

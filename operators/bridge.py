@@ -16,6 +16,7 @@ from .action_io import OWNER_PROPERTY as OWNER_KEY
 from .action_io import key_custom_property, read_motion, skeleton_from_armature, write_action
 
 RMSE_PROPERTY = "motion_lds_rmse_deg"
+GEODESIC_PROPERTY = "motion_lds_geodesic_rmse_deg"
 INPUT_PROPERTY_PREFIX = "motion_lds_input"
 
 
@@ -242,6 +243,7 @@ def _key_diagnostics(obj, item, motion):
     ``motion_lds_input_<joint>``, so a result does not carry a hundred extra curves.
     """
     key_custom_property(obj, RMSE_PROPERTY, item.per_frame_rotation_rmse_deg, motion.frame_start)
+    key_custom_property(obj, GEODESIC_PROPERTY, item.per_frame_geodesic_rmse_deg, motion.frame_start)
     for label, column in figures.plotted_inputs(item):
         name = f"{INPUT_PROPERTY_PREFIX}_{label.replace(' ', '_')}"
         key_custom_property(obj, name, item.input[:, column], motion.frame_start)

@@ -175,7 +175,7 @@ def test_sparse_keys_are_sampled_with_evaluate(action_io, armature):
 
 
 @pytest.mark.parametrize("mode", ["QUATERNION", "AXIS_ANGLE"])
-def test_quaternion_and_axis_angle_bones_round_trip(action_io, armature, mode):
+def test_quaternion_and_axis_angle_bones_round_trip(action_io, armature, mode, core):
     kinematics = __import__(action_io.__package__.rpartition(".")[0] + ".core.kinematics", fromlist=["x"])
     armature.animation_data.action = None
     bone = armature.pose.bones["Spine"]
@@ -198,7 +198,7 @@ def test_quaternion_and_axis_angle_bones_round_trip(action_io, armature, mode):
     spine = motion.channel_indices([c for c in motion.channels if c.bone == "Spine"])
     euler = motion.values[:, spine]
     assert np.abs(np.diff(euler, axis=0)).max() < 0.5  # continuous over time
-    expected = action_io._quaternion_to_matrix(quaternions)
+    expected = core.rotations.quaternion_to_matrix(quaternions)
     np.testing.assert_allclose(kinematics.euler_to_matrix(euler, "XYZ"), expected, atol=1e-5)
 
     copy = duplicate(armature, "copy")
@@ -206,8 +206,8 @@ def test_quaternion_and_axis_angle_bones_round_trip(action_io, armature, mode):
     curves = fcurve_map(action_io, copy)
     assert (path("Spine", "rotation_euler"), 0) not in curves
     written = np.column_stack([keys(curves[(path("Spine", prop), i)])[:, 1] for i in range(4)])
-    written_q = written if mode == "QUATERNION" else action_io._axis_angle_to_quaternion(written)
-    np.testing.assert_allclose(action_io._quaternion_to_matrix(written_q), expected, atol=1e-5)
+    written_q = written if mode == "QUATERNION" else core.rotations.axis_angle_to_quaternion(written)
+    np.testing.assert_allclose(core.rotations.quaternion_to_matrix(written_q), expected, atol=1e-5)
     if mode == "QUATERNION":
         assert (np.einsum("ij,ij->i", written[1:], written[:-1]) > 0).all()  # no sign flips
     np.testing.assert_allclose(action_io.read_motion(copy).values, motion.values, atol=1e-5)
@@ -257,7 +257,7 @@ def test_errors_name_the_object(action_io, armature):
         action_io.read_motion(armature)
 
 
-def test_euler_helpers_agree_with_blender(action_io):
+def test_euler_helpers_agree_with_blender(action_io, core):
     from mathutils import Euler, Quaternion
 
     kinematics = __import__(action_io.__package__.rpartition(".")[0] + ".core.kinematics", fromlist=["x"])
@@ -266,7 +266,7 @@ def test_euler_helpers_agree_with_blender(action_io):
     for order in ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"):
         blender = np.array([np.array(Euler(a, order).to_matrix()) for a in angles])
         np.testing.assert_allclose(kinematics.euler_to_matrix(angles, order), blender, atol=1e-6)
-        quaternions = action_io._matrix_to_quaternion(blender)
+        quaternions = core.rotations.matrix_to_quaternion(blender)
         reference = np.array([np.array(Euler(a, order).to_quaternion()) for a in angles])
         np.testing.assert_allclose(np.abs(np.einsum("ij,ij->i", quaternions, reference)), 1.0, atol=1e-6)
         # A smooth path whose middle angle passes pi/2: principal angles jump, continuous ones do not.
@@ -282,7 +282,7 @@ def test_euler_helpers_agree_with_blender(action_io):
                                    kinematics.euler_to_matrix(path, order), atol=1e-9)
         assert np.abs(np.diff(smooth, axis=0)).max() < 0.2
     q = np.array(Quaternion((0.3, -0.2, 0.9, 0.1)).normalized())
-    np.testing.assert_allclose(action_io._quaternion_to_matrix(q), np.array(Quaternion(q).to_matrix()), atol=1e-6)
+    np.testing.assert_allclose(core.rotations.quaternion_to_matrix(q), np.array(Quaternion(q).to_matrix()), atol=1e-6)
 
 
 @pytest.mark.parametrize("mode", [None, 'QUATERNION'])
