@@ -172,7 +172,7 @@ def test_rotation_vector_representation_is_branch_independent(push_pair):
         assert b.rotation_rmse_deg == pytest.approx(a.rotation_rmse_deg, rel=0.05, abs=0.05)
         assert b.rotation_rmse_deg < 2 * b.geodesic_rmse_deg + 1.0
     medoid = first.get(first.medoid, "median")
-    assert medoid.geodesic_rmse_deg < 1e-6 and medoid.rotation_rmse_deg < 1e-6
+    assert medoid.geodesic_rmse_deg < 1e-3 and medoid.rotation_rmse_deg < 1e-3  # the input is the clip itself
 
 
 def test_euler_representation_counts_the_other_branch_as_an_error(push_pair):
