@@ -50,7 +50,8 @@ def main(argv=None) -> int:
     parser.add_argument("--blocks", default="auto", choices=("auto", "none"))
     parser.add_argument("--normalize", default="none", choices=signals.NORMALIZATIONS)
     parser.add_argument("--exclude-root", action="store_true")
-    parser.add_argument("--leave-one-out", action="store_true", help="group inputs from the other clips only")
+    parser.add_argument("--references-exclude-clip", action="store_true",
+                        help="group inputs from the other clips only (the model is still fitted to the clip)")
     args = parser.parse_args(argv)
     as_int = lambda text: text if text == "auto" else int(text)  # noqa: E731
     for group_name, paths in find_groups(args.folders, args.by_action).items():
@@ -59,7 +60,7 @@ def main(argv=None) -> int:
         result = experiment.run(group, inputs=args.inputs.split(","), order=as_int(args.order),
                                 horizon=as_int(args.horizon), method=args.method, blocks=args.blocks,
                                 normalize=args.normalize, exclude_root=args.exclude_root,
-                                leave_one_out=args.leave_one_out)
+                                references_exclude_clip=args.references_exclude_clip)
         seconds = time.perf_counter() - started
         orders = {kind: np.mean([result.get(c, kind).order for c in result.clips]) for kind in result.settings.inputs}
         print(f"\n{group_name}: {len(group)} clips ({', '.join(str(c.n_frames) for c in group)} frames), "

@@ -14,14 +14,32 @@ from typing import Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 
+from . import baselines
 from . import blocks as body_parts
-from . import metrics, signals, sysid
+from . import metrics, signals, sysid, validation
 from .lds import LDS, combine_blocks
 from .motion import Motion, check_group
 
 PAPER_INPUTS = ("median", "average", "pose_distance", "sine")
-GROUP_INPUTS = ("median", "average", "dba")  # kinds that need at least two clips
-METHODS = ("moesp", "n4sid", "cva")
+GROUP_INPUTS = signals.GROUP_KINDS  # kinds that need at least two clips
+METHODS = sysid.METHODS
+EVALUATIONS = ("reconstruction", "generation")
+MODELS = validation.MODELS
+ORDER_RULES = ("auto", "in-sample", "hankel")  # besides a fixed integer order
+_SYSID_ORDER = {"in-sample": "auto", "hankel": "gap"}  # rules the identification applies itself
+PRIORS = ("none",) + GROUP_INPUTS
+DEFAULT_WARM_FRAMES = 10
+MIN_GENERATION_CLIPS = 3
+
+
+# The paper's protocol as MATLAB's n4sid runs it by default: D = 0, order from the Hankel singular
+# values in 1..10, x0 estimated; raw Euler channels; inputs unnormalised (the sine and pose
+# distance are max 1 by construction); root included; one model per clip.
+PRESETS = {
+    "default": {},
+    "paper": {"feedthrough": False, "order": "hankel", "max_order": 10, "unwrap": False, "normalize": "none",
+              "exclude_root": False, "model": "per-clip", "prior": "none"},
+}
 
 
 class ExperimentCancelled(Exception):
@@ -39,8 +57,12 @@ class Settings:
     blocks : "auto", "none" or mapping
         Body-part partition: automatic from bone names, one block for the whole body,
         or ``{block name: bone names}``.
-    order : "auto" or int
-        Model order per block.
+    order : "auto", "in-sample", "hankel" or int
+        Model order per block. ``"auto"``: chosen per block and input kind by held-out
+        generation error (:func:`core.validation.choose_order`), on the clips the model may
+        see; ``"in-sample"``: the identification's own rule, best simulation fit on the
+        identification data (the first release's default; it overfits); ``"hankel"``: the
+        largest gap of the Hankel singular values up to ``max_order`` (MATLAB n4sid's rule).
     horizon : "auto" or int
         Block-Hankel horizon [frames].
     normalize : str
@@ -50,12 +72,33 @@ class Settings:
         The output always keeps every channel, so errors stay comparable.
     band : int or None
         Sakoe-Chiba radius [frames] of every DTW; None for unconstrained.
-    leave_one_out : bool
-        Extract median/average/DBA inputs from the *other* clips of the group only (at
-        least 3 clips). The paper includes the clip itself, so the medoid's median input
-        is the clip and reconstructs it trivially; leaving it out measures generalisation.
+    references_exclude_clip : bool
+        Reconstruction only: build a clip's median/average/DBA input from the *other* clips
+        (at least 3). The paper includes the clip, so the medoid's median input is the clip
+        itself. This changes the input only; the model is still fitted to the clip (in-sample).
+        Generation always uses the other clips for everything.
     max_order : int or None
-        Upper bound of the automatic order per block; None for the identification default.
+        Upper bound of the order per block (automatic rules); None for the default.
+    evaluate : tuple of str
+        Evaluations from :data:`EVALUATIONS`: ``"reconstruction"`` (the paper's protocol, each
+        clip's model fitted to that clip: in-sample) and/or ``"generation"`` (leave one
+        performer out: models and references from the other clips, the held-out clip generated
+        from its own input with x0 from its first ``warm_frames`` frames).
+    warm_frames : int
+        Frames [frames] of a generated clip that its initial state is estimated from. They are
+        excluded from the generation errors' means.
+    model : {"per-clip", "group"}
+        ``"per-clip"`` (the paper): one LDS per clip and block. ``"group"``: one LDS per block
+        shared by the clips, identified jointly, with an x0 per clip. In generation a per-clip
+        model is the model of the other clip nearest by DTW distance.
+    unwrap : bool
+        Make Euler angles continuous before identifying (2*pi wraps and branch flips, see
+        :meth:`core.motion.Motion.unwrapped`); False identifies the raw channels (the paper).
+    prior : {"none", "median", "average", "dba"}
+        A group reference, warped onto each clip like the inputs (from the same clips), that
+        the model's output is taken relative to: the LDS is identified on ``y - prior`` and
+        the prior is added back to its simulation, so the reference is a fixed feedthrough
+        and the states model the performer's deviation from it. ``"none"``: the paper.
     """
 
     inputs: tuple[str, ...] = PAPER_INPUTS
@@ -68,32 +111,45 @@ class Settings:
     exclude_root: bool = False
     horizon: object = "auto"
     band: int | None = None
-    leave_one_out: bool = False
+    references_exclude_clip: bool = False
     max_order: int | None = None
+    evaluate: tuple[str, ...] = ("reconstruction",)
+    warm_frames: int = DEFAULT_WARM_FRAMES
+    model: str = "per-clip"
+    prior: str = "none"
+    unwrap: bool = True
 
     def __post_init__(self) -> None:
-        inputs = (self.inputs,) if isinstance(self.inputs, str) else tuple(self.inputs)
-        object.__setattr__(self, "inputs", inputs)
-        if not inputs:
-            raise ValueError("settings: no input kinds chosen")
-        for kind in inputs:
-            if kind not in signals.INPUT_KINDS:
-                raise ValueError(f"settings: unknown input kind {kind!r}; choose from {signals.INPUT_KINDS}")
-        if len(set(inputs)) != len(inputs):
-            raise ValueError(f"settings: input kinds repeated in {inputs}")
+        for name in ("inputs", "evaluate"):
+            value = getattr(self, name)
+            object.__setattr__(self, name, (value,) if isinstance(value, str) else tuple(value))
+        _check_choices("input kind", self.inputs, signals.INPUT_KINDS)
+        _check_choices("evaluation", self.evaluate, EVALUATIONS)
         if self.method not in METHODS:
             raise ValueError(f"settings: unknown method {self.method!r}; choose from {METHODS}")
+        if self.model not in MODELS:
+            raise ValueError(f"settings: unknown model {self.model!r}; choose from {MODELS}")
+        if self.prior not in PRIORS:
+            raise ValueError(f"settings: unknown prior {self.prior!r}; choose from {PRIORS}")
         if self.normalize not in signals.NORMALIZATIONS:
             raise ValueError(f"settings: unknown normalisation {self.normalize!r}; "
                              f"choose from {signals.NORMALIZATIONS}")
-        for name in ("order", "horizon"):
+        if self.order not in ORDER_RULES and not _positive_int(self.order):
+            raise ValueError(f"settings: order must be one of {ORDER_RULES} or a positive integer, got {self.order!r}")
+        if self.horizon != "auto" and not _positive_int(self.horizon):
+            raise ValueError(f"settings: horizon must be 'auto' or a positive integer, got {self.horizon!r}")
+        for name in ("max_order", "warm_frames"):
             value = getattr(self, name)
-            if value != "auto" and not (isinstance(value, (int, np.integer)) and value >= 1):
-                raise ValueError(f"settings: {name} must be 'auto' or a positive integer, got {value!r}")
-        if self.max_order is not None and not (isinstance(self.max_order, (int, np.integer)) and self.max_order >= 1):
-            raise ValueError(f"settings: max_order must be None or a positive integer, got {self.max_order!r}")
+            if not (value is None and name == "max_order") and not _positive_int(value):
+                raise ValueError(f"settings: {name} must be a positive integer, got {value!r}")
         if not (self.blocks in ("auto", "none") or isinstance(self.blocks, Mapping)):
             raise ValueError(f"settings: blocks must be 'auto', 'none' or a mapping, got {self.blocks!r}")
+
+    @property
+    def candidate_orders(self) -> tuple[int, ...]:
+        """Orders the automatic rule tries, up to ``max_order``."""
+        bound = self.max_order or max(validation.ORDER_CANDIDATES)
+        return tuple(n for n in validation.ORDER_CANDIDATES if n <= bound) or (1,)
 
     def as_dict(self) -> dict:
         """Plain-data form for reports (JSON-safe)."""
@@ -101,15 +157,33 @@ class Settings:
         return {"inputs": list(self.inputs), "blocks": blocks, "order": self.order, "method": self.method,
                 "feedthrough": self.feedthrough, "stable": self.stable, "normalize": self.normalize,
                 "exclude_root": self.exclude_root, "horizon": self.horizon, "band": self.band,
-                "leave_one_out": self.leave_one_out, "max_order": self.max_order}
+                "references_exclude_clip": self.references_exclude_clip, "max_order": self.max_order,
+                "evaluate": list(self.evaluate), "warm_frames": self.warm_frames, "model": self.model,
+                "prior": self.prior, "unwrap": self.unwrap}
+
+
+def _positive_int(value) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)) and value >= 1
+
+
+def _check_choices(what: str, values: tuple, choices: tuple) -> None:
+    if not values:
+        raise ValueError(f"settings: no {what}s chosen; choose from {choices}")
+    for value in values:
+        if value not in choices:
+            raise ValueError(f"settings: unknown {what} {value!r}; choose from {choices}")
+    if len(set(values)) != len(values):
+        raise ValueError(f"settings: {what}s repeated in {values}")
 
 
 @dataclass(frozen=True, eq=False)
 class InputResult:
-    """One clip reconstructed with one input kind.
+    """One clip reconstructed or generated with one input kind.
 
     Attributes
     ----------
+    evaluation : str
+        ``"reconstruction"`` (the clip's own model: in-sample) or ``"generation"`` (held out).
     reconstruction : Motion
         Simulated output, same channels, frames and units as the clip (radians).
     input : (n_frames, n_inputs) float array
@@ -120,17 +194,25 @@ class InputResult:
         for one-channel inputs.
     per_frame_rotation_rmse_deg : (n_frames,) float array [deg]
     rotation_rmse_deg : float [deg]
-        Mean over frames of the per-frame rotation RMSE.
+        Mean over the scored frames of the per-frame rotation RMSE: all frames in
+        reconstruction, the frames after ``warm_frames`` in generation.
     per_frame_root_position_error : (n_frames,) float array [scene units]
     root_position_error : float [scene units]
+        Mean over the scored frames.
     block_orders : dict of str to int
         Model order chosen for each block.
     stable : bool
         Every block's A has all eigenvalues inside the unit circle.
     seconds : float [s]
-        Wall time of input extraction, identification and simulation.
+        Wall time of input extraction, order selection, identification and simulation.
     model : LDS
         The blocks recombined into one block-diagonal system of the whole pose vector.
+    order_validation : dict of str to dict
+        Per block, :meth:`core.validation.OrderChoice.as_dict` when the order was validated.
+    warm_frames : int
+        Frames the generation's x0 came from (0 in reconstruction).
+    trained_on : tuple of str
+        The clips whose data identified the model.
     """
 
     clip: str
@@ -146,6 +228,10 @@ class InputResult:
     stable: bool
     seconds: float
     model: LDS
+    evaluation: str = "reconstruction"
+    order_validation: dict = field(default_factory=dict)
+    warm_frames: int = 0
+    trained_on: tuple = ()
 
     @property
     def order(self) -> int:
@@ -153,33 +239,80 @@ class InputResult:
         return int(sum(self.block_orders.values()))
 
 
+@dataclass(frozen=True, eq=False)
+class BaselineResult:
+    """A no-model prediction of a held-out clip (:mod:`core.baselines`), scored like generation."""
+
+    clip: str
+    name: str
+    prediction: Motion
+    per_frame_rotation_rmse_deg: np.ndarray
+    rotation_rmse_deg: float
+
+
 @dataclass(eq=False)
 class ExperimentResult:
-    """Every clip x input kind of one group, in group order then input order."""
+    """Every clip x input kind x evaluation of one group, in group order then input order.
+
+    ``results`` holds the reconstructions, ``generated`` the generations, each keyed by
+    (clip, kind); ``baselines`` maps a clip to its {baseline name: BaselineResult}.
+    """
 
     settings: Settings
     clips: tuple[str, ...]
     medoid: str | None
     blocks: dict
     results: dict = field(default_factory=dict)
+    generated: dict = field(default_factory=dict)
+    baselines: dict = field(default_factory=dict)
 
-    def get(self, clip: str, kind: str) -> InputResult:
-        return self.results[(clip, kind)]
+    def get(self, clip: str, kind: str, evaluation: str = "reconstruction") -> InputResult:
+        return self._table(evaluation)[(clip, kind)]
 
-    def mean_rmse_table(self) -> list[tuple[str, dict]]:
+    def _table(self, evaluation: str) -> dict:
+        if evaluation not in self.settings.evaluate:
+            raise ValueError(f"evaluation {evaluation!r} was not run; this experiment ran {self.settings.evaluate}")
+        return self.results if evaluation == "reconstruction" else self.generated
+
+    def mean_rotation_rmse(self, evaluation: str = "reconstruction") -> dict:
+        """{kind: mean over clips of the rotation RMSE [deg]} of one evaluation."""
+        table = self._table(evaluation)
+        return {kind: float(np.mean([table[(c, kind)].rotation_rmse_deg for c in self.clips]))
+                for kind in self.settings.inputs}
+
+    def mean_baselines(self) -> dict:
+        """{baseline: mean over clips of its rotation RMSE [deg]} (generation only)."""
+        return {name: float(np.mean([self.baselines[c][name].rotation_rmse_deg for c in self.clips]))
+                for name in baselines.BASELINES} if self.baselines else {}
+
+    def mean_rmse_table(self, evaluation: str = "reconstruction") -> list[tuple[str, dict]]:
         """[(clip, {kind: mean rotation RMSE [deg]})] in group order."""
-        return [(clip, {kind: self.results[(clip, kind)].rotation_rmse_deg for kind in self.settings.inputs})
+        table = self._table(evaluation)
+        return [(clip, {kind: table[(clip, kind)].rotation_rmse_deg for kind in self.settings.inputs})
                 for clip in self.clips]
 
-    def format_table(self) -> str:
-        """The mean-RMSE table as fixed-width text, with a mean row."""
+    def format_table(self, evaluation: str | None = None) -> str:
+        """The mean-RMSE table of one evaluation (default: the first run) as fixed-width text.
+
+        Generation tables carry the no-model baselines as extra columns, marked ``[baseline]``.
+        """
+        evaluation = evaluation or self.settings.evaluate[0]
         kinds = self.settings.inputs
+        extra = list(baselines.BASELINES) if evaluation == "generation" else []
         width = max(12, *(len(c) for c in self.clips))
-        lines = ["clip".ljust(width) + "".join(f"{k:>15}" for k in kinds)]
-        for clip, row in self.mean_rmse_table():
-            lines.append(clip.ljust(width) + "".join(f"{row[k]:>14.3f}°" for k in kinds))
-        means = [np.mean([self.results[(c, k)].rotation_rmse_deg for c in self.clips]) for k in kinds]
-        lines.append("mean".ljust(width) + "".join(f"{m:>14.3f}°" for m in means))
+        lines = [f"{evaluation} ({'held-out performer' if extra else 'in-sample'}): mean rotation RMSE [deg]",
+                 "clip".ljust(width) + "".join(f"{k:>15}" for k in kinds) + "".join(f"{b:>17}" for b in extra)]
+        rows = self.mean_rmse_table(evaluation)
+        for clip, row in rows:
+            base = self.baselines.get(clip, {})
+            lines.append(clip.ljust(width) + "".join(f"{row[k]:>14.3f}°" for k in kinds)
+                         + "".join(f"{base[b].rotation_rmse_deg:>16.3f}°" for b in extra))
+        means, base_means = self.mean_rotation_rmse(evaluation), self.mean_baselines()
+        lines.append("mean".ljust(width) + "".join(f"{means[k]:>14.3f}°" for k in kinds)
+                     + "".join(f"{base_means[b]:>16.3f}°" for b in extra))
+        if extra:
+            lines.append(f"(baselines use no model: {', '.join(extra)}; errors exclude the "
+                         f"{self.settings.warm_frames} warm-start frames)")
         return "\n".join(lines)
 
 
@@ -191,44 +324,88 @@ class Experiment:
     group : sequence of Motion
         Clips of one action with identical channels (their frame counts may differ).
     settings : Settings
+
+    Notes
+    -----
+    Inputs per evaluation. Reconstruction: the paper's inputs (references from the whole
+    group, or from the other clips with ``references_exclude_clip``). Generation of clip t:
+    the held-out clip's input comes from the references of the other clips warped onto it;
+    the training clips' inputs come from the other clips' own group, each from the references
+    of the rest of that group (so training inputs, like the held-out one, never contain the
+    clip they drive), with the paper's inclusion when only two training clips remain.
     """
 
     def __init__(self, group: Sequence[Motion], settings: Settings | None = None) -> None:
         self.settings = settings or Settings()
-        needs_group = any(kind in GROUP_INPUTS for kind in self.settings.inputs)
         group = tuple(group)
-        minimum = 3 if self.settings.leave_one_out else 2
-        if needs_group and len(group) < minimum:
-            raise ValueError(f"group has {len(group)} clip(s); median/average/dba inputs need at least {minimum}"
-                             f"{' with leave-one-out' if self.settings.leave_one_out else ''} "
-                             "(pose_distance, sine and zero work on one clip)")
-        self.group = tuple(clip.unwrapped() for clip in check_group(group))
+        self._check_group_size(group)
+        self.group = tuple(clip.unwrapped() if self.settings.unwrap else clip for clip in check_group(group))
+        self._check_warm_frames()
         self.block_columns = self._block_columns()
+        self._units = [_identification_units(clip) for clip in self.group]
         self._alignment = None
+        self._training_alignments: dict = {}
+        self._orders: dict = {}
+        self._group_models: dict = {}
         self.result = ExperimentResult(self.settings, tuple(c.name for c in self.group), None,
                                        {name: [str(self.group[0].channels[i]) for i in cols]
                                         for name, cols in self.block_columns.items()})
 
+    def _check_group_size(self, group) -> None:
+        s = self.settings
+        if "generation" in s.evaluate and len(group) < MIN_GENERATION_CLIPS:
+            raise ValueError(f"group has {len(group)} clip(s); generation (leave one performer out) needs at "
+                             f"least {MIN_GENERATION_CLIPS}")
+        minimum = 3 if s.references_exclude_clip else 2
+        if (s.prior != "none" or any(kind in GROUP_INPUTS for kind in s.inputs)) and len(group) < minimum:
+            raise ValueError(f"group has {len(group)} clip(s); median/average/dba inputs need at least {minimum}"
+                             f"{' with references excluding the clip' if s.references_exclude_clip else ''} "
+                             "(pose_distance, sine and zero work on one clip)")
+
+    def _check_warm_frames(self) -> None:
+        if "generation" not in self.settings.evaluate:
+            return
+        for clip in self.group:
+            if self.settings.warm_frames >= clip.n_frames:
+                raise ValueError(f"clip '{clip.name}' has {clip.n_frames} frames; warm frames "
+                                 f"({self.settings.warm_frames}) must be fewer")
+
     @property
     def n_steps(self) -> int:
-        return len(self.group) * len(self.settings.inputs)
+        return len(self.group) * len(self.settings.inputs) * len(self.settings.evaluate)
 
     def steps(self) -> Iterator[tuple[int, str]]:
-        """Run the experiment one (clip, input) pair at a time; yields (steps done, description)."""
+        """Run the experiment one (evaluation, clip, input) at a time; yields (steps done, description)."""
         done = 0
-        if any(kind in GROUP_INPUTS for kind in self.settings.inputs):
+        if self._needs_alignment():
             yield done, "aligning the group with DTW"
-            self.result.medoid = self.group[self._get_alignment().medoid].name
-        for target, clip in enumerate(self.group):
-            for kind in self.settings.inputs:
-                self.result.results[(clip.name, kind)] = self._reconstruct(target, kind)
-                done += 1
-                yield done, f"{clip.name}: {kind}"
+            if any(kind in GROUP_INPUTS for kind in self.settings.inputs):
+                self.result.medoid = self.group[self._get_alignment().medoid].name
+        for evaluation in self.settings.evaluate:
+            table = self.result.results if evaluation == "reconstruction" else self.result.generated
+            for target, clip in enumerate(self.group):
+                if evaluation == "generation":
+                    self.result.baselines[clip.name] = self._baselines(target)
+                for kind in self.settings.inputs:
+                    table[(clip.name, kind)] = self._evaluate(evaluation, target, kind)
+                    done += 1
+                    yield done, f"{evaluation}: {clip.name}: {kind}"
 
-    def _get_alignment(self):
+    def _needs_alignment(self) -> bool:
+        s = self.settings
+        return any(kind in GROUP_INPUTS for kind in s.inputs) or "generation" in s.evaluate or s.prior != "none"
+
+    def _get_alignment(self) -> signals.GroupAlignment:
         if self._alignment is None:
             self._alignment = signals.GroupAlignment(self.group, band=self.settings.band)
         return self._alignment
+
+    def _training_alignment(self, target: int) -> signals.GroupAlignment:
+        """The DTW work of the group without clip ``target`` (generation's training clips)."""
+        if target not in self._training_alignments:
+            others = [clip for k, clip in enumerate(self.group) if k != target]
+            self._training_alignments[target] = signals.GroupAlignment(others, band=self.settings.band)
+        return self._training_alignments[target]
 
     def _block_columns(self) -> dict[str, np.ndarray]:
         clip = self.group[0]
@@ -252,42 +429,37 @@ class Experiment:
             raise ValueError(f"clip '{clip.name}': {what}; every channel must be in exactly one block")
         return columns
 
-    def _reconstruct(self, target: int, kind: str) -> InputResult:
-        started = time.perf_counter()
-        clip = self.group[target]
-        y = _identification_units(clip)
-        estimate = np.empty_like(y)
-        systems, block_orders, inputs, input_names, output_indices, input_indices = [], {}, [], [], [], []
-        n_inputs = 0
-        for name, columns in self.block_columns.items():
-            u = self._block_input(target, kind, columns)
-            if kind in GROUP_INPUTS:
-                block_inputs = n_inputs + np.arange(u.shape[1])
-                n_inputs += u.shape[1]
-                inputs.append(u)
-                input_names.extend(self._input_channel_names(clip, columns, u.shape[1]))
-            elif u.shape[1]:
-                # one-channel inputs are the same for every block: all blocks read one column
-                if not inputs:
-                    inputs.append(u)
-                    input_names.append(kind)
-                    n_inputs = u.shape[1]
-                block_inputs = np.arange(u.shape[1])
-            else:
-                block_inputs = np.arange(0)
-            model = self._identify_block(clip, name, y[:, columns], u)
-            estimate[:, columns] = model.simulate(u)
-            systems.append(model)
-            block_orders[name] = model.n_states
-            output_indices.append(columns)
-            input_indices.append(block_inputs)
-        full_input = np.concatenate(inputs, axis=1) if inputs else np.zeros((clip.n_frames, 0))
-        combined = combine_blocks(systems, output_indices, input_indices, clip.n_channels, n_inputs)
-        # per block: the eigenvalues of a block-diagonal A are the blocks', but recomputing them on
-        # the whole matrix can move ill-conditioned ones by more than the stability margin
-        stable = all(system.is_stable for system in systems)
-        return self._score(clip, kind, estimate, full_input, tuple(input_names), block_orders, combined, stable,
-                           started)
+    # -- inputs -------------------------------------------------------------------------------
+
+    def _input(self, kind: str, scope: str, target: int, clip: int, columns: np.ndarray) -> np.ndarray:
+        """(n_frames, n_inputs) input of ``clip`` for the block ``columns``.
+
+        ``scope``: "paper" (reconstruction inputs), "held-out" (generation: the other clips'
+        references on the held-out ``clip``) or "training" (generation of ``target``: inputs
+        of the training clip ``clip`` from the group without ``target``).
+        """
+        options = dict(normalize=self.settings.normalize, exclude_root=self.settings.exclude_root)
+        if kind not in GROUP_INPUTS:
+            return signals.make_input(kind, self.group, clip, **options)
+        if scope == "training":
+            alignment = self._training_alignment(target)
+            local = clip - (clip > target)
+            return alignment.input_for(kind, local, channels=columns, exclude_target=len(alignment.group) >= 3,
+                                       **options)
+        exclude = scope == "held-out" or self.settings.references_exclude_clip
+        return self._get_alignment().input_for(kind, clip, channels=columns, exclude_target=exclude, **options)
+
+    def _prior(self, scope: str, target: int, clip: int) -> np.ndarray:
+        """(n_frames, n_channels) the prior reference warped onto ``clip`` (zeros without one); scopes as
+        in :meth:`_input`, identification units."""
+        prior = self.settings.prior
+        if prior == "none":
+            return np.zeros_like(self._units[clip])
+        if scope == "training":
+            alignment = self._training_alignment(target)
+            return alignment.warped(prior, clip - (clip > target), exclude_target=len(alignment.group) >= 3)
+        exclude = scope == "held-out" or self.settings.references_exclude_clip
+        return self._get_alignment().warped(prior, clip, exclude_target=exclude)
 
     def _input_channel_names(self, clip: Motion, columns: np.ndarray, n_inputs: int) -> list[str]:
         """Names of a block's multi-channel input columns: its channels, less the root when excluded."""
@@ -297,33 +469,133 @@ class Experiment:
             raise ValueError(f"clip '{clip.name}': input has {n_inputs} columns for {len(columns)} channels")
         return [str(clip.channels[c]) for c in columns]
 
-    def _block_input(self, target: int, kind: str, columns: np.ndarray) -> np.ndarray:
-        options = dict(normalize=self.settings.normalize, exclude_root=self.settings.exclude_root)
-        if kind in GROUP_INPUTS:
-            return self._get_alignment().input_for(kind, target, channels=columns,
-                                                   exclude_target=self.settings.leave_one_out, **options)
-        return signals.make_input(kind, self.group, target, **options)
+    # -- models -------------------------------------------------------------------------------
 
-    def _identify_block(self, clip: Motion, block: str, y: np.ndarray, u: np.ndarray) -> LDS:
-        s = self.settings
-        try:
-            return sysid.identify(y, u if u.shape[1] else None, order=s.order, method=s.method,
-                                  feedthrough=s.feedthrough, stable=s.stable, estimate_x0=True,
-                                  horizon=s.horizon, max_order=s.max_order)
-        except ValueError as error:
-            raise ValueError(f"clip '{clip.name}', block '{block}': {error}") from None
-
-    def _score(self, clip, kind, estimate, full_input, input_names, block_orders, combined, stable,
-               started) -> InputResult:
-        reconstruction = clip.with_values(_from_identification_units(clip, estimate))
+    def _evaluate(self, evaluation: str, target: int, kind: str) -> InputResult:
+        """One clip x kind of one evaluation: every block's model simulated and recombined."""
+        started = time.perf_counter()
+        clip = self.group[target]
+        generation = evaluation == "generation"
+        prior = self._prior("held-out" if generation else "paper", target, target)
+        y = self._units[target] - prior  # what the models describe: the deviation from the prior
+        estimate = np.empty_like(y)
+        systems, block_orders, validations, inputs, input_names = [], {}, {}, [], []
+        output_indices, input_indices, n_inputs, trained_on = [], [], 0, ()
+        for name, columns in self.block_columns.items():
+            u = self._input(kind, "held-out" if generation else "paper", target, target, columns)
+            model, x0, choice, trained_on = self._block_model(evaluation, target, kind, name, columns)
+            u_model = u if u.shape[1] else None
+            if generation:
+                estimate[:, columns] = validation.warm_start(model, y[:, columns], u_model, self.settings.warm_frames)
+            else:
+                estimate[:, columns] = model.simulate(u_model, x0, n_frames=clip.n_frames)
+            block_inputs, n_inputs = self._collect_input(clip, kind, columns, u, inputs, input_names, n_inputs)
+            systems.append(model)
+            block_orders[name] = model.n_states
+            if choice is not None:
+                validations[name] = choice.as_dict()
+            output_indices.append(columns)
+            input_indices.append(block_inputs)
+        full_input = np.concatenate(inputs, axis=1) if inputs else np.zeros((clip.n_frames, 0))
+        combined = combine_blocks(systems, output_indices, input_indices, clip.n_channels, n_inputs)
+        # per block: the eigenvalues of a block-diagonal A are the blocks', but recomputing them on
+        # the whole matrix can move ill-conditioned ones by more than the stability margin
+        stable = all(system.is_stable for system in systems)
+        start = self.settings.warm_frames if generation else 0
+        reconstruction = clip.with_values(_from_identification_units(clip, estimate + prior))
         per_frame_rmse = metrics.rotation_rmse_per_frame(clip, reconstruction)
         per_frame_root = metrics.root_position_error(clip, reconstruction)
         return InputResult(
-            clip=clip.name, kind=kind, reconstruction=reconstruction, input=full_input, input_names=input_names,
-            per_frame_rotation_rmse_deg=per_frame_rmse, rotation_rmse_deg=float(per_frame_rmse.mean()),
-            per_frame_root_position_error=per_frame_root, root_position_error=float(per_frame_root.mean()),
-            block_orders=block_orders, stable=stable,
-            seconds=time.perf_counter() - started, model=combined)
+            clip=clip.name, kind=kind, reconstruction=reconstruction, input=full_input,
+            input_names=tuple(input_names), per_frame_rotation_rmse_deg=per_frame_rmse,
+            rotation_rmse_deg=float(per_frame_rmse[start:].mean()), per_frame_root_position_error=per_frame_root,
+            root_position_error=float(per_frame_root[start:].mean()), block_orders=block_orders, stable=stable,
+            seconds=time.perf_counter() - started, model=combined, evaluation=evaluation,
+            order_validation=validations, warm_frames=start, trained_on=trained_on)
+
+    def _collect_input(self, clip, kind, columns, u, inputs, input_names, n_inputs):
+        """Append a block's input to the recombined input; (the block's input columns, new total)."""
+        if kind in GROUP_INPUTS:
+            inputs.append(u)
+            input_names.extend(self._input_channel_names(clip, columns, u.shape[1]))
+            return n_inputs + np.arange(u.shape[1]), n_inputs + u.shape[1]
+        if u.shape[1]:  # one-channel inputs are the same for every block: all blocks read one column
+            if not inputs:
+                inputs.append(u)
+                input_names.append(kind)
+            return np.arange(u.shape[1]), u.shape[1]
+        return np.arange(0), n_inputs
+
+    def _block_model(self, evaluation: str, target: int, kind: str, block: str, columns: np.ndarray):
+        """(model, x0 or None, OrderChoice or None, names of the training clips) for one block."""
+        generation = evaluation == "generation"
+        pool = [k for k in range(len(self.group)) if k != target] if generation else list(range(len(self.group)))
+        scope = "training" if generation else "paper"
+        choice = self._order_choice(evaluation, target if generation else None, kind, block, columns, pool, scope)
+        order = choice.order if choice is not None else self.settings.order
+        if self.settings.model == "group":
+            key = (evaluation, target if generation else None, kind, block)
+            if key not in self._group_models:
+                self._group_models[key] = self._identify(pool, kind, block, columns, scope, target, order)
+            model = self._group_models[key]
+            x0 = None if generation else np.asarray(model.diagnostics["x0_per_clip"][pool.index(target)])
+            return model, x0, choice, tuple(self.group[k].name for k in pool)
+        source = self._nearest(target, pool) if generation else target
+        model = self._identify([source], kind, block, columns, scope, target, order)
+        return model, None, choice, (self.group[source].name,)
+
+    def _nearest(self, target: int, pool: list[int]) -> int:
+        """The clip of ``pool`` nearest ``target`` by DTW distance of the whole pose."""
+        distances = self._get_alignment().distances[target]
+        return min(pool, key=lambda k: distances[k])
+
+    def _training_data(self, clips, kind, columns, scope, target):
+        ys = [(self._units[k] - self._prior(scope, target, k))[:, columns] for k in clips]
+        us = [self._input(kind, scope, target, k, columns) for k in clips]
+        return ys, [u if u.shape[1] else None for u in us]
+
+    def _identify(self, clips, kind, block, columns, scope, target, order) -> LDS:
+        s = self.settings
+        ys, us = self._training_data(clips, kind, columns, scope, target)
+        many = len(clips) > 1
+        u_arg = (None if all(u is None for u in us) else us) if many else us[0]
+        try:
+            return sysid.identify(ys if many else ys[0], u_arg, order=_SYSID_ORDER.get(order, order),
+                                  method=s.method, feedthrough=s.feedthrough, stable=s.stable, estimate_x0=True,
+                                  horizon=s.horizon, max_order=s.max_order)
+        except ValueError as error:
+            names = ", ".join(f"'{self.group[k].name}'" for k in clips)
+            raise ValueError(f"clip {names}, block '{block}': {error}") from None
+
+    def _order_choice(self, evaluation, target, kind, block, columns, pool, scope):
+        """The validated order of one block (cached per evaluation, held-out clip and kind), or None."""
+        if self.settings.order != "auto":
+            return None
+        key = (evaluation, target, kind, block)
+        if key not in self._orders:
+            s = self.settings
+            ys, us = self._training_data(pool, kind, columns, scope, target)
+            rotations = np.flatnonzero(self.group[0].rotation_mask[columns])
+            options = dict(method=s.method, feedthrough=s.feedthrough, stable=s.stable, horizon=s.horizon)
+            try:
+                self._orders[key] = validation.choose_order(
+                    ys, us, model=s.model, warm_frames=s.warm_frames, rotation_columns=rotations,
+                    candidates=s.candidate_orders, identify_options=options)
+            except ValueError as error:
+                names = ", ".join(f"'{self.group[k].name}'" for k in pool)
+                raise ValueError(f"clip {names}, block '{block}', input '{kind}': order selection: {error}") from None
+        return self._orders[key]
+
+    def _baselines(self, target: int) -> dict:
+        clip = self.group[target]
+        start = self.settings.warm_frames
+        out = {}
+        for name in baselines.BASELINES:
+            values = baselines.predict(name, self._get_alignment(), target)
+            prediction = clip.with_values(_from_identification_units(clip, values), name=f"{clip.name} {name}")
+            per_frame = metrics.rotation_rmse_per_frame(clip, prediction)
+            out[name] = BaselineResult(clip.name, name, prediction, per_frame, float(per_frame[start:].mean()))
+        return out
 
 
 def _identification_units(clip: Motion) -> np.ndarray:
@@ -347,10 +619,12 @@ def _from_identification_units(clip: Motion, values: np.ndarray) -> np.ndarray:
 
 def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks="auto", order="auto",
         method: str = "moesp", feedthrough: bool = True, stable: bool = True, normalize: str = "none",
-        exclude_root: bool = False, horizon="auto", band: int | None = None, leave_one_out: bool = False,
-        max_order: int | None = None, progress: Callable[[int, int, str], None] | None = None,
+        exclude_root: bool = False, horizon="auto", band: int | None = None,
+        references_exclude_clip: bool = False, max_order: int | None = None,
+        evaluate: Sequence[str] = ("reconstruction",), warm_frames: int = DEFAULT_WARM_FRAMES,
+        model: str = "per-clip", prior: str = "none", progress: Callable[[int, int, str], None] | None = None,
         should_cancel: Callable[[], bool] | None = None) -> ExperimentResult:
-    """Reconstruct every clip of ``group`` with every input kind.
+    """Reconstruct and/or generate every clip of ``group`` with every input kind.
 
     Parameters
     ----------
@@ -358,7 +632,8 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
         Clips of one action by several performers, identical channels.
     inputs : sequence of str
         Input kinds (default: the paper's four).
-    blocks, order, method, feedthrough, stable, normalize, exclude_root, horizon, band, leave_one_out, max_order
+    blocks, order, method, feedthrough, stable, normalize, exclude_root, horizon, band, \
+references_exclude_clip, max_order, evaluate, warm_frames, model, prior
         As in :class:`Settings`.
     progress : callable(done, total, message), optional
         Called after every step.
@@ -376,8 +651,16 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
     """
     settings = Settings(inputs=tuple(inputs), blocks=blocks, order=order, method=method,
                         feedthrough=feedthrough, stable=stable, normalize=normalize,
-                        exclude_root=exclude_root, horizon=horizon, band=band, leave_one_out=leave_one_out,
-                        max_order=max_order)
+                        exclude_root=exclude_root, horizon=horizon, band=band,
+                        references_exclude_clip=references_exclude_clip, max_order=max_order,
+                        evaluate=tuple(evaluate), warm_frames=warm_frames, model=model, prior=prior)
+    return run_settings(group, settings, progress=progress, should_cancel=should_cancel)
+
+
+def run_settings(group: Sequence[Motion], settings: Settings, *,
+                 progress: Callable[[int, int, str], None] | None = None,
+                 should_cancel: Callable[[], bool] | None = None) -> ExperimentResult:
+    """:func:`run` with a ready :class:`Settings`."""
     experiment = Experiment(group, settings)
     for done, message in experiment.steps():
         if progress is not None:
@@ -385,3 +668,10 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
         if should_cancel is not None and should_cancel():
             raise ExperimentCancelled(f"cancelled after {done} of {experiment.n_steps} steps")
     return experiment.result
+
+
+def preset_settings(name: str, **overrides) -> Settings:
+    """:class:`Settings` of a named preset (:data:`PRESETS`), with ``overrides`` (e.g. inputs) on top."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; choose from {tuple(PRESETS)}")
+    return Settings(**{**PRESETS[name], **overrides})

@@ -122,18 +122,24 @@ def render_svg(panels, columns: int = 2, title: str = "") -> str:
 
 
 def rmse_figure(result) -> str:
-    """Per-frame rotation RMSE of every input, one panel per clip (the paper's Figs. 5-6).
+    """Per-frame rotation RMSE of every input, one panel per clip and evaluation (the paper's Figs. 5-6).
 
-    ``result`` is a :class:`core.experiment.ExperimentResult`.
+    ``result`` is a :class:`core.experiment.ExperimentResult`. Reconstruction panels are
+    in-sample; generation panels (held-out performer) also draw the no-model baselines.
     """
     panels = []
-    for clip in result.clips:
-        series = []
-        for kind in result.settings.inputs:
-            item = result.get(clip, kind)
-            frames = item.reconstruction.frame_start + np.arange(item.reconstruction.n_frames)
-            series.append(Series(kind, frames, item.per_frame_rotation_rmse_deg))
-        panels.append(Panel(clip, tuple(series), y_label="rotation RMSE [deg]"))
+    for evaluation in result.settings.evaluate:
+        label = "reconstruction, in-sample" if evaluation == "reconstruction" else "generation, held-out"
+        for clip in result.clips:
+            series = []
+            for kind in result.settings.inputs:
+                item = result.get(clip, kind, evaluation)
+                frames = item.reconstruction.frame_start + np.arange(item.reconstruction.n_frames)
+                series.append(Series(kind, frames, item.per_frame_rotation_rmse_deg))
+            for name, baseline in result.baselines.get(clip, {}).items() if evaluation == "generation" else ():
+                frames = baseline.prediction.frame_start + np.arange(baseline.prediction.n_frames)
+                series.append(Series(f"baseline {name}", frames, baseline.per_frame_rotation_rmse_deg))
+            panels.append(Panel(f"{clip} ({label})", tuple(series), y_label="rotation RMSE [deg]"))
     return render_svg(panels, title="Per-frame rotation RMSE")
 
 
@@ -185,9 +191,10 @@ def inputs_figure(result) -> str:
     their single curve.
     """
     panels = []
+    evaluation = result.settings.evaluate[0]  # the held-out clip's own input in generation
     for clip in result.clips:
         for kind in result.settings.inputs:
-            item = result.get(clip, kind)
+            item = result.get(clip, kind, evaluation)
             if item.input.shape[1] == 0:
                 continue
             frames = item.reconstruction.frame_start + np.arange(item.input.shape[0])

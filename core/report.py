@@ -1,4 +1,4 @@
-"""Plain-data reports of an experiment: report.json (schema 1) and report.csv.
+"""Plain-data reports of an experiment: report.json (schema 2) and report.csv.
 
 The JSON schema is documented in the README and in ``docs/report.schema.json``; kinds
 are spelled exactly as the input kinds of :mod:`core.signals`.
@@ -11,9 +11,12 @@ import io
 import json
 import math
 
-SCHEMA_VERSION = 1
-CSV_COLUMNS = ("clip", "input", "frames", "fps", "rotation_rmse_deg", "root_position_error", "order", "stable",
-               "seconds")
+import numpy as np
+
+SCHEMA_VERSION = 2
+CSV_COLUMNS = ("clip", "evaluation", "input", "frames", "fps", "rotation_rmse_deg", "root_position_error", "order",
+               "stable", "seconds")
+IN_SAMPLE = {"reconstruction": True, "generation": False}
 
 
 def _finite(value: float, what: str) -> float:
@@ -35,29 +38,78 @@ def build_report(result, group, *, blender: str, files=None) -> dict:
         Blender version string ("4.2.23 LTS"), or "none" outside Blender.
     files : sequence of str, optional
         Source file of each clip, recorded as ``clips[i].file``.
+
+    Notes
+    -----
+    ``clips[i].inputs[kind]`` holds the reconstruction (in-sample) figures at its top level when
+    reconstruction ran, and ``generation`` (held-out performer) when generation ran; each clip
+    then also has ``generation_baselines``, the no-model predictions from the other clips.
+    ``summary`` gives the means per evaluation beside the baselines.
     """
+    evaluations = result.settings.evaluate
     clips = []
     for index, motion in enumerate(group):
         inputs = {}
         for kind in result.settings.inputs:
-            item = result.get(motion.name, kind)
             where = f"clip '{motion.name}', input '{kind}'"
-            inputs[kind] = {
-                "rotation_rmse_deg": _finite(item.rotation_rmse_deg, f"{where}: rotation RMSE"),
-                "per_frame_rotation_rmse_deg": [_finite(v, f"{where}: per-frame RMSE")
-                                                for v in item.per_frame_rotation_rmse_deg.tolist()],
-                "root_position_error": _finite(item.root_position_error, f"{where}: root position error"),
-                "order": int(item.order),
-                "block_orders": {name: int(n) for name, n in item.block_orders.items()},
-                "stable": bool(item.stable),
-                "seconds": _finite(item.seconds, f"{where}: seconds"),
-            }
-        entry = {"name": motion.name, "frames": int(motion.n_frames), "fps": float(motion.fps), "inputs": inputs}
+            entry = {}
+            if "reconstruction" in evaluations:
+                entry.update(_scores(result.get(motion.name, kind), where))
+            if "generation" in evaluations:
+                entry["generation"] = _scores(result.get(motion.name, kind, "generation"), f"{where}, generation")
+            inputs[kind] = entry
+        clip = {"name": motion.name, "frames": int(motion.n_frames), "fps": float(motion.fps), "inputs": inputs}
+        if "generation" in evaluations:
+            clip["generation_baselines"] = {
+                name: {"rotation_rmse_deg": _finite(item.rotation_rmse_deg, f"clip '{motion.name}', {name}"),
+                       "per_frame_rotation_rmse_deg": _finite_list(item.per_frame_rotation_rmse_deg,
+                                                                   f"clip '{motion.name}', {name}")}
+                for name, item in result.baselines[motion.name].items()}
         if files is not None:
-            entry["file"] = str(files[index])
-        clips.append(entry)
+            clip["file"] = str(files[index])
+        clips.append(clip)
     return {"schema": SCHEMA_VERSION, "blender": blender, "settings": result.settings.as_dict(),
-            "group": {"clips": list(result.clips), "medoid": result.medoid}, "clips": clips}
+            "evaluations": {name: {"in_sample": IN_SAMPLE[name]} for name in evaluations},
+            "group": {"clips": list(result.clips), "medoid": result.medoid}, "clips": clips,
+            "summary": _summary(result)}
+
+
+def _scores(item, where: str) -> dict:
+    """The figures of one InputResult (reconstruction or generation)."""
+    scores = {
+        "rotation_rmse_deg": _finite(item.rotation_rmse_deg, f"{where}: rotation RMSE"),
+        "per_frame_rotation_rmse_deg": _finite_list(item.per_frame_rotation_rmse_deg, f"{where}: per-frame RMSE"),
+        "root_position_error": _finite(item.root_position_error, f"{where}: root position error"),
+        "order": int(item.order),
+        "block_orders": {name: int(n) for name, n in item.block_orders.items()},
+        "stable": bool(item.stable),
+        "seconds": _finite(item.seconds, f"{where}: seconds"),
+        "trained_on": list(item.trained_on),
+    }
+    if item.order_validation:
+        scores["order_validation"] = item.order_validation
+    if item.evaluation == "generation":
+        scores["warm_frames"] = int(item.warm_frames)
+    return scores
+
+
+def _summary(result) -> dict:
+    """Means over clips per evaluation and kind, the baselines, and whether a model beats them."""
+    summary = {evaluation: {"mean_rotation_rmse_deg": result.mean_rotation_rmse(evaluation)}
+               for evaluation in result.settings.evaluate}
+    if "generation" in result.settings.evaluate:
+        baseline_means = result.mean_baselines()
+        best_kind, best = min(summary["generation"]["mean_rotation_rmse_deg"].items(), key=lambda item: item[1])
+        best_baseline, floor = min(baseline_means.items(), key=lambda item: item[1])
+        summary["generation"].update({
+            "baselines_mean_rotation_rmse_deg": baseline_means, "best_input": best_kind,
+            "best_baseline": best_baseline, "best_input_beats_best_baseline": bool(best < floor),
+            "improvement_over_best_baseline": float(1.0 - best / floor) if floor > 0 else 0.0})
+    return summary
+
+
+def _finite_list(values, what: str) -> list:
+    return [_finite(v, what) for v in np.asarray(values).tolist()]
 
 
 def report_json(report: dict) -> str:
@@ -65,13 +117,25 @@ def report_json(report: dict) -> str:
 
 
 def report_csv(report: dict) -> str:
-    """One row per clip x input (mean values), columns :data:`CSV_COLUMNS`."""
+    """One row per clip x evaluation x input (mean values), columns :data:`CSV_COLUMNS`.
+
+    Generation rows are followed by the clip's no-model baselines, whose ``input`` is
+    ``baseline:NAME`` and whose model columns are empty.
+    """
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(CSV_COLUMNS)
+    evaluations = list(report["evaluations"])
     for clip in report["clips"]:
-        for kind, values in clip["inputs"].items():
-            writer.writerow([clip["name"], kind, clip["frames"], clip["fps"], f"{values['rotation_rmse_deg']:.6f}",
-                             f"{values['root_position_error']:.6f}", values["order"], values["stable"],
-                             f"{values['seconds']:.3f}"])
+        head = [clip["name"]]
+        for evaluation in evaluations:
+            for kind, values in clip["inputs"].items():
+                scores = values if evaluation == "reconstruction" else values["generation"]
+                writer.writerow(head + [evaluation, kind, clip["frames"], clip["fps"],
+                                        f"{scores['rotation_rmse_deg']:.6f}", f"{scores['root_position_error']:.6f}",
+                                        scores["order"], scores["stable"], f"{scores['seconds']:.3f}"])
+            if evaluation == "generation":
+                for name, scores in clip["generation_baselines"].items():
+                    writer.writerow(head + [evaluation, f"baseline:{name}", clip["frames"], clip["fps"],
+                                            f"{scores['rotation_rmse_deg']:.6f}", "", "", "", ""])
     return buffer.getvalue()

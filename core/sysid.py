@@ -27,6 +27,7 @@ import scipy.signal
 from .lds import LDS, _state_sequence
 
 METHODS = ("moesp", "n4sid", "cva")
+ORDER_RULES = ("auto", "gap")  # simulation fit on the data / largest Hankel singular-value gap (MATLAB-like)
 DEFAULT_MAX_ORDER = 24
 MAX_HORIZON = 30
 MAX_HANKEL_ROWS = 1200
@@ -77,8 +78,9 @@ def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=T
     u : (n_frames, n_inputs) array, None, (n_frames, 0), or list matching ``y``
         Input. None or zero channels gives an output-only (stochastic) realisation
         driven by x0 alone.
-    order : "auto" or int
-        Number of states; "auto" chooses it (see Notes).
+    order : "auto", "gap" or int
+        Number of states; "auto" chooses it by simulation fit (see Notes), "gap" at the largest
+        gap of the singular values up to ``max_order`` (MATLAB n4sid's default rule).
     method : {"moesp", "n4sid", "cva"}
         Weighting of the subspace step.
     feedthrough : bool
@@ -150,7 +152,8 @@ def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=T
     control", Proc. 29th IEEE CDC, 1990.
     """
     _check_options(order, method, horizon, max_order, feedthrough, stable, estimate_x0)
-    order, horizon = (order if order == "auto" else int(order)), (horizon if horizon == "auto" else int(horizon))
+    order = order if order in ORDER_RULES else int(order)
+    horizon = horizon if horizon == "auto" else int(horizon)
     max_order = None if max_order is None else int(max_order)
     prepared = _prepare(*_as_clips(y, u))
     n_outputs, n_inputs = prepared.ys[0].shape[1], prepared.us[0].shape[1]
@@ -158,27 +161,82 @@ def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=T
         return _constant_model(prepared, method, dt)
     lengths = [clip.shape[0] for clip in prepared.ys]
     n_cap = _order_bound(lengths, n_outputs, order, max_order, horizon)
-    i = choose_horizon(lengths, n_outputs, n_inputs, n_cap) if horizon == "auto" else horizon
-    _check_frames(lengths, i)
-    lq = lq_factor(data_matrix(prepared.ys, prepared.us, i), 1 + i * n_inputs, i * (n_inputs + n_outputs))
-    U1, s, w1_inverse = weighted_svd(lq, method)
-    n_allowed = min((i - 1) * n_outputs, s.size, sum(lengths) - 1)
+    i, s, gamma, n_allowed = _subspace(prepared, n_cap, horizon, method)
     if isinstance(order, int) and order > n_allowed:
         raise ValueError(f"order {order} is larger than allowed: at most {n_allowed} with horizon {i}, "
                          f"{n_outputs} non-constant output channels and {sum(lengths)} frames")
-    gamma = (w1_inverse @ U1) * np.sqrt(s)
     fit_one = functools.partial(_fit_order, gamma, prepared=prepared, feedthrough=feedthrough,
                                 stable=stable, estimate_x0=estimate_x0)
     if isinstance(order, int):
         chosen, fits = fit_one(order), {}
+    elif order == "gap":
+        chosen, fits = fit_one(singular_value_gap_order(s, min(n_cap, n_allowed))), {}
     else:
         chosen, fits = _choose_order(fit_one, s, min(n_cap, n_allowed), prepared, n_inputs, estimate_x0)
-    diagnostics = {"method": method, "horizon": int(i), "order": int(chosen.A.shape[0]),
-                   "order_rule": "fixed" if isinstance(order, int) else "auto",
-                   "singular_values": s.tolist(), "fit": chosen.fit, "candidate_fits": fits,
-                   "stabilised": chosen.stabilised, "feedthrough": bool(feedthrough),
-                   "n_clips": len(lengths), "n_frames": lengths}
-    return _to_physical(chosen, prepared, dt, diagnostics)
+    rule = "fixed" if isinstance(order, int) else order
+    return _to_physical(chosen, prepared, dt, _diagnostics(chosen, method, i, rule, s, fits, feedthrough, lengths))
+
+
+def identify_orders(y, u=None, orders=(1, 2, 4, 8), method="moesp", feedthrough=True, stable=True,
+                    estimate_x0=True, horizon="auto", dt: float = 1.0) -> dict:
+    """Models of several fixed orders from one subspace step (steps 1-5 shared, 6-8 per order).
+
+    Parameters
+    ----------
+    y, u, method, feedthrough, stable, estimate_x0, horizon, dt
+        As in :func:`identify`.
+    orders : sequence of int
+        Candidate numbers of states (>= 1). The horizon is sized for the largest.
+
+    Returns
+    -------
+    dict of int to LDS
+        One model per order that the data allow (at most ``(i - 1) p`` states); larger
+        orders are left out, so callers see which candidates exist. Each model is exactly
+        what ``identify(y, u, order=n, horizon=<the shared horizon>, ...)`` returns.
+
+    Raises
+    ------
+    ValueError
+        As :func:`identify`; also when ``orders`` is empty or holds a non-positive order.
+    """
+    orders = sorted({int(n) for n in orders})
+    if not orders or orders[0] < 1:
+        raise ValueError(f"orders must be a non-empty sequence of positive integers, got {orders!r}")
+    _check_options(orders[-1], method, horizon, None, feedthrough, stable, estimate_x0)
+    prepared = _prepare(*_as_clips(y, u))
+    if prepared.ys[0].shape[1] == 0:
+        return {n: _constant_model(prepared, method, dt) for n in orders[:1]}
+    lengths = [clip.shape[0] for clip in prepared.ys]
+    n_cap = _order_bound(lengths, prepared.ys[0].shape[1], orders[-1], None, horizon)
+    i, s, gamma, n_allowed = _subspace(prepared, n_cap, horizon, method)
+    models = {}
+    for n in (n for n in orders if n <= n_allowed):
+        chosen = _fit_order(gamma, n, prepared=prepared, feedthrough=feedthrough, stable=stable,
+                            estimate_x0=estimate_x0)
+        diagnostics = _diagnostics(chosen, method, i, "fixed", s, {}, feedthrough, lengths)
+        models[n] = _to_physical(chosen, prepared, dt, diagnostics)
+    return models
+
+
+def _diagnostics(chosen: _Candidate, method, i, rule, s, fits, feedthrough, lengths) -> dict:
+    """What :attr:`LDS.diagnostics` records of an identification (plain data)."""
+    return {"method": method, "horizon": int(i), "order": int(chosen.A.shape[0]), "order_rule": rule,
+            "singular_values": s.tolist(), "fit": chosen.fit, "candidate_fits": fits,
+            "stabilised": chosen.stabilised, "feedthrough": bool(feedthrough),
+            "n_clips": len(lengths), "n_frames": lengths}
+
+
+def _subspace(prepared: _Prepared, n_cap: int, horizon, method: str):
+    """Steps 2-4 for data sized for ``n_cap`` states: (horizon i, singular values, Γ_i, largest order)."""
+    lengths = [clip.shape[0] for clip in prepared.ys]
+    n_outputs, n_inputs = prepared.ys[0].shape[1], prepared.us[0].shape[1]
+    i = choose_horizon(lengths, n_outputs, n_inputs, n_cap) if horizon == "auto" else int(horizon)
+    _check_frames(lengths, i)
+    lq = lq_factor(data_matrix(prepared.ys, prepared.us, i), 1 + i * n_inputs, i * (n_inputs + n_outputs))
+    U1, s, w1_inverse = weighted_svd(lq, method)
+    n_allowed = min((i - 1) * n_outputs, s.size, sum(lengths) - 1)
+    return i, s, (w1_inverse @ U1) * np.sqrt(s), n_allowed
 
 
 def _fit_order(gamma, n, *, prepared, feedthrough, stable, estimate_x0) -> _Candidate:
@@ -289,7 +347,7 @@ def _order_bound(lengths, n_outputs: int, order, max_order, horizon) -> int:
     lowered, when the shortest clip is too short, to the largest order whose minimal
     horizon still fits: ``(floor(T_min / 2) - 1) p`` (or ``(horizon - 1) p``).
     """
-    if order != "auto":
+    if order not in ORDER_RULES:
         return order
     bound = max_order or DEFAULT_MAX_ORDER
     i_fit = horizon if horizon != "auto" else min(lengths) // 2
@@ -704,8 +762,8 @@ def _check_frames(lengths, i: int) -> None:
 def _check_options(order, method, horizon, max_order, feedthrough, stable, estimate_x0) -> None:
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; valid choices are {METHODS}")
-    if not (order == "auto" or _is_int(order) and order >= 1):
-        raise ValueError(f"order must be 'auto' or an int >= 1, got {order!r}")
+    if not (order in ORDER_RULES or _is_int(order) and order >= 1):
+        raise ValueError(f"order must be one of {ORDER_RULES} or an int >= 1, got {order!r}")
     if not (horizon == "auto" or _is_int(horizon) and horizon >= 2):
         raise ValueError(f"horizon must be 'auto' or an int >= 2, got {horizon!r}")
     if not (max_order is None or _is_int(max_order) and max_order >= 1):

@@ -84,11 +84,14 @@ def _core_settings(settings, first_object, max_order) -> experiment.Settings:
     inputs = tuple(kind for kind in experiment.signals.INPUT_KINDS if kind in settings.inputs)
     if not inputs:
         raise ValueError("Choose at least one input kind")
-    return experiment.Settings(
+    chosen = dict(
         inputs=inputs, blocks=_partition(settings, first_object) if settings.use_blocks else "none",
         order="auto" if settings.order_auto else settings.order, method=settings.method,
         feedthrough=settings.feedthrough, stable=settings.stable, normalize=settings.normalize,
-        exclude_root=settings.exclude_root, leave_one_out=settings.leave_one_out, max_order=max_order)
+        exclude_root=settings.exclude_root, references_exclude_clip=settings.references_exclude_clip,
+        max_order=max_order, evaluate=tuple(e for e in experiment.EVALUATIONS if e in settings.evaluate),
+        warm_frames=settings.warm_frames, model=settings.model)
+    return experiment.preset_settings(settings.preset, **{**chosen, **experiment.PRESETS[settings.preset]})
 
 
 def _partition(settings, obj):
@@ -175,16 +178,25 @@ def write_results(context, gathered: GatheredGroup, result: experiment.Experimen
         original.matrix_world = _offset(column, 0, column_step, row_step) @ source.matrix_world
         created[(motion.name, "original")] = original
         template = None  # every input's reconstruction of a clip has the same curves: copy the first
-        for row, kind in enumerate(result.settings.inputs, start=1):
-            item = result.get(motion.name, kind)
-            obj = _duplicate(source, f"{motion.name} {kind}", collection, owner)
+        for row, (label, item) in enumerate(result_rows(result, motion.name), start=1):
+            obj = _duplicate(source, f"{motion.name} {label}", collection, owner)
             obj.matrix_world = _offset(column, row, column_step, row_step) @ source.matrix_world
-            action = write_action(obj, item.reconstruction, action_name=f"{motion.name} {kind} (Motion LDS)",
+            action = write_action(obj, item.reconstruction, action_name=f"{motion.name} {label} (Motion LDS)",
                                   tag=owner, template=template)
             template = template or action
             _key_diagnostics(obj, item, motion)
-            created[(motion.name, kind)] = obj
+            created[(motion.name, label)] = obj
     return created
+
+
+def result_rows(result: experiment.ExperimentResult, clip: str) -> list:
+    """[(row label, InputResult)] of one clip below its original: each input's reconstruction
+    (labelled by the kind), then each input's generation (labelled "generated KIND")."""
+    rows = []
+    for evaluation in result.settings.evaluate:
+        prefix = "" if evaluation == "reconstruction" else "generated "
+        rows.extend((prefix + kind, result.get(clip, kind, evaluation)) for kind in result.settings.inputs)
+    return rows
 
 
 def _duplicate(source, name, collection, owner):

@@ -26,18 +26,19 @@ def _owner(context) -> str:
 
 
 def store_result_table(settings, result, created) -> None:
-    """Fill the panel's results table (clip x input mean RMSE, with the result object)."""
+    """Fill the panel's results table (clip x input x evaluation mean RMSE, with the result object)."""
     settings.results.clear()
     settings.medoid = result.medoid or ""
+    settings.baselines = "  ".join(f"{name.replace('_', ' ')} {value:.2f}"
+                                   for name, value in result.mean_baselines().items())
     for clip in result.clips:
-        for kind in result.settings.inputs:
-            item = result.get(clip, kind)
+        for label, item in bridge.result_rows(result, clip):
             row = settings.results.add()
-            row.clip, row.kind = clip, kind
+            row.clip, row.kind, row.evaluation = clip, item.kind, item.evaluation
             row.rotation_rmse_deg = item.rotation_rmse_deg
             row.order = item.order
             row.stable = item.stable
-            row.object = created[(clip, kind)]
+            row.object = created[(clip, label)]
 
 
 class IdentificationJob:
@@ -83,7 +84,9 @@ class IdentificationJob:
 
     def summary(self) -> str:
         seconds = time.perf_counter() - self.started
-        return (f"Reconstructed {len(self.experiment.group)} clip(s) x "
+        done = " and ".join({"reconstruction": "Reconstructed", "generation": "generated (held out)"}[e]
+                            for e in self.experiment.settings.evaluate)
+        return (f"{done[0].upper()}{done[1:]} {len(self.experiment.group)} clip(s) x "
                 f"{len(self.experiment.settings.inputs)} input(s) in {seconds:.1f} s")
 
 

@@ -4,8 +4,10 @@
 performers of different proportions, cadence and style, each with a periodic walk and
 a non-periodic push; no downloaded data), then for each action runs
 ``scripts/motion_lds_batch.py`` — which imports the BVH files with Blender's importer,
-identifies the paper's four inputs and writes reports, figures, a .blend and the
-rendered comparison sheet — and prints where everything is.
+identifies the paper's four inputs, evaluates them both ways (reconstruction, the paper's
+in-sample protocol, and generation of each held-out performer beside the no-model
+baselines) and writes reports, figures, a .blend and the rendered comparison sheet — and
+prints where everything is.
 """
 
 from __future__ import annotations
@@ -37,7 +39,8 @@ def main(argv=None) -> int:
     for action in actions:
         files = [p for p in paths if Path(p).name.startswith(f"{action}_")]
         command = [sys.executable, str(REPO_ROOT / "scripts" / "motion_lds_batch.py"), "--bvh", *files,
-                   "--out", str(out / action), "--name", action, "--sheet", "--every", str(args.every)]
+                   "--out", str(out / action), "--name", action, "--sheet", "--every", str(args.every),
+                   "--evaluate", "reconstruction,generation"]
         print(f"\n=== {action}: {' '.join(Path(c).name if c.startswith('/') else c for c in command[1:])}",
               flush=True)
         status = subprocess.run(command).returncode
@@ -50,7 +53,8 @@ def main(argv=None) -> int:
         print(f"  {folder}/")
         for name in ("report.json", "report.csv", "rmse.svg", "inputs.svg", "sheet.png", "result.blend"):
             print(f"    {name}{'' if (folder / name).exists() else '  (missing)'}")
-    print("Open result.blend in Blender to compare the clips side by side (rows: original, then each input).")
+    print("Open result.blend in Blender to compare the clips side by side (rows: original, each input's "
+          "reconstruction, then each input's held-out generation).")
     return 0
 
 

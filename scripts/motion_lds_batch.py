@@ -60,15 +60,29 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     method.add_argument("--inputs", default=PAPER_INPUTS,
                         help="comma-separated input kinds: median,average,dba,pose_distance,sine,zero "
                              f"(default: the paper's four, {PAPER_INPUTS})")
-    method.add_argument("--order", default="auto", help="model order per block: auto or a positive integer")
+    method.add_argument("--order", default="auto",
+                        help="model order per block: auto (chosen per block by held-out generation error) or "
+                             "a positive integer")
     method.add_argument("--method", default="moesp", choices=("moesp", "n4sid", "cva"))
     method.add_argument("--blocks", default="auto", metavar=BLOCK_CHOICES,
                         help="body-part blocks: automatic bone collections, none (one model), or named ones")
     method.add_argument("--normalize", default="none", choices=("none", "max", "standard"))
     method.add_argument("--exclude-root", action="store_true", help="leave the root out of multi-channel inputs")
     method.add_argument("--no-feedthrough", action="store_true", help="no direct input-to-output term (D = 0)")
-    method.add_argument("--leave-one-out", action="store_true",
-                        help="median/average/dba inputs from the other clips only (needs 3 clips)")
+    method.add_argument("--references-exclude-clip", action="store_true",
+                        help="reconstruction: median/average/dba inputs from the other clips only (needs 3 clips); "
+                             "the model is still fitted to the clip, so this is not a held-out evaluation")
+    method.add_argument("--evaluate", default="reconstruction", metavar="reconstruction|generation|both",
+                        help="comma-separated evaluations: reconstruction (the paper's, in-sample) and/or "
+                             "generation (leave one performer out; needs 3 clips)")
+    method.add_argument("--warm-frames", type=int, default=10, metavar="W",
+                        help="generation: frames of the held-out clip its initial state comes from (10)")
+    method.add_argument("--preset", default="default", choices=("default", "paper"),
+                        help="paper: the paper's protocol as MATLAB n4sid runs it (D = 0, order from the Hankel "
+                             "singular values in 1..10, raw Euler, unnormalised inputs, root included, per-clip); "
+                             "it overrides those options")
+    method.add_argument("--model", default="per-clip", choices=("per-clip", "group"),
+                        help="per-clip (the paper) or group (one model per body part for all clips)")
     method.add_argument("--max-order", type=int, metavar="N", help="upper bound of the automatic order per block")
     output = parser.add_argument_group("output")
     output.add_argument("--out", required=True, metavar="DIR", help="folder for the reports, figures and .blend")
@@ -83,6 +97,14 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         raise BatchError("motion_lds_batch: --asf and --amc go together")
     if args.order != "auto" and not (args.order.isdigit() and int(args.order) >= 1):
         raise BatchError(f"motion_lds_batch: --order must be 'auto' or a positive integer, not {args.order!r}")
+    args.evaluate = [e.strip() for e in args.evaluate.replace("both", "reconstruction,generation").split(",")
+                     if e.strip()]
+    bad = [e for e in args.evaluate if e not in ("reconstruction", "generation")] or (not args.evaluate and [""])
+    if bad:
+        raise BatchError(f"motion_lds_batch: unknown evaluation {bad[0]!r}; choose reconstruction, generation "
+                         "or reconstruction,generation")
+    if args.warm_frames < 1:
+        raise BatchError("motion_lds_batch: --warm-frames must be at least 1")
     if args.max_order is not None and not 1 <= args.max_order <= 64:
         raise BatchError("motion_lds_batch: --max-order must be between 1 and 64")
     if args.every < 1 or args.skip_frames < 0:
@@ -269,9 +291,11 @@ def configure(ext, args, objects, group_name) -> None:
     settings.order_auto = args.order == "auto"
     if args.order != "auto":
         settings.order = int(args.order)
+    settings.evaluate = set(args.evaluate)
+    settings.warm_frames, settings.model, settings.preset = args.warm_frames, args.model, args.preset
     settings.method, settings.normalize = args.method, args.normalize
     settings.exclude_root, settings.feedthrough = args.exclude_root, not args.no_feedthrough
-    settings.leave_one_out = args.leave_one_out
+    settings.references_exclude_clip = args.references_exclude_clip
     settings.use_blocks = args.blocks != "none"
     if args.blocks == "none":
         return
@@ -327,7 +351,9 @@ def write_outputs(ext, args, job, files, staging: Path, say) -> list[Path]:
 
 
 def _has_inputs(result) -> bool:
-    return any(result.get(clip, kind).input.shape[1] for clip in result.clips for kind in result.settings.inputs)
+    evaluation = result.settings.evaluate[0]
+    return any(result.get(clip, kind, evaluation).input.shape[1]
+               for clip in result.clips for kind in result.settings.inputs)
 
 
 def render_sheet(ext, args, job, path: Path) -> Path:
@@ -337,7 +363,8 @@ def render_sheet(ext, args, job, path: Path) -> Path:
     settings = bpy.context.scene.motion_lds
     result = job.experiment.result
     clip = result.medoid or result.clips[0]
-    rows = [(kind, [job.created[(clip, kind)]]) for kind in ("original", *result.settings.inputs)]
+    labels = ["original"] + [label for label, _ in ext.operators.bridge.result_rows(result, clip)]
+    rows = [(label, [job.created[(clip, label)]]) for label in labels]
     # render_sheet gives every armature without one its stick figure
     return ext.operators.sheet.render_sheet(bpy.context, rows, every=args.every, filepath=path,
                                             group_name=settings.results_owner)
@@ -420,8 +447,9 @@ def run(args, say) -> int:
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     say("wrote " + ", ".join(str(p) for p in published))
-    print(f"\n{group_name}: mean rotation RMSE per clip and input (medoid {job.experiment.result.medoid})")
-    print(job.experiment.result.format_table())
+    result = job.experiment.result
+    print(f"\n{group_name}: mean rotation RMSE per clip and input (medoid {result.medoid})")
+    print("\n\n".join(result.format_table(evaluation) for evaluation in result.settings.evaluate))
     return 0
 
 

@@ -104,13 +104,21 @@ class MOTION_LDS_PT_options(MotionLDSPanel, bpy.types.Panel):
             grid.prop_enum(settings, "inputs", identifier)
         layout.use_property_split = True
         layout.use_property_decorate = False
+        layout.prop(settings, "preset")
         layout.prop(settings, "method")
         _auto_or_value(layout, settings, "Order", "order_auto", "order")
         layout.prop(settings, "feedthrough")
         layout.prop(settings, "stable")
         layout.prop(settings, "normalize")
         layout.prop(settings, "exclude_root")
-        layout.prop(settings, "leave_one_out")
+        layout.prop(settings, "references_exclude_clip")
+        layout.label(text="Evaluate")
+        row = layout.row(align=True)
+        for identifier in ("reconstruction", "generation"):
+            row.prop_enum(settings, "evaluate", identifier)
+        layout.prop(settings, "model")
+        if "generation" in settings.evaluate:
+            layout.prop(settings, "warm_frames")
         _auto_or_value(layout, settings, "Spacing", "auto_spacing", "spacing")
 
 
@@ -127,26 +135,39 @@ class MOTION_LDS_PT_results(MotionLDSPanel, bpy.types.Panel):
             return
         if settings.medoid:
             layout.label(text=f"Medoid: {settings.medoid}")
-        kinds = list(dict.fromkeys(row.kind for row in settings.results))
-        clips = list(dict.fromkeys(row.clip for row in settings.results))
-        cell = {(row.clip, row.kind): index for index, row in enumerate(settings.results)}
-        layout.label(text="Mean rotation RMSE [deg]; click to select")
-        grid = layout.grid_flow(row_major=True, columns=len(kinds) + 1, even_columns=False, align=True)
-        grid.label(text="Clip")
-        for kind in kinds:
-            grid.label(text=kind.replace("_", " "))
-        for clip in clips:
-            grid.label(text=clip)
-            for kind in kinds:
-                index = cell.get((clip, kind))
-                if index is None:
-                    grid.label(text="-")
-                    continue
-                row = settings.results[index]
-                text = f"{row.rotation_rmse_deg:.2f}" + ("" if row.stable else " !")
-                grid.operator("motion_lds.select_result", text=text,
-                              depress=row.object is not None and row.object == context.active_object).index = index
+        for evaluation in dict.fromkeys(row.evaluation for row in settings.results):
+            _result_grid(layout, context, settings, evaluation)
+        if settings.baselines:
+            box = layout.box()
+            box.label(text="No-model baselines (held out), mean RMSE [deg]:")
+            box.label(text=settings.baselines)
+            box.label(text="A generation that does not beat them adds nothing")
         layout.operator("motion_lds.clear_results", icon='TRASH')
+
+
+def _result_grid(layout, context, settings, evaluation):
+    """One evaluation's clip x input table; each cell selects its result object."""
+    rows = [(index, row) for index, row in enumerate(settings.results) if row.evaluation == evaluation]
+    kinds = list(dict.fromkeys(row.kind for _, row in rows))
+    clips = list(dict.fromkeys(row.clip for _, row in rows))
+    cell = {(row.clip, row.kind): index for index, row in rows}
+    title = "Reconstruction (in-sample)" if evaluation == "reconstruction" else "Generation (held-out performer)"
+    layout.label(text=f"{title}: mean rotation RMSE [deg], model order n; click to select")
+    grid = layout.grid_flow(row_major=True, columns=len(kinds) + 1, even_columns=False, align=True)
+    grid.label(text="Clip")
+    for kind in kinds:
+        grid.label(text=kind.replace("_", " "))
+    for clip in clips:
+        grid.label(text=clip)
+        for kind in kinds:
+            index = cell.get((clip, kind))
+            if index is None:
+                grid.label(text="-")
+                continue
+            row = settings.results[index]
+            text = f"{row.rotation_rmse_deg:.2f} n{row.order}" + ("" if row.stable else " !")
+            grid.operator("motion_lds.select_result", text=text,
+                          depress=row.object is not None and row.object == context.active_object).index = index
 
 
 classes = (MOTION_LDS_UL_members, MOTION_LDS_UL_blocks, MOTION_LDS_PT_group, MOTION_LDS_PT_body_parts,

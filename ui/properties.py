@@ -37,6 +37,7 @@ class MotionLDSResult(bpy.types.PropertyGroup):
 
     clip: StringProperty(name="Clip")
     kind: StringProperty(name="Input")
+    evaluation: StringProperty(name="Evaluation", description="reconstruction (in-sample) or generation (held out)")
     rotation_rmse_deg: FloatProperty(name="Rotation RMSE", unit='NONE', precision=3,
                                      description="Mean over frames of the per-frame rotation RMSE [deg]")
     order: IntProperty(name="Order", description="Total number of states of the recombined model")
@@ -58,7 +59,8 @@ class MotionLDSSettings(bpy.types.PropertyGroup):
     inputs: EnumProperty(name="Inputs", items=INPUT_ITEMS, options={'ENUM_FLAG'}, default=PAPER_INPUTS,
                          description="Input kinds to identify and reconstruct with")
     order_auto: BoolProperty(name="Automatic Order", default=True,
-                             description="Choose each block's model order from the singular values")
+                             description="Choose each block's model order by held-out generation error "
+                                         "(leave one clip out, or a held-out tail of a single clip)")
     order: IntProperty(name="Order", default=8, min=1, max=64, description="Model order of every block")
     method: EnumProperty(name="Method", default="moesp", items=(
         ("moesp", "MOESP", "Multivariable output-error state-space (Verhaegen)"),
@@ -74,9 +76,28 @@ class MotionLDSSettings(bpy.types.PropertyGroup):
         ("standard", "Standard", "Each input channel to zero mean and unit variance")))
     exclude_root: BoolProperty(name="Exclude Root", default=False,
                                description="Leave the root bone's channels out of multi-channel inputs")
-    leave_one_out: BoolProperty(name="Leave Clip Out", default=False,
-                                description="Extract median/average/DBA inputs from the other clips only "
-                                            "(needs 3 clips; the paper includes the clip itself)")
+    references_exclude_clip: BoolProperty(
+        name="References Without Clip", default=False,
+        description="Reconstruction only: build each clip's median/average/DBA input from the other clips "
+                    "(needs 3 clips; the paper includes the clip itself). The model is still fitted to the clip; "
+                    "for held-out results choose the Generation evaluation")
+    preset: EnumProperty(name="Preset", default="default", items=(
+        ("default", "Motion LDS", "The options below"),
+        ("paper", "Paper (MATLAB n4sid)", "The paper's protocol: D = 0, order from the Hankel singular values in "
+                                          "1..10, raw Euler channels, unnormalised inputs, root included, one model "
+                                          "per clip (overrides those options)")))
+    evaluate: EnumProperty(name="Evaluate", options={'ENUM_FLAG'}, default={"reconstruction"}, items=(
+        ("reconstruction", "Reconstruction", "The paper's protocol: each clip's model fitted to that clip and "
+                                             "simulated with its input (in-sample)"),
+        ("generation", "Generation", "Leave one performer out: models and references from the other clips, the "
+                                     "held-out clip generated from its own input (needs 3 clips)")))
+    warm_frames: IntProperty(name="Warm Frames", default=10, min=1, max=1000,
+                             description="Generation: frames of the held-out clip its initial state is estimated "
+                                         "from (not scored)")
+    model: EnumProperty(name="Model", default="per-clip", items=(
+        ("per-clip", "Per Clip", "One model per clip and body part (the paper); in generation, the model of the "
+                                 "nearest other clip"),
+        ("group", "Group", "One model per body part shared by the clips, an initial state per clip")))
     auto_spacing: BoolProperty(name="Automatic Spacing", default=True,
                                description="Space the result rows and columns by the armatures' size")
     spacing: FloatProperty(name="Spacing", default=2.0, min=0.0, subtype='DISTANCE',
@@ -85,6 +106,8 @@ class MotionLDSSettings(bpy.types.PropertyGroup):
     results_owner: StringProperty(name="Results Tag", options={'HIDDEN'},
                                   description="Tag of the datablocks the last run created (scene/group)")
     medoid: StringProperty(name="Medoid", description="Clip chosen as the group's DTW medoid")
+    baselines: StringProperty(name="Baselines",
+                              description="Mean rotation RMSE [deg] of the no-model baselines of the last generation")
 
 
 class MotionLDSPreferences(bpy.types.AddonPreferences):

@@ -82,7 +82,7 @@ def test_report_validates_and_agrees_with_the_core(batch_run, samples, core, act
                                        rtol=1e-6, atol=1e-9)
             assert entry["order"] == item.order and entry["stable"] == item.stable
     rows = (out / "report.csv").read_text().splitlines()
-    assert rows[0].startswith("clip,input,") and len(rows) == 1 + len(samples) * len(INPUTS)
+    assert rows[0].startswith("clip,evaluation,input,") and len(rows) == 1 + len(samples) * len(INPUTS)
 
 
 def test_figures_are_svg_with_one_curve_per_clip_and_input(batch_run, samples):
@@ -124,6 +124,49 @@ def test_checkout_is_used_when_no_extension_is_installed(samples, tmp_path):
     assert "installed extension" not in completed.stdout
     assert completed.stdout.strip().splitlines()[-1].startswith("mean")  # --quiet: only the table
     assert json.loads((out / "report.json").read_text())["settings"]["blocks"] == "none"
+
+
+def test_generation_is_reported_beside_the_baselines(extension, samples, tmp_path):
+    out = tmp_path / "generation"
+    completed = run_batch(["--bvh", *samples, "--out", out, "--inputs", "average,sine", "--order", "2",
+                           "--evaluate", "reconstruction,generation", "--warm-frames", "8", "--model", "group"],
+                          extension.profile)
+    assert completed.returncode == 0, completed.stderr
+    assert "generation (held-out performer)" in completed.stdout and "reconstruction (in-sample)" in completed.stdout
+    report = json.loads((out / "report.json").read_text())
+    jsonschema.validate(report, SCHEMA)
+    assert report["evaluations"] == {"reconstruction": {"in_sample": True}, "generation": {"in_sample": False}}
+    for clip in report["clips"]:
+        assert set(clip["generation_baselines"]) == {"mean_pose", "warped_median", "warped_average"}
+        for kind in ("average", "sine"):
+            generated = clip["inputs"][kind]["generation"]
+            assert generated["warm_frames"] == 8 and clip["name"] not in generated["trained_on"]
+            assert len(generated["per_frame_rotation_rmse_deg"]) == clip["frames"]
+    summary = report["summary"]["generation"]
+    assert set(summary["baselines_mean_rotation_rmse_deg"]) == {"mean_pose", "warped_median", "warped_average"}
+    rows = (out / "report.csv").read_text().splitlines()
+    assert sum(",generation,baseline:" in row for row in rows) == 3 * len(samples)
+    panels = ElementTree.parse(out / "rmse.svg").getroot().findall(f".//{SVG}g[@class='panel']")
+    assert sum(p.get("data-title").endswith("(generation, held-out)") for p in panels) == len(samples)
+
+
+@pytest.mark.parametrize("arguments, words", [
+    (["--evaluate", "forecast"], "unknown evaluation 'forecast'"),
+    (["--evaluate", "generation", "--warm-frames", "0"], "--warm-frames must be at least 1"),
+    (["--evaluate", "generation", "--warm-frames", "500"], "warm frames (500) must be fewer"),
+])
+def test_bad_generation_options_exit_2_with_one_line(extension, samples, tmp_path, arguments, words):
+    completed = run_batch(["--bvh", *samples, "--out", tmp_path / "out", "--inputs", "sine", "--order", "2",
+                           *arguments], extension.profile)
+    assert completed.returncode == 2 and words in completed.stderr
+    assert len(completed.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_generation_needs_three_clips(extension, samples, tmp_path):
+    completed = run_batch(["--bvh", *samples[:2], "--out", tmp_path / "out", "--inputs", "sine",
+                           "--evaluate", "generation"], extension.profile)
+    assert completed.returncode == 2 and "needs at least 3" in completed.stderr
 
 
 def _bvh_variants(good: Path, folder: Path):

@@ -465,10 +465,11 @@ def test_empty_group(draw):
 
     options = layouts["MOTION_LDS_PT_options"]
     inputs = bpy.context.scene.motion_lds.bl_rna.properties["inputs"].enum_items
-    assert [c.params["value"] for c in calls_of(options, "prop_enum")] == inputs.keys()
+    assert [c.params["value"] for c in calls_of(options, "prop_enum")] == inputs.keys() + [
+        "reconstruction", "generation"]
     assert [c.params["property"] for c in calls_of(options, "prop")] == [
-        "method", "order_auto", "order", "feedthrough", "stable", "normalize", "exclude_root", "leave_one_out",
-        "auto_spacing", "spacing"]
+        "preset", "method", "order_auto", "order", "feedthrough", "stable", "normalize", "exclude_root",
+        "references_exclude_clip", "model", "auto_spacing", "spacing"]
     assert options.attributes == {"use_property_split": True, "use_property_decorate": False}
     order_row = calls_of(options, "row")[0]
     assert order_row.params["heading"] == "Order" and order_row.layout.calls[1].layout.attributes == {"active": False}
@@ -561,11 +562,33 @@ def test_results_table(draw, group):
     assert len(buttons) == N_CLIPS * len(INPUTS)
     for index, (button, row) in enumerate(zip(buttons, settings.results)):
         assert button.properties == {"index": index}
-        assert button.text == f"{row.rotation_rmse_deg:.2f}" + ("" if row.stable else " !")
+        assert button.text == f"{row.rotation_rmse_deg:.2f} n{row.order}" + ("" if row.stable else " !")
         assert button.params["depress"] is (index == 1)
     assert labels(results)[0] == f"Medoid: {settings.medoid}"
     assert operators(results)[-1] == "motion_lds.clear_results"
     assert bpy.ops.motion_lds.clear_results.poll() is True
+
+
+def test_results_table_shows_generation_beside_the_baselines(draw, group):
+    settings = bpy.context.scene.motion_lds
+    settings.evaluate = {"reconstruction", "generation"}
+    settings.order_auto, settings.order = False, 2
+    try:
+        assert bpy.ops.motion_lds.identify() == {'FINISHED'}
+        assert {row.evaluation for row in settings.results} == {"reconstruction", "generation"}
+        assert len(settings.results) == 2 * N_CLIPS * len(INPUTS)
+        generated = [row for row in settings.results if row.evaluation == "generation"]
+        assert all(row.object.name.startswith(f"{row.clip} generated {row.kind}") for row in generated)
+        results = draw("MOTION_LDS_PT_results")
+        assert len(calls_of(results, "grid_flow")) == 2
+        texts = labels(results)
+        assert any(t.startswith("Reconstruction (in-sample)") for t in texts)
+        assert any(t.startswith("Generation (held-out performer)") for t in texts)
+        assert "mean pose" in settings.baselines and "warped average" in settings.baselines
+        assert len(_result_buttons(results)) == len(settings.results)
+    finally:
+        settings.evaluate = {"reconstruction"}
+        settings.order_auto = True
 
 
 def test_results_whose_objects_or_rows_are_gone(draw, group):

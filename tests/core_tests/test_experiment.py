@@ -64,11 +64,11 @@ def test_group_inputs_beat_the_baselines_and_the_medoid_reproduces_itself(group,
     assert result.get(result.medoid, "median").rotation_rmse_deg < 1e-6  # the paper: input = the clip itself
 
 
-def test_leave_one_out_takes_the_clip_out_of_its_own_input(group, result):
-    left_out = experiment.run(group, inputs=("median",), leave_one_out=True)
+def test_references_exclude_clip_takes_the_clip_out_of_its_own_input(group, result):
+    left_out = experiment.run(group, inputs=("median",), references_exclude_clip=True)
     assert left_out.get(result.medoid, "median").rotation_rmse_deg > 1e-3
     with pytest.raises(ValueError, match="at least 3"):
-        experiment.run(group[:2], inputs=("median",), leave_one_out=True)
+        experiment.run(group[:2], inputs=("median",), references_exclude_clip=True)
 
 
 def test_blocks_none_and_a_mapping(group):
@@ -112,7 +112,10 @@ def test_format_table_lists_every_clip_and_a_mean(result):
     ({"inputs": ()}, "no input kinds"),
     ({"method": "pca"}, "unknown method 'pca'"),
     ({"normalize": "minmax"}, "unknown normalisation"),
-    ({"order": 0}, "order must be 'auto' or a positive integer"),
+    ({"order": 0}, r"order must be one of \('auto', 'in-sample', 'hankel'\) or a positive integer"),
+    ({"evaluate": ("generation", "forecast")}, "unknown evaluation 'forecast'"),
+    ({"model": "shared"}, "unknown model 'shared'"),
+    ({"warm_frames": 0}, "warm_frames must be a positive integer"),
     ({"blocks": "legs"}, "blocks must be"),
     ({"max_order": 0}, "max_order"),
 ])

@@ -39,13 +39,13 @@ def test_nice_ticks_cover_the_range_with_round_steps():
 def test_rmse_figure_has_a_panel_per_clip_and_a_curve_per_input(result):
     root = ElementTree.fromstring(figures.rmse_figure(result))
     panels = root.findall(f"{SVG}g[@class='panel']")
-    assert [p.get("data-title") for p in panels] == list(result.clips)
-    for panel in panels:
+    assert [p.get("data-title") for p in panels] == [f"{clip} (reconstruction, in-sample)" for clip in result.clips]
+    for panel, clip in zip(panels, result.clips):
         curves = panel.findall(f"{SVG}polyline")
         assert [c.get("data-series") for c in curves] == list(KINDS)
         for curve, kind in zip(curves, KINDS):
             n_points = len(curve.get("points").split())
-            assert n_points == result.get(panel.get("data-title"), kind).reconstruction.n_frames
+            assert n_points == result.get(clip, kind).reconstruction.n_frames
     texts = [t.text for t in root.iter(f"{SVG}text")]
     assert "rotation RMSE [deg]" in texts and "frame" in texts
 
@@ -83,7 +83,7 @@ def test_report_carries_the_results_and_round_trips_as_json(result, group):
     data = report.build_report(result, group, blender="none", files=[f"/data/{c.name}.bvh" for c in group])
     again = json.loads(report.report_json(data))
     assert again == data
-    assert again["schema"] == 1 and again["group"] == {"clips": list(result.clips), "medoid": result.medoid}
+    assert again["schema"] == 2 and again["group"] == {"clips": list(result.clips), "medoid": result.medoid}
     assert again["settings"]["inputs"] == list(KINDS)
     for clip, motion in zip(again["clips"], group):
         assert clip["name"] == motion.name and clip["frames"] == motion.n_frames and clip["fps"] == motion.fps
@@ -98,6 +98,7 @@ def test_report_carries_the_results_and_round_trips_as_json(result, group):
 
 def test_report_csv_has_one_row_per_clip_and_input(result, group):
     rows = list(csv.DictReader(io.StringIO(report.report_csv(report.build_report(result, group, blender="x")))))
-    assert [(r["clip"], r["input"]) for r in rows] == [(c, k) for c in result.clips for k in KINDS]
+    assert [(r["clip"], r["evaluation"], r["input"]) for r in rows] == [
+        (c, "reconstruction", k) for c in result.clips for k in KINDS]
     first = result.get(rows[0]["clip"], rows[0]["input"])
     assert float(rows[0]["rotation_rmse_deg"]) == pytest.approx(first.rotation_rmse_deg, abs=1e-6)

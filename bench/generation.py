@@ -1,0 +1,124 @@
+"""Reconstruction (in-sample) against generation (held-out performer) on the shared mocap groups.
+
+Usage::
+
+    ./dev bench generation                          # the shared CMU walks and the HDM05 actions
+    ./dev bench generation --groups cmu --orders auto,8 --models group
+    ./dev bench generation --quick                  # auto order, group model only
+
+For every group (the four CMU walks in ``../shared/mocap/cmu``, read with ``--skip-frames 1``;
+each HDM05 action in ``../shared/mocap/hdm05/bvh``) and every model (per-clip, group) and order
+rule (auto = validated, and the fixed orders), it prints the mean rotation RMSE [deg] per input
+of reconstruction (each clip's own model: in-sample) and of generation (leave one performer out,
+x0 from the first ``--warm-frames`` frames, which are not scored), beside the no-model baselines
+(the other clips' mean pose, warped medoid, warped average), and the wall time of each evaluation.
+The last table compares auto against the best fixed order per input, and today's ``in-sample``
+order rule (the first release's default) against auto.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO_ROOT))
+
+from core import bvh, experiment  # noqa: E402
+
+MOCAP = REPO_ROOT.parent / "shared" / "mocap"
+HDM05_ACTIONS = ("grabHighR", "jogLeftCircle4StepsRstart", "squat1Reps")
+FIXED_ORDERS = (2, 4, 8, 12, 16)
+
+
+def shared_groups() -> dict:
+    """{group name: (BVH paths, frames to skip)} of the shared mocap that exists here."""
+    groups = {"cmu walks": (sorted((MOCAP / "cmu").glob("*.bvh")), 1)}
+    for action in HDM05_ACTIONS:
+        groups[f"hdm05 {action}"] = (sorted((MOCAP / "hdm05" / "bvh").glob(f"HDM_*_{action}_*.bvh")), 0)
+    return {name: value for name, value in groups.items() if len(value[0]) >= experiment.MIN_GENERATION_CLIPS}
+
+
+def run_case(group, options: dict, evaluation: str):
+    started = time.perf_counter()
+    result = experiment.run(group, evaluate=(evaluation,), **options)
+    return result, time.perf_counter() - started
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--groups", default="", help="comma-separated substrings of group names (default: all)")
+    parser.add_argument("--inputs", default="median,average,pose_distance,sine")
+    parser.add_argument("--models", default="per-clip,group")
+    parser.add_argument("--orders", default="auto," + ",".join(map(str, FIXED_ORDERS)) + ",in-sample")
+    parser.add_argument("--warm-frames", type=int, default=experiment.DEFAULT_WARM_FRAMES)
+    parser.add_argument("--prior", default="none", choices=experiment.PRIORS)
+    parser.add_argument("--no-reconstruction", action="store_true", help="generation only")
+    parser.add_argument("--quick", action="store_true", help="auto order and the group model only")
+    args = parser.parse_args(argv)
+    groups = shared_groups()
+    wanted = [g for g in args.groups.split(",") if g]
+    groups = {n: v for n, v in groups.items() if not wanted or any(w in n for w in wanted)}
+    if not groups:
+        print(f"bench generation: no shared mocap groups found under {MOCAP}", file=sys.stderr)
+        return 2
+    inputs = tuple(args.inputs.split(","))
+    models = ("group",) if args.quick else tuple(args.models.split(","))
+    orders = ["auto"] if args.quick else [int(o) if o.isdigit() else o for o in args.orders.split(",")]
+    evaluations = ("generation",) if args.no_reconstruction else ("reconstruction", "generation")
+    print(f"mean rotation RMSE [deg]; reconstruction is in-sample, generation is held-out performer "
+          f"(x0 from {args.warm_frames} warm frames, not scored); prior {args.prior}")
+    header = f"{'group':28} {'model':9} {'order':9} {'evaluation':15}" + "".join(f"{k:>14}" for k in inputs)
+    summary = []
+    for name, (files, skip) in groups.items():
+        group = [bvh.read_bvh(f, skip_frames=skip) for f in files]
+        print(f"\n{name}: {len(group)} clips, frames {[c.n_frames for c in group]}, {group[0].n_channels} channels")
+        print(header + f"{'seconds':>10}")
+        for model in models:
+            table = {}
+            for order in orders:
+                options = dict(inputs=inputs, order=order, model=model, warm_frames=args.warm_frames,
+                               prior=args.prior)
+                for evaluation in evaluations:
+                    result, seconds = run_case(group, options, evaluation)
+                    means = result.mean_rotation_rmse(evaluation)
+                    table[(order, evaluation)] = (means, seconds)
+                    print(f"{name:28} {model:9} {str(order):9} {evaluation:15}"
+                          + "".join(f"{means[k]:>13.2f}°" for k in inputs) + f"{seconds:>10.1f}", flush=True)
+                    if evaluation == "generation" and (order, model) == (orders[0], models[0]):
+                        baselines = result.mean_baselines()
+                        print(f"{name:28} {'baseline':9} {'-':9} {'generation':15}"
+                              + "".join(f"{b}={v:.2f}° " for b, v in baselines.items()))
+                        summary.append((name, "baselines", baselines))
+            summary.append((name, model, table))
+    _print_summary(summary, inputs, orders)
+    return 0
+
+
+def _print_summary(summary, inputs, orders) -> None:
+    """Auto against the best fixed order (generation), and the cost of generation against reconstruction."""
+    fixed = [o for o in orders if isinstance(o, int)]
+    print("\nauto order against the best fixed order in", fixed, "(generation, held-out):")
+    for name, model, table in summary:
+        if model == "baselines" or ("auto", "generation") not in table:
+            continue
+        auto, auto_seconds = table[("auto", "generation")]
+        line = f"{name:28} {model:9}"
+        for kind in inputs:
+            best = min((table[(o, "generation")][0][kind] for o in fixed if (o, "generation") in table),
+                       default=np.nan)
+            line += f" {kind}: {auto[kind]:.2f} vs {best:.2f} ({100 * (auto[kind] / best - 1):+.0f} %)"
+        if ("in-sample", "generation") in table:
+            old = table[("in-sample", "generation")][0]
+            line += "; in-sample rule / auto: " + ", ".join(f"{old[k] / auto[k]:.1f}x" for k in inputs)
+        if ("auto", "reconstruction") in table:
+            line += f"; time generation / reconstruction {auto_seconds / table[('auto', 'reconstruction')][1]:.2f}"
+        print(line)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,166 @@
+"""Held-out scoring of LDS models: warm-start generation and the model order chosen by validation.
+
+A model that fits its clip is not yet a model that generates one (DESIGN.md §6). Here a
+model is judged the way it is used: identified on some clips, then driven by the input of a
+clip it has not seen, with the initial state estimated from that clip's first ``warm_frames``
+frames only, and scored on the frames after them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from . import sysid
+from .lds import LDS
+from .metrics import wrap_degrees
+
+ORDER_CANDIDATES = (1, 2, 3, 4, 6, 8, 12, 16)
+MODELS = ("per-clip", "group")
+TAIL_FRACTION = 0.3  # share of each clip held out when there are too few clips to leave one out
+ORDER_TOLERANCE = 0.01  # the smallest order within 1 % of the best held-out error wins
+
+
+@dataclass(frozen=True)
+class OrderChoice:
+    """The order of one block chosen by held-out error.
+
+    Attributes
+    ----------
+    order : int
+        Number of states chosen.
+    curve : dict of int to float
+        Mean held-out rotation RMSE [deg] of every candidate order that all folds allow.
+    rule : str
+        ``"leave-one-clip-out"``, ``"cross-clip"`` (per-clip models: fitted on one clip, scored on
+        each other clip) or ``"held-out tail"``.
+    """
+
+    order: int
+    curve: dict
+    rule: str
+
+    def as_dict(self) -> dict:
+        return {"order": int(self.order), "rule": self.rule,
+                "curve": {str(n): float(error) for n, error in sorted(self.curve.items())}}
+
+
+def warm_start(model: LDS, y: np.ndarray, u: np.ndarray | None, warm_frames: int) -> np.ndarray:
+    """Simulate ``model`` with x0 estimated from the first ``warm_frames`` frames of ``y`` only.
+
+    Parameters
+    ----------
+    model : LDS
+    y : (n_frames, n_outputs) array
+        The clip in the model's output units; only ``y[:warm_frames]`` is used.
+    u : (n_frames, n_inputs) array or None
+    warm_frames : int
+        Frames [frames] that x0 is estimated from (at least 1).
+
+    Returns
+    -------
+    (n_frames, n_outputs) array
+        The generated output, all frames (the warm ones included).
+    """
+    n_frames = y.shape[0]
+    u_warm = None if u is None or model.n_inputs == 0 else u[:warm_frames]
+    x0 = model.estimate_initial_state(y[:warm_frames], u_warm)
+    return model.simulate(u if model.n_inputs else None, x0, n_frames=n_frames)
+
+
+def held_out_error(y: np.ndarray, estimate: np.ndarray, rotation_columns: np.ndarray, start: int) -> float:
+    """Mean over frames ``start..`` of the per-frame RMSE [deg] over ``rotation_columns`` (wrapped).
+
+    Both arrays are (n_frames, n_channels) in identification units (rotations in degrees).
+    Without rotation columns every column counts, unwrapped (locations only).
+    """
+    if rotation_columns.size:
+        difference = wrap_degrees(estimate[start:, rotation_columns] - y[start:, rotation_columns])
+    else:
+        difference = estimate[start:] - y[start:]
+    return float(np.mean(np.sqrt(np.mean(difference ** 2, axis=1))))
+
+
+def _folds(n_clips: int, model: str) -> tuple[str, list[tuple[list[int], list[int]]]]:
+    """(rule, [(training clips, scored clips)]) for the clips 0..n_clips-1."""
+    if model == "group" and n_clips >= 3:
+        return "leave-one-clip-out", [([k for k in range(n_clips) if k != held], [held]) for held in range(n_clips)]
+    if model == "per-clip" and n_clips >= 2:
+        return "cross-clip", [([k], [j for j in range(n_clips) if j != k]) for k in range(n_clips)]
+    return "held-out tail", []
+
+
+def choose_order(ys: Sequence[np.ndarray], us: Sequence[np.ndarray | None], *, model: str, warm_frames: int,
+                 rotation_columns: np.ndarray, candidates: Sequence[int] = ORDER_CANDIDATES,
+                 identify_options: dict | None = None) -> OrderChoice:
+    """The order whose models generate held-out clips best (see Notes).
+
+    Parameters
+    ----------
+    ys : sequence of (n_frames_k, n_outputs) arrays
+        One block's output per clip, identification units (rotations [deg]).
+    us : sequence of (n_frames_k, n_inputs) arrays or None
+        The matching inputs (None or zero columns: output-only models).
+    model : {"per-clip", "group"}
+        ``"group"``: one model identified jointly on several clips; ``"per-clip"``: a model of one clip.
+    warm_frames : int
+        Frames of each scored clip that its x0 is estimated from; they are not scored.
+    rotation_columns : (n_rotations,) int array
+        Columns of ``ys`` holding rotations [deg]; the error is their RMSE.
+    candidates : sequence of int
+        Orders to try; those the data do not allow are left out.
+    identify_options : dict, optional
+        Keyword arguments of :func:`core.sysid.identify_orders` (method, feedthrough, ...).
+
+    Returns
+    -------
+    OrderChoice
+
+    Raises
+    ------
+    ValueError
+        No candidate order is allowed by every fold, or a clip is too short (from identification).
+
+    Notes
+    -----
+    Group models with three or more clips: leave one clip out, identify on the rest, generate the
+    left-out clip. Per-clip models with two or more clips: identify on each clip, generate every
+    other clip from its own input. Otherwise each clip's last ``TAIL_FRACTION`` is held out: the
+    model is identified on the heads and generates the tails. Every generation starts from an
+    x0 estimated on the scored clip's first ``warm_frames`` frames (:func:`warm_start`). The
+    factorisation is shared between the orders of a fold (:func:`core.sysid.identify_orders`).
+    The smallest order within ``ORDER_TOLERANCE`` of the least mean error is chosen.
+    """
+    if model not in MODELS:
+        raise ValueError(f"unknown model {model!r}; choose from {MODELS}")
+    options = dict(identify_options or {})
+    rule, folds = _folds(len(ys), model)
+    if not folds:
+        cut = [int(round(y.shape[0] * (1.0 - TAIL_FRACTION))) for y in ys]
+        heads = ([y[:c] for y, c in zip(ys, cut)], [None if u is None else u[:c] for u, c in zip(us, cut)])
+        tails = ([y[c:] for y, c in zip(ys, cut)], [None if u is None else u[c:] for u, c in zip(us, cut)])
+        ys, us = list(heads[0]) + list(tails[0]), list(heads[1]) + list(tails[1])
+        n = len(cut)
+        folds = [(list(range(n)), list(range(n, 2 * n)))]
+    errors: dict[int, list[float]] = {}
+    for train, test in folds:
+        models = sysid.identify_orders([ys[k] for k in train], _inputs([us[k] for k in train]),
+                                       orders=candidates, **options)
+        for n, fitted in models.items():
+            errors.setdefault(n, []).extend(
+                held_out_error(ys[j], warm_start(fitted, ys[j], us[j], warm_frames), rotation_columns, warm_frames)
+                for j in test)
+    expected = len(folds) and sum(len(test) for _, test in folds)
+    curve = {n: float(np.mean(e)) for n, e in errors.items() if len(e) == expected}
+    if not curve:
+        raise ValueError(f"no order of {tuple(candidates)} is allowed in every fold; the clips are too short")
+    best = min(curve.values())
+    order = min(n for n, error in curve.items() if error <= best * (1.0 + ORDER_TOLERANCE))
+    return OrderChoice(order, curve, rule)
+
+
+def _inputs(us):
+    """The inputs as identification wants them: None for output-only clips."""
+    return None if all(u is None or u.shape[1] == 0 for u in us) else list(us)

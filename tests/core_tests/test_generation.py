@@ -1,0 +1,195 @@
+"""Generation (leave one performer out), the no-model baselines and orders chosen by validation."""
+
+import numpy as np
+import pytest
+
+from core import baselines, experiment, metrics, signals, synthetic, sysid, validation
+
+WARM = 6
+
+
+@pytest.fixture(scope="module")
+def group():
+    return synthetic.make_group("walk", 4, n_frames=(60, 72), seed=5)
+
+
+@pytest.fixture(scope="module")
+def generated(group):
+    return experiment.run(group, inputs=("average", "sine"), order=2, evaluate=("reconstruction", "generation"),
+                          warm_frames=WARM, model="group")
+
+
+def test_every_clip_is_generated_and_scored_after_its_warm_frames(group, generated):
+    assert set(generated.generated) == {(c.name, k) for c in group for k in ("average", "sine")}
+    for clip in group:
+        for kind in ("average", "sine"):
+            item = generated.get(clip.name, kind, "generation")
+            assert item.evaluation == "generation" and item.warm_frames == WARM
+            assert clip.name not in item.trained_on and len(item.trained_on) == len(group) - 1
+            expected = metrics.rotation_rmse_per_frame(clip, item.reconstruction)
+            np.testing.assert_allclose(item.per_frame_rotation_rmse_deg, expected)
+            assert item.rotation_rmse_deg == pytest.approx(expected[WARM:].mean())
+            assert np.isfinite(item.reconstruction.values).all()
+        assert set(generated.baselines[clip.name]) == set(baselines.BASELINES)
+
+
+def test_held_out_clip_never_shapes_its_own_model(group):
+    """Replacing the held-out clip's motion after its warm frames changes neither the model nor the baselines
+    that generate it: both come from the other clips only."""
+    changed = list(group)
+    values = group[0].values.copy()
+    values[WARM:] = group[2].values[:1].mean(axis=0) + 0.3 * np.sin(np.arange(values.shape[0] - WARM))[:, None]
+    changed[0] = group[0].with_values(values)
+    options = dict(inputs=("sine",), order=2, evaluate=("generation",), warm_frames=WARM, model="group")
+    first, second = experiment.run(group, **options), experiment.run(changed, **options)
+    a, b = first.get(group[0].name, "sine", "generation").model, second.get(group[0].name, "sine", "generation").model
+    for name in ("A", "B", "C", "D", "output_offset"):
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), err_msg=name)
+    np.testing.assert_allclose(first.baselines[group[0].name]["mean_pose"].prediction.values,
+                               second.baselines[group[0].name]["mean_pose"].prediction.values)
+    # but the other clips' generations, which train on clip 0, do change
+    c = first.get(group[1].name, "sine", "generation").model
+    d = second.get(group[1].name, "sine", "generation").model
+    assert not np.allclose(c.C, d.C)
+
+
+def test_mean_pose_baseline_is_the_other_clips_mean(group):
+    prediction = baselines.mean_pose(group, 1)
+    others = np.concatenate([signals._input_units(c) for k, c in enumerate(group) if k != 1])
+    assert prediction.shape == (group[1].n_frames, group[1].n_channels)
+    location = ~group[1].rotation_mask
+    np.testing.assert_allclose(prediction[0, location], others[:, location].mean(axis=0))
+    assert np.ptp(prediction, axis=0).max() == 0.0
+
+
+def test_warped_baselines_come_from_the_other_clips(group):
+    alignment = signals.GroupAlignment(group)
+    for target in range(len(group)):
+        median = baselines.predict("warped_median", alignment, target)
+        np.testing.assert_allclose(median, alignment.warped("median", target, exclude_target=True))
+        assert alignment.medoid_for(target, exclude_target=True) != target
+    with pytest.raises(ValueError, match="unknown baseline 'copy'"):
+        baselines.predict("copy", alignment, 0)
+
+
+def test_per_clip_generation_uses_the_nearest_other_clip(group):
+    result = experiment.run(group, inputs=("sine",), order=2, evaluate=("generation",), warm_frames=WARM)
+    distances = signals.GroupAlignment(group).distances
+    for target, clip in enumerate(group):
+        nearest = min((k for k in range(len(group)) if k != target), key=lambda k: distances[target, k])
+        assert result.get(clip.name, "sine", "generation").trained_on == (group[nearest].name,)
+
+
+def test_group_model_reconstruction_gives_each_clip_its_own_x0(group):
+    result = experiment.run(group, inputs=("sine",), order=2, model="group")
+    first, second = (result.get(c.name, "sine") for c in group[:2])
+    np.testing.assert_allclose(first.model.A, second.model.A)
+    assert first.trained_on == tuple(c.name for c in group)
+    assert not np.allclose(first.reconstruction.values[0], second.reconstruction.values[0])
+
+
+def test_generation_refuses_small_groups_and_long_warm_ups(group):
+    with pytest.raises(ValueError, match="generation .* needs at least 3"):
+        experiment.run(group[:2], inputs=("sine",), evaluate=("generation",))
+    shortest = min(group, key=lambda clip: clip.n_frames)
+    with pytest.raises(ValueError, match=f"clip '{shortest.name}' has {shortest.n_frames} frames; warm frames"):
+        experiment.run(group, inputs=("sine",), evaluate=("generation",), warm_frames=shortest.n_frames)
+
+
+def test_tables_and_means_say_which_evaluation(generated):
+    text = generated.format_table("generation")
+    assert text.startswith("generation (held-out performer)") and "warped_average" in text
+    assert generated.format_table("reconstruction").startswith("reconstruction (in-sample)")
+    means = generated.mean_rotation_rmse("generation")
+    assert set(means) == {"average", "sine"} and all(v > 0 for v in means.values())
+    reconstructed_only = experiment.run(generated_group(), inputs=("sine",), order=2)
+    with pytest.raises(ValueError, match="'generation' was not run"):
+        reconstructed_only.get(reconstructed_only.clips[0], "sine", "generation")
+
+
+def generated_group():
+    return synthetic.make_group("walk", 3, n_frames=(40, 44), seed=1)
+
+
+def _known_system_clips(order: int, n_clips: int, n_frames: int = 240, seed: int = 0):
+    """Clips of one stable system of ``order`` states driven by different inputs, with 1 % output noise."""
+    rng = np.random.default_rng(seed)
+    poles = np.linspace(0.6, 0.95, order) * np.where(np.arange(order) % 2, -1, 1)
+    A = np.diag(poles)
+    B, C, D = rng.standard_normal((order, 1)), rng.standard_normal((6, order)), rng.standard_normal((6, 1))
+    ys, us = [], []
+    for _ in range(n_clips):
+        u = rng.standard_normal((n_frames, 1))
+        x, y = rng.standard_normal(order), np.empty((n_frames, 6))
+        for t in range(n_frames):
+            y[t] = C @ x + D @ u[t]
+            x = A @ x + B @ u[t]
+        ys.append(y + 0.01 * np.std(y) * rng.standard_normal(y.shape))
+        us.append(u)
+    return ys, us
+
+
+@pytest.mark.parametrize("model", validation.MODELS)
+def test_validated_order_recovers_a_known_system(model):
+    ys, us = _known_system_clips(order=3, n_clips=3)
+    choice = validation.choose_order(ys, us, model=model, warm_frames=10, rotation_columns=np.arange(6),
+                                     candidates=(1, 2, 3, 4, 6))
+    assert choice.order == 3
+    assert choice.rule == ("leave-one-clip-out" if model == "group" else "cross-clip")
+    assert set(choice.curve) == {1, 2, 3, 4, 6} and choice.curve[3] < 0.5 * choice.curve[2]
+
+
+def test_one_clip_is_validated_on_its_held_out_tail():
+    ys, us = _known_system_clips(order=2, n_clips=1, n_frames=400)
+    choice = validation.choose_order(ys, us, model="group", warm_frames=10, rotation_columns=np.arange(6),
+                                     candidates=(1, 2, 4))
+    assert choice.rule == "held-out tail" and choice.order == 2
+
+
+def test_warm_start_recovers_the_state_of_a_noise_free_clip():
+    ys, us = _known_system_clips(order=2, n_clips=1, n_frames=200, seed=3)
+    model = sysid.identify(ys[0], us[0], order=2)
+    generated = validation.warm_start(model, ys[0], us[0], warm_frames=10)
+    assert validation.held_out_error(ys[0], generated, np.arange(6), 10) < 0.05 * np.std(ys[0])
+
+
+def test_identify_orders_equals_identify_at_each_order():
+    ys, us = _known_system_clips(order=3, n_clips=2, n_frames=150, seed=2)
+    models = sysid.identify_orders(ys, us, orders=(1, 3, 5))
+    assert sorted(models) == [1, 3, 5]
+    for n, model in models.items():
+        alone = sysid.identify(ys, us, order=n, horizon=model.diagnostics["horizon"])
+        np.testing.assert_allclose(model.simulate(us[0]), alone.simulate(us[0]))
+    with pytest.raises(ValueError, match="orders must be"):
+        sysid.identify_orders(ys, us, orders=())
+
+
+def test_auto_order_is_validated_and_reported(group):
+    result = experiment.run(group[:3], inputs=("sine",), evaluate=("generation",), warm_frames=WARM,
+                            model="group", max_order=4)
+    item = result.get(group[0].name, "sine", "generation")
+    assert set(item.order_validation) == set(item.block_orders)
+    for block, choice in item.order_validation.items():
+        assert choice["rule"] == "held-out tail"  # two training clips: too few to leave one out
+        assert choice["order"] == item.block_orders[block]
+        assert set(choice["curve"]) <= {"1", "2", "3", "4"}
+
+
+def test_paper_preset_is_matlab_n4sid_on_raw_euler(group):
+    settings = experiment.preset_settings("paper", inputs=("sine",))
+    assert (settings.feedthrough, settings.order, settings.max_order, settings.unwrap) == (False, "hankel", 10, False)
+    result = experiment.run_settings(group[:2], settings)
+    for clip in group[:2]:
+        item = result.get(clip.name, "sine")
+        assert all(1 <= n <= 10 for n in item.block_orders.values())
+        np.testing.assert_array_equal(item.model.D, 0.0)
+    with pytest.raises(ValueError, match="unknown preset 'matlab'"):
+        experiment.preset_settings("matlab")
+
+
+def test_hankel_order_is_the_largest_singular_value_gap():
+    ys, us = _known_system_clips(order=2, n_clips=1, n_frames=300, seed=4)
+    model = sysid.identify(ys[0], us[0], order="gap", max_order=10)
+    assert model.diagnostics["order_rule"] == "gap"
+    s = np.asarray(model.diagnostics["singular_values"])
+    assert model.n_states == sysid.singular_value_gap_order(s, 10)
