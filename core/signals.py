@@ -154,6 +154,11 @@ class GroupAlignment:
         they are, so their weighting depends on the scene scale. ``"standard"``: every channel
         standardised with the mean and standard deviation pooled over all frames of all clips
         (constant channels contribute 0), so degrees and scene units weigh alike.
+    orientation : (n_bones, 4) array_like, optional
+        Reference orientation of the rotation vectors (features and ``rotation_vector``
+        results), one quaternion per bone of ``EulerLayout.of(group[0])``; default
+        :func:`group_orientation` of this group. Give the same one to alignments of subsets of
+        a group so their rotation vectors share one chart.
 
     Notes
     -----
@@ -172,7 +177,7 @@ class GroupAlignment:
     """
 
     def __init__(self, group: Sequence[Motion], *, band: int | None = None,
-                 features: str = "rotation_vector") -> None:
+                 features: str = "rotation_vector", orientation=None) -> None:
         self.group = check_group(group)
         if len(self.group) < 2:
             raise ValueError(f"the median, average and dba inputs need a group of at least 2 clips; "
@@ -182,7 +187,8 @@ class GroupAlignment:
         self.features = features
         self._rotations = self.group[0].rotation_mask
         self.layout = rotations.EulerLayout.of(self.group[0])
-        self.orientation = group_orientation(self.group, self.layout)
+        self.orientation = (group_orientation(self.group, self.layout) if orientation is None
+                            else self._checked_orientation(orientation))
         first = _input_units(self.group[0])
         self._values = [self._feature_units(_to_branch(_input_units(clip), first, self._rotations))
                         for clip in self.group]
@@ -190,6 +196,13 @@ class GroupAlignment:
         self._features = [(v - self._offset) / self._scale for v in self._values]
         self._distances: np.ndarray | None = None
         self._cache: dict = {}
+
+    def _checked_orientation(self, orientation) -> np.ndarray:
+        orientation = np.asarray(orientation, dtype=np.float64)
+        if orientation.shape != (self.layout.n_bones, 4):
+            raise ValueError(f"orientation has shape {orientation.shape}, expected ({self.layout.n_bones}, 4): "
+                             f"one quaternion per bone of clip '{self.group[0].name}' with three rotation channels")
+        return orientation
 
     def _feature_units(self, euler_degrees: np.ndarray) -> np.ndarray:
         """Input units with, for rotation-vector features, every full Euler triple as a rotation vector [deg]."""

@@ -64,11 +64,11 @@ def test_group_inputs_beat_the_baselines_and_the_medoid_reproduces_itself(group,
     assert result.get(result.medoid, "median").rotation_rmse_deg < 1e-6  # the paper: input = the clip itself
 
 
-def test_leave_one_out_takes_the_clip_out_of_its_own_input(group, result):
-    left_out = experiment.run(group, inputs=("median",), leave_one_out=True)
+def test_references_exclude_clip_takes_the_clip_out_of_its_own_input(group, result):
+    left_out = experiment.run(group, inputs=("median",), references_exclude_clip=True)
     assert left_out.get(result.medoid, "median").rotation_rmse_deg > 1e-3
     with pytest.raises(ValueError, match="at least 3"):
-        experiment.run(group[:2], inputs=("median",), leave_one_out=True)
+        experiment.run(group[:2], inputs=("median",), references_exclude_clip=True)
 
 
 def test_blocks_none_and_a_mapping(group):
@@ -112,7 +112,10 @@ def test_format_table_lists_every_clip_and_a_mean(result):
     ({"inputs": ()}, "no input kinds"),
     ({"method": "pca"}, "unknown method 'pca'"),
     ({"normalize": "minmax"}, "unknown normalisation"),
-    ({"order": 0}, "order must be 'auto' or a positive integer"),
+    ({"order": 0}, r"order must be one of \('auto', 'in-sample', 'hankel'\) or a positive integer"),
+    ({"evaluate": ("generation", "forecast")}, "unknown evaluation 'forecast'"),
+    ({"model": "shared"}, "unknown model 'shared'"),
+    ({"warm_frames": 0}, "warm_frames must be a positive integer"),
     ({"blocks": "legs"}, "blocks must be"),
     ({"max_order": 0}, "max_order"),
 ])
@@ -162,7 +165,8 @@ def push_pair():
 
 def test_rotation_vector_representation_is_branch_independent(push_pair):
     plain, flipped = push_pair
-    options = dict(inputs=("median", "pose_distance"), representation="rotation_vector", max_order=12)
+    options = dict(inputs=("median", "pose_distance"), representation="rotation_vector", order="in-sample",
+                   max_order=12)
     first, second = experiment.run(plain, **options), experiment.run(flipped, **options)
     assert first.settings.as_dict()["representation"] == "rotation_vector"
     for kind in options["inputs"]:
@@ -178,7 +182,7 @@ def test_rotation_vector_representation_is_branch_independent(push_pair):
 def test_euler_representation_counts_the_other_branch_as_an_error(push_pair):
     """The paper's representation identifies the branch jump itself: a worse fit on the same poses."""
     plain, flipped = push_pair
-    options = dict(inputs=("pose_distance",), max_order=12)
+    options = dict(inputs=("pose_distance",), order="in-sample", max_order=12)
     a = experiment.run(plain, **options).get(plain[0].name, "pose_distance")
     b = experiment.run(flipped, **options).get(plain[0].name, "pose_distance")
     assert b.geodesic_rmse_deg > a.geodesic_rmse_deg + 0.5
@@ -190,3 +194,21 @@ def test_rotation_vector_representation_needs_full_euler_triples(group):
         experiment.run(partial, inputs=("sine",), representation="rotation_vector")
     with pytest.raises(ValueError, match="unknown representation 'quaternion'"):
         experiment.run(group[:2], inputs=("sine",), representation="quaternion")
+
+
+def test_rotation_vector_generation_shares_one_chart_and_scores_geodesic_errors(push_pair):
+    plain, _ = push_pair
+    settings = experiment.Settings(inputs=("median",), evaluate=("generation",), representation="rotation_vector",
+                                   prior="average", order=4, warm_frames=5)
+    run = experiment.Experiment(plain, settings)
+    for _ in run.steps():
+        pass
+    reference = run._chart.reference
+    np.testing.assert_array_equal(run._get_alignment().orientation, reference)
+    np.testing.assert_array_equal(run._training_alignment(0).orientation, reference)
+    for clip in run.result.clips:
+        item = run.result.get(clip, "median", "generation")
+        assert np.isfinite(item.per_frame_geodesic_rmse_deg).all()
+        assert item.geodesic_rmse_deg == pytest.approx(item.per_frame_geodesic_rmse_deg[5:].mean())
+        for baseline in run.result.baselines[clip].values():
+            assert baseline.geodesic_rmse_deg == pytest.approx(baseline.per_frame_geodesic_rmse_deg[5:].mean())
