@@ -20,6 +20,15 @@ _MIN_CHUNK_ROWS = 64
 _MIN_BAND_CHUNK_ROWS = 32
 # Path cells whose cost is summed at once (bounds the temporary to ~1 MB at 93 channels).
 _PATH_BLOCK = 1024
+# Pairs with more cells run alone on the row kernel: their rows are long enough that the call
+# overhead the stacked kernel saves no longer matters.
+_STACK_PAIR_CELLS = 1 << 19
+# DP cells per chunk of the stacked kernel (per buffer), with at least _STACK_MIN_ROWS rows: its
+# three buffers then stay in a core's L2 cache, which matters more than the per-pair GEMM sizes.
+_STACK_CHUNK_CELLS = 1 << 15
+_STACK_MIN_ROWS = 4
+# Cells per stack of pairs: bounds its direction codes (one uint8 per padded cell) to a few MB.
+_STACK_CELLS = 1 << 22
 # Direction codes, one uint8 per cell: the step that reaches the cell; 3 (vertical beats diagonal,
 # horizontal beats both) also means horizontal.
 _DIAGONAL, _VERTICAL, _HORIZONTAL = 0, 1, 2
@@ -261,7 +270,7 @@ def _scan_rows(row_views: tuple[list, ...], first: int, stop: int) -> None:
     for above_left, above, best, before, through, out in zip(*(views[first:stop] for views in row_views)):
         minimum(above_left, above, best)
         subtract(best, before, out)
-        scan(out, out=out)  # fmin = minimum here (no NaN can occur), and faster
+        scan(out, axis=-1, out=out)  # fmin = minimum here (no NaN can occur), and faster
         add(out, through, out)
 
 
@@ -282,9 +291,9 @@ def _directions(d: np.ndarray, best_above: np.ndarray, left: int, codes: np.ndar
     Ties go to the diagonal, then the vertical, then the horizontal step (tslearn's order):
     vertical iff ``D[i-1, j] < D[i-1, j-1]``, horizontal iff ``D[i, j-1] < u_j``.
     """
-    k, width = best_above.shape
-    horizontal = np.less(d[1:, 0:width], best_above).view(np.uint8)
-    np.greater(d[:k, left:left + width], d[:k, left + 1:left + 1 + width], out=codes.view(bool))
+    k, width = len(best_above), best_above.shape[-1]  # (k, width) or stacked (k, n_pairs, width)
+    horizontal = np.less(d[1:, ..., 0:width], best_above).view(np.uint8)
+    np.greater(d[:k, ..., left:left + width], d[:k, ..., left + 1:left + 1 + width], out=codes.view(bool))
     np.add(codes, horizontal, out=codes)  # code = vertical + 2 * horizontal: two adds are far
     np.add(codes, horizontal, out=codes)  # cheaper than copyto(..., where=horizontal)
 
@@ -343,6 +352,132 @@ def _group_mean(values: np.ndarray, keys: np.ndarray) -> tuple[np.ndarray, np.nd
     """Sums and counts of ``values`` rows per key; ``keys`` non-decreasing and covering 0..max (a path)."""
     starts = np.flatnonzero(np.concatenate(([True], keys[1:] != keys[:-1])))
     return np.add.reduceat(values, starts, axis=0), np.diff(np.append(starts, len(keys)))
+
+
+# ---------------------------------------------------------------------------------------------
+# Stacked kernel: the rows of many small pairs in lock-step, so each numpy call serves every pair
+# (for small pairs the per-call overhead of the row scan, not the arithmetic, is what costs)
+
+@dataclass(frozen=True, eq=False)
+class _Stack:
+    """Pairs that run together, pair p at index p of the middle axis of every buffer.
+
+    Columns past a pair's m are phantoms of cost 0, right of its cells (never read by them); rows
+    past its n repeat no work of its own (their values are not read). ``operands`` per pair as
+    :func:`_prefix_operands`, the y side padded to ``width`` columns with zero-cost phantoms.
+    """
+
+    rows: np.ndarray  # (n_pairs,) n of each pair
+    columns: np.ndarray  # (n_pairs,) m of each pair
+    operands: list
+    width: int
+
+
+def _stack(pairs: list[tuple[np.ndarray, np.ndarray]]) -> _Stack:
+    width = max(len(y) for _, y in pairs)
+    operands = []
+    for x, y in pairs:
+        xa, ya = _prefix_operands(x, y, _grid(len(x), len(y), None), 1)
+        padded = np.empty((width + 1, ya.shape[1]))
+        padded[:len(ya)] = ya
+        padded[len(ya):] = ya[-1]  # phantoms add nothing to the prefix sums
+        operands.append((xa, padded))
+    return _Stack(np.array([len(x) for x, _ in pairs]), np.array([len(y) for _, y in pairs]), operands, width)
+
+
+def _stacked_accumulate(stack: _Stack, codes: np.ndarray | None) -> np.ndarray:
+    """(n_pairs,) accumulated costs ``D[n-1, m-1]`` of every pair; direction codes into ``codes``
+    (n_rows, n_pairs, width) when given. The recurrence and scan of :func:`_accumulate`, one row
+    of all pairs per call: the buffers are those of :class:`_Workspace` with a pair axis."""
+    count, width, longest = len(stack.rows), stack.width, int(stack.rows.max())
+    rows = min(longest, max(_STACK_MIN_ROWS, _STACK_CHUNK_CELLS // (count * width)))
+    d = np.full((rows + 1, count, width + 2), np.inf)
+    u = np.empty((rows, count, width))
+    product = np.zeros((rows, count, width + 1))  # finite where a pair has no rows left
+    views = (d[:-1, :, :width], d[:-1, :, 1:width + 1], u, product[:, :, :-1], product[:, :, 1:],
+             d[1:, :, 1:width + 1])
+    row_views = tuple(list(view) for view in views)
+    totals = np.empty(count)
+    for a in range(0, longest, rows):
+        k = min(longest - a, rows)
+        for pair, (xa, ya) in enumerate(stack.operands):
+            live = min(k, len(xa) - a)
+            if live > 0:
+                np.matmul(xa[a:a + live], ya.T, out=product[:live, pair])
+        first = 0
+        if a == 0:  # row 0: D[0, j] = sum of c[0, :j+1], no predecessor above
+            np.subtract(product[0, :, 1:], product[0, :, :1], out=d[1, :, 1:width + 1])
+            u[0] = np.inf
+            first = 1
+        _scan_rows(row_views, first, k)
+        if codes is not None:
+            _directions(d[:k + 1], u[:k], 0, codes[a:a + k])
+        ending = np.flatnonzero((stack.rows > a) & (stack.rows <= a + k))
+        totals[ending] = d[stack.rows[ending] - a, ending, stack.columns[ending]]
+        d[0] = d[k]
+    if codes is not None:
+        codes[0] = _HORIZONTAL  # row 0 is reached from its left only
+    return 2.0 * totals  # the DP ran on half costs
+
+
+def _stacked_backtrack(codes: np.ndarray, stack: _Stack, pair: int) -> np.ndarray:
+    """Optimal path (K, 2) intp of one pair from the stacked codes (as :func:`_backtrack`)."""
+    _, count, width = codes.shape
+    plane = count * width
+    flat = memoryview(codes.reshape(-1))
+    steps = (plane + 1, plane, 1, 1)  # diagonal, vertical, horizontal (2 and 3)
+    cell = ((int(stack.rows[pair]) - 1) * count + pair) * width + int(stack.columns[pair]) - 1
+    stop = pair * width  # cell (0, 0)
+    cells = [cell]
+    append = cells.append
+    while cell > stop:
+        cell -= steps[flat[cell]]
+        append(cell)
+    rows, rest = np.divmod(np.array(cells[::-1], dtype=np.intp), plane)
+    return np.column_stack([rows, rest - stop])
+
+
+def _stack_batches(pairs: list[tuple[np.ndarray, np.ndarray]], band: int | None) -> list[list[int]]:
+    """Pair indices in stacks of at most ``_STACK_CELLS`` cells. A pair alone in its list runs on
+    the row kernel: one with more than ``_STACK_PAIR_CELLS`` cells (call overhead no longer
+    matters) or one that a band constrains (the band kernel does only the band's work)."""
+    batches, current, cells = [], [], 0
+    for index, (x, y) in enumerate(pairs):
+        size = len(x) * len(y)
+        if size > _STACK_PAIR_CELLS or _grid(len(x), len(y), band).slope:
+            batches.append([index])
+            continue
+        if current and cells + size > _STACK_CELLS:
+            batches.append(current)
+            current, cells = [], 0
+        current.append(index)
+        cells += size
+    if current:
+        batches.append(current)
+    return batches
+
+
+def _many(pairs: list[tuple[np.ndarray, np.ndarray]], band: int | None, with_paths: bool) -> list:
+    """:func:`dtw_distance` (``with_paths`` False) or :func:`dtw` of many pairs, small ones stacked."""
+    results = [None] * len(pairs)
+    for batch in _stack_batches(pairs, band):
+        if len(batch) == 1:
+            x, y = pairs[batch[0]]
+            results[batch[0]] = _dtw(x, y, band) if with_paths else _distance(x, y, band)
+            continue
+        stack = _stack([pairs[i] for i in batch])
+        codes = None
+        if with_paths:
+            codes = np.empty((int(stack.rows.max()), len(batch), stack.width), dtype=np.uint8)
+        totals = _stacked_accumulate(stack, codes)
+        for pair, index in enumerate(batch):
+            if not with_paths:
+                results[index] = float(np.sqrt(max(totals[pair], 0.0)))
+                continue
+            x, y = pairs[index]
+            path = _stacked_backtrack(codes, stack, pair)
+            results[index] = (float(np.sqrt(_path_cost(x, y, path))), path)
+    return results
 
 
 # ---------------------------------------------------------------------------------------------
@@ -451,11 +586,10 @@ def distance_matrix(sequences, band=None, *, names=None) -> np.ndarray:
 
 
 def _distance_matrix(group: list[np.ndarray], band: int | None) -> np.ndarray:
+    first, second = np.triu_indices(len(group), 1)
     distances = np.zeros((len(group), len(group)))
-    for a in range(len(group)):
-        for b in range(a + 1, len(group)):
-            distances[a, b] = distances[b, a] = _distance(group[a], group[b], band)
-    return distances
+    distances[first, second] = _many([(group[a], group[b]) for a, b in zip(first, second)], band, False)
+    return distances + distances.T
 
 
 def medoid(sequences, band=None, *, names=None) -> int:
@@ -550,12 +684,8 @@ def _check_count(value, what: str) -> int:
 
 def _align(average: np.ndarray, group: list[np.ndarray], band: int | None) -> tuple[list[np.ndarray], float]:
     """Paths from ``average`` to every member and the summed squared DTW distance."""
-    paths, cost = [], 0.0
-    for member in group:
-        distance, path = _dtw(average, member, band)
-        paths.append(path)
-        cost += distance ** 2
-    return paths, cost
+    results = _many([(average, member) for member in group], band, True)
+    return [path for _, path in results], sum(distance ** 2 for distance, _ in results)
 
 
 def _dba_update(average: np.ndarray, group: list[np.ndarray], paths: list[np.ndarray]) -> np.ndarray:
@@ -597,8 +727,7 @@ def average_on_medoid(sequences, medoid_index=None, band=None, *, names=None) ->
         raise ValueError(f"medoid_index {index} is out of range for {len(group)} sequences")
     target = group[index]
     total = np.zeros_like(target)
-    for member in group:
-        _, path = _dtw(member, target, band)
+    for member, (_, path) in zip(group, _many([(member, target) for member in group], band, True)):
         sums, counts = _group_mean(member[path[:, 0]], path[:, 1])
         total += sums / counts[:, None]
     return total / len(group)

@@ -320,3 +320,63 @@ def test_module_exports_the_contract():
     for name in ("dtw", "dtw_distance", "warp", "distance_matrix", "medoid", "barycenter",
                  "average_on_medoid", "Barycenter"):
         assert name in dtw_module.__all__
+
+
+def random_group(seed, k, d, shortest, longest):
+    rng = np.random.default_rng(seed)
+    return [rng.standard_normal((int(rng.integers(shortest, longest + 1)), d)) for _ in range(k)]
+
+
+@pytest.mark.parametrize("seed, k, d, shortest, longest", [(40, 5, 3, 1, 40), (41, 6, 9, 20, 90), (42, 3, 93, 30, 60)])
+@pytest.mark.parametrize("chunk_cells", [None, 64])
+def test_stacked_pairs_equal_one_by_one(monkeypatch, seed, k, d, shortest, longest, chunk_cells):
+    """All ordered pairs of a group with unequal lengths (1 frame included), stacked in lock-step:
+    paths and distances exactly those of the single-pair kernel, also with a stack spanning many
+    chunks of rows (``chunk_cells`` 64: ``_STACK_MIN_ROWS`` rows per chunk)."""
+    if chunk_cells is not None:
+        monkeypatch.setattr(dtw_module, "_STACK_CHUNK_CELLS", chunk_cells)
+    group = random_group(seed, k, d, shortest, longest)
+    pairs = [(a, b) for a in group for b in group]
+    assert dtw_module._stack_batches(pairs, None) == [list(range(len(pairs)))]  # one stack
+    stacked_paths = dtw_module._many(pairs, None, True)
+    stacked_distances = dtw_module._many(pairs, None, False)
+    for (x, y), (distance, path), dp_distance in zip(pairs, stacked_paths, stacked_distances):
+        expected_distance, expected_path = dtw(x, y)
+        np.testing.assert_array_equal(path, expected_path)
+        assert distance == expected_distance
+        assert dp_distance == pytest.approx(dtw_distance(x, y), rel=1e-12, abs=1e-5)  # 0 comes out ~1e-6
+
+
+def test_stacked_pairs_match_the_reference_dp():
+    group = random_group(43, 4, 2, 3, 25)
+    pairs = [(a, b) for a in group for b in group if a is not b]
+    for (x, y), (distance, path) in zip(pairs, dtw_module._many(pairs, None, True)):
+        expected_distance, expected_path = reference_dtw(x, y)
+        np.testing.assert_array_equal(path, expected_path)
+        assert distance == pytest.approx(expected_distance, rel=1e-9)
+
+
+@pytest.mark.parametrize("band", [None, 0, 3, 100])
+def test_group_functions_equal_their_pairwise_definitions(band):
+    """distance_matrix, barycenter's alignments and average_on_medoid (stacked) against the
+    single-pair functions, on a group with unequal lengths, with and without a band."""
+    group = random_group(44 if band is None else 45 + band, 6, 4, 18, 60)
+    distances = distance_matrix(group, band=band)
+    for a, x in enumerate(group):
+        for b, y in enumerate(group):
+            expected = 0.0 if a == b else dtw_distance(x, y, band=band)
+            assert distances[a, b] == pytest.approx(expected, rel=1e-12, abs=1e-9)
+    centre = medoid(group, band=band)
+    assert centre == int(np.argmin([sum(dtw_distance(x, y, band=band) for y in group) for x in group]))
+    expected = np.mean([warp(member, group[centre], band=band) for member in group], axis=0)
+    np.testing.assert_array_equal(average_on_medoid(group, band=band), expected)
+    result = barycenter(group, iterations=2, band=band)
+    assert result.costs[-1] == pytest.approx(sum(dtw(result.average, y, band=band)[0] ** 2 for y in group), rel=1e-12)
+
+
+def test_large_pairs_and_bands_leave_the_stack():
+    short, long = np.zeros((10, 1)), np.zeros((1000, 1))
+    pairs = [(short, short), (long, long), (short, short)]
+    assert dtw_module._stack_batches(pairs, None) == [[1], [0, 2]]  # 10^6 cells: the row kernel
+    assert dtw_module._stack_batches([(short, short)] * 2, 2) == [[0], [1]]  # a band binds: one by one
+    assert dtw_module._stack_batches([(short, short)] * 2, 9) == [[0, 1]]  # a band that holds every cell
