@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
-__all__ = ["Barycenter", "dtw", "dtw_distance", "warp", "distance_matrix", "medoid", "barycenter",
+__all__ = ["Barycenter", "dtw", "dtw_distance", "dtw_pairs", "warp", "distance_matrix", "medoid", "barycenter",
            "average_on_medoid"]
 
 # DP cells per chunk (per buffer): bounds the working memory to a few MB whatever the clip
@@ -541,6 +541,31 @@ def dtw_distance(x, y, band=None) -> float:
     """
     x, y = _check_pair(x, y)
     return _distance(x, y, _check_band(band))
+
+
+def dtw_pairs(pairs, band=None) -> list[tuple[float, np.ndarray]]:
+    """:func:`dtw` of many pairs at once: small pairs run stacked, one numpy call per DP row for all.
+
+    Parameters
+    ----------
+    pairs : sequence of (x, y)
+        Each as :func:`dtw`'s ``x`` (n_k, n_channels) and ``y`` (m_k, n_channels); lengths and
+        channel counts may differ from pair to pair.
+    band : int or None
+        See :func:`dtw`; the same for every pair.
+
+    Returns
+    -------
+    list of (distance, path)
+        Per pair exactly what :func:`dtw` returns for it (same paths, same distances).
+
+    Raises
+    ------
+    ValueError
+        As :func:`dtw`, naming the pair.
+    """
+    checked = [_check_pair(x, y, (f"pair {k} x", f"pair {k} y")) for k, (x, y) in enumerate(pairs)]
+    return _many(checked, _check_band(band), True)
 
 
 def warp(reference, target, band=None) -> np.ndarray:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from core import dtw as dtw_module
-from core.dtw import (Barycenter, average_on_medoid, barycenter, distance_matrix, dtw, dtw_distance,
+from core.dtw import (Barycenter, average_on_medoid, barycenter, distance_matrix, dtw, dtw_distance, dtw_pairs,
                       medoid, warp)
 
 
@@ -317,7 +317,7 @@ def test_bad_groups_raise_value_error():
 
 
 def test_module_exports_the_contract():
-    for name in ("dtw", "dtw_distance", "warp", "distance_matrix", "medoid", "barycenter",
+    for name in ("dtw", "dtw_distance", "dtw_pairs", "warp", "distance_matrix", "medoid", "barycenter",
                  "average_on_medoid", "Barycenter"):
         assert name in dtw_module.__all__
 
@@ -380,3 +380,18 @@ def test_large_pairs_and_bands_leave_the_stack():
     assert dtw_module._stack_batches(pairs, None) == [[1], [0, 2]]  # 10^6 cells: the row kernel
     assert dtw_module._stack_batches([(short, short)] * 2, 2) == [[0], [1]]  # a band binds: one by one
     assert dtw_module._stack_batches([(short, short)] * 2, 9) == [[0, 1]]  # a band that holds every cell
+
+
+def test_dtw_pairs_is_dtw_of_each_pair():
+    group = random_group(50, 4, 3, 5, 30)
+    pairs = [(group[0], group[1]), (group[2][:, 0], group[3][:, 0]), (group[1], group[1])]
+    for band in (None, 2):
+        for (x, y), (distance, path) in zip(pairs, dtw_pairs(pairs, band=band)):
+            expected_distance, expected_path = dtw(x, y, band=band)
+            assert distance == expected_distance
+            np.testing.assert_array_equal(path, expected_path)
+    assert dtw_pairs([]) == []
+    with pytest.raises(ValueError, match="pair 1 x has 1 channels but pair 1 y has 2"):
+        dtw_pairs([(np.zeros((3, 2)), np.zeros((4, 2))), (np.zeros((3, 1)), np.zeros((4, 2)))])
+    with pytest.raises(ValueError, match="pair 0 x is nan at frame 1"):
+        dtw_pairs([(np.array([0.0, np.nan]), np.zeros(3))])
