@@ -5,10 +5,15 @@ Run from the repository root with the bench environment::
     .venv/bench/bin/python bench/dtw.py            # full run
     .venv/bench/bin/python bench/dtw.py --quick    # smoke run
 
-Ratios are peer time / our time, measured in the same run (the median of a few repeats, the
-contenders called round-robin). dtaidistance (C) and tslearn (numba) run on one core, so by default
-BLAS is limited to one thread too (``--blas-threads 0`` leaves it as configured); on a machine
-shared with other work a threaded BLAS also stalls whenever the other core is busy.
+Cases are what the method runs: single pairs at 93 channels (long clips, one with a band), a
+short pair with few channels, a group of 8 clips of 150-300 frames at 9, 20, 45 and 93 channels
+(its distance matrix, and the matrix with the paths of all 28 pairs), and DBA's alignments of an
+average against 8 clips. Ratios are peer time / our time, measured in the same run: the median of
+a few repeats, the contenders called round-robin. dtaidistance (C) and tslearn (numba) run on one
+core (dtaidistance's ``distance_matrix_fast`` with ``parallel=False``), so by default BLAS is
+limited to one thread too (``--blas-threads 0`` leaves it as configured). Times are CPU time of
+this process by default: every contender runs in it on one thread, and on a shared machine the
+wall clock also counts the time other processes hold the core (``--clock wall`` measures that).
 """
 
 from __future__ import annotations
@@ -26,15 +31,18 @@ from threadpoolctl import threadpool_info, threadpool_limits
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.dtw import dtw, dtw_distance  # noqa: E402  (needs the repository root on sys.path)
+from core.dtw import distance_matrix, dtw, dtw_distance, dtw_pairs  # noqa: E402  (needs the repository root)
 
 from dtaidistance import dtw_ndim  # noqa: E402
 from tslearn.metrics import dtw as tslearn_dtw, dtw_path as tslearn_dtw_path  # noqa: E402
 
 RELATIVE_TOLERANCE = 1e-6
+GROUP_SIZE = 8
+GROUP_FRAMES = (150, 300)
+CLOCKS = {"cpu": time.process_time, "wall": time.perf_counter}
 
 
-def interleaved_medians(functions, repeats: int):
+def interleaved_medians(functions, repeats: int, clock):
     """Median seconds and last result of each function, called round-robin ``repeats`` times.
 
     Round-robin so that load from other processes on this shared machine hits every contender alike.
@@ -43,77 +51,161 @@ def interleaved_medians(functions, repeats: int):
     results = [None] * len(functions)
     for _ in range(repeats):
         for index, function in enumerate(functions):
-            start = time.perf_counter()
+            start = clock()
             results[index] = function()
-            times[index].append(time.perf_counter() - start)
+            times[index].append(clock() - start)
     return [statistics.median(t) for t in times], results
 
 
-def ours_path(x, y, band):
-    return dtw(x, y, band=band)
+# --- contenders: each returns a list of distances, or a list of (distance, path) -------------
+
+def window(band):
+    return {} if band is None else {"window": band + 1}  # dtaidistance window = our radius + 1
 
 
-def ours_distance(x, y, band):
-    return dtw_distance(x, y, band=band)
+def constraint(band):
+    return {} if band is None else {"global_constraint": "sakoe_chiba", "sakoe_chiba_radius": band}
 
 
-def dtaidistance_path(x, y, band):
-    # C dtw_warping_path_ndim: compact warping-paths matrix + C backtracking; the fastest
-    # path entry point (warping_paths expands to the full matrix, then backtracks in Python).
-    window = {} if band is None else {"window": band + 1}  # dtaidistance window = our radius + 1
-    path, distance = dtw_ndim.warping_path(x, y, use_c=True, include_distance=True, **window)
-    return distance, np.asarray(path, dtype=np.intp)
+def ours_paths(pairs, band):
+    return dtw_pairs(pairs, band=band) if len(pairs) > 1 else [dtw(*pairs[0], band=band)]
 
 
-def tslearn_path(x, y, band):
-    constraint = {} if band is None else {"global_constraint": "sakoe_chiba", "sakoe_chiba_radius": band}
-    path, distance = tslearn_dtw_path(x, y, **constraint)
-    return distance, np.asarray(path, dtype=np.intp)
+def ours_distances(pairs, band):
+    return [dtw_distance(x, y, band=band) for x, y in pairs]
 
 
-def dtaidistance_distance(x, y, band):
-    window = {} if band is None else {"window": band + 1}
+def dtaidistance_paths(pairs, band):
+    # C dtw_warping_path_ndim: compact warping-paths matrix + C backtracking; the fastest path
+    # entry point (warping_paths expands to the full matrix, then backtracks in Python).
+    results = []
+    for x, y in pairs:
+        path, distance = dtw_ndim.warping_path(x, y, use_c=True, include_distance=True, **window(band))
+        results.append((distance, np.asarray(path, dtype=np.intp)))
+    return results
+
+
+def dtaidistance_distances(pairs, band):
     # distance_fast = C with pruning by the Euclidean upper bound (exact); faster than plain use_c=True
-    return dtw_ndim.distance_fast(x, y, **window)
+    return [dtw_ndim.distance_fast(x, y, **window(band)) for x, y in pairs]
 
 
-def tslearn_distance(x, y, band):
-    constraint = {} if band is None else {"global_constraint": "sakoe_chiba", "sakoe_chiba_radius": band}
-    return tslearn_dtw(x, y, **constraint)
+def tslearn_paths(pairs, band):
+    results = []
+    for x, y in pairs:
+        path, distance = tslearn_dtw_path(x, y, **constraint(band))
+        results.append((distance, np.asarray(path, dtype=np.intp)))
+    return results
 
+
+def tslearn_distances(pairs, band):
+    return [tslearn_dtw(x, y, **constraint(band)) for x, y in pairs]
+
+
+def upper(matrix):
+    return list(matrix[np.triu_indices(len(matrix), 1)])
+
+
+def group_contenders(group, band):
+    """Distance matrix, and matrix plus the paths of all pairs, of one group."""
+    pairs = [(group[a], group[b]) for a in range(len(group)) for b in range(a + 1, len(group))]
+
+    def ours_matrix_and_paths():
+        results = dtw_pairs(pairs, band=band)
+        matrix = np.zeros((len(group), len(group)))
+        matrix[np.triu_indices(len(group), 1)] = [distance for distance, _ in results]
+        return results
+
+    def dtai_matrix_and_paths():
+        dtw_ndim.distance_matrix_fast(group, parallel=False, **window(band))
+        return dtaidistance_paths(pairs, band)
+
+    distances = {
+        "ours": lambda: upper(distance_matrix(group, band=band)),
+        "dtai distance_matrix_fast": lambda: upper(dtw_ndim.distance_matrix_fast(group, parallel=False,
+                                                                                  **window(band))),
+        "dtai distance_matrix (C)": lambda: upper(dtw_ndim.distance_matrix(group, use_c=True, **window(band))),
+        "tslearn dtw": lambda: tslearn_distances(pairs, band),
+    }
+    paths = {
+        "ours": ours_matrix_and_paths,
+        "dtai matrix_fast + warping_path": dtai_matrix_and_paths,
+        "tslearn dtw_path": lambda: tslearn_paths(pairs, band),
+    }
+    return distances, paths
+
+
+def pair_contenders(x, y, band):
+    pairs = [(x, y)]
+    distances = {"ours": lambda: ours_distances(pairs, band),
+                 "dtai distance_fast": lambda: dtaidistance_distances(pairs, band),
+                 "tslearn dtw": lambda: tslearn_distances(pairs, band)}
+    paths = {"ours": lambda: ours_paths(pairs, band),
+             "dtai warping_path": lambda: dtaidistance_paths(pairs, band),
+             "tslearn dtw_path": lambda: tslearn_paths(pairs, band)}
+    return distances, paths
+
+
+def dba_contenders(average, group, band):
+    pairs = [(average, member) for member in group]
+    return {"ours": lambda: ours_paths(pairs, band),
+            "dtai warping_path": lambda: dtaidistance_paths(pairs, band),
+            "tslearn dtw_path": lambda: tslearn_paths(pairs, band)}
+
+
+# --- checks and the table ---------------------------------------------------------------------
 
 def compare(reference, other):
-    """'ok' or what differs between two (distance, path) or two distances."""
-    if isinstance(reference, tuple):
-        (d_ref, p_ref), (d_other, p_other) = reference, other
-        notes = []
-        if not np.isclose(d_other, d_ref, rtol=RELATIVE_TOLERANCE, atol=0):
-            notes.append(f"distance {d_other:.12g} vs {d_ref:.12g}")
-        if p_ref.shape != p_other.shape or not np.array_equal(p_ref, p_other):
-            differ = len(set(map(tuple, p_ref)) ^ set(map(tuple, p_other)))
-            notes.append(f"path differs ({differ} cells)")
-        return "; ".join(notes) or "ok"
-    if not np.isclose(other, reference, rtol=RELATIVE_TOLERANCE, atol=0):
-        return f"distance {other:.12g} vs {reference:.12g}"
-    return "ok"
+    """'ok' or what differs between two lists of distances or of (distance, path)."""
+    notes = []
+    for ours, theirs in zip(reference, other):
+        if isinstance(ours, tuple):
+            (d_ours, p_ours), (d_theirs, p_theirs) = ours, theirs
+            if p_ours.shape != p_theirs.shape or not np.array_equal(p_ours, p_theirs):
+                notes.append(f"path differs ({len(set(map(tuple, p_ours)) ^ set(map(tuple, p_theirs)))} cells)")
+        else:
+            d_ours, d_theirs = ours, theirs
+        if not np.isclose(d_theirs, d_ours, rtol=RELATIVE_TOLERANCE, atol=0):
+            notes.append(f"distance {d_theirs:.12g} vs {d_ours:.12g}")
+    return "; ".join(sorted(set(notes))) or "ok"
 
 
-def run_case(label, n, m, d, band, repeats, seed=0):
-    rng = np.random.default_rng(seed)
-    x = rng.standard_normal((n, d))
-    y = rng.standard_normal((m, d))
-    rows = []
-    for mode, ours, peers in (
-            ("path", ours_path, (dtaidistance_path, tslearn_path)),
-            ("distance", ours_distance, (dtaidistance_distance, tslearn_distance))):
-        functions = [ours] + list(peers)
-        (our_time, *peer_times), (our_result, *peer_results) = interleaved_medians(
-            [lambda f=f: f(x, y, band) for f in functions], repeats)
-        row = [f"{label} {mode}", f"{our_time * 1e3:9.1f}"]
-        for peer_time, peer_result in zip(peer_times, peer_results):
-            row += [f"{peer_time * 1e3:9.1f}", f"{peer_time / our_time:6.2f}x", compare(our_result, peer_result)]
-        rows.append(row)
-    return rows
+def run_case(label, contenders, repeats, clock):
+    """Rows (case, ours ms, peer, peer ms, peer/ours, check) of one case."""
+    names = list(contenders)
+    seconds, results = interleaved_medians([contenders[name] for name in names], repeats, clock)
+    ours = seconds[0]
+    return [[label, f"{ours * 1e3:.1f}", name, f"{peer * 1e3:.1f}", f"{peer / ours:.2f}x", compare(results[0], result)]
+            for name, peer, result in zip(names[1:], seconds[1:], results[1:])]
+
+
+def random_group(rng, channels, frames=GROUP_FRAMES, size=GROUP_SIZE):
+    return [rng.standard_normal((int(rng.integers(frames[0], frames[1] + 1)), channels)) for _ in range(size)]
+
+
+def cases(quick: bool):
+    """(label, contenders, repeats) of every case, data made here from fixed seeds."""
+    rng = np.random.default_rng(0)
+    pair_sizes = [("300x320x20", 300, 320, 20, None, 9), ("500x600x93", 500, 600, 93, None, 7),
+                  ("1200x1000x93", 1200, 1000, 93, None, 5), ("2000x2100x93 band 100", 2000, 2100, 93, 100, 5)]
+    channel_counts = (9, 20, 45, 93)
+    if quick:
+        pair_sizes = [("300x320x20", 300, 320, 20, None, 1), ("600x650x93 band 50", 600, 650, 93, 50, 1)]
+        channel_counts = (9, 93)
+    for label, n, m, channels, band, repeats in pair_sizes:
+        distances, paths = pair_contenders(rng.standard_normal((n, channels)), rng.standard_normal((m, channels)), band)
+        yield f"pair {label} distance", distances, repeats
+        yield f"pair {label} path", paths, repeats
+    repeats = 1 if quick else 5
+    for channels in channel_counts:
+        group = random_group(rng, channels)
+        distances, paths = group_contenders(group, None)
+        yield f"group 8x150-300x{channels} matrix", distances, repeats
+        yield f"group 8x150-300x{channels} matrix+paths", paths, repeats
+    for channels in (20, 93):
+        group = random_group(rng, channels)
+        average = group[0] + 0.1 * rng.standard_normal(group[0].shape)  # a DBA iterate near the medoid
+        yield f"DBA alignments 8x150-300x{channels}", dba_contenders(average, group, None), repeats
 
 
 def memory_case(n, d):
@@ -134,10 +226,18 @@ def warm_up():
     x = np.random.default_rng(2).standard_normal((20, 3))
     y = np.random.default_rng(3).standard_normal((25, 3))
     for band in (None, 3):
-        tslearn_path(x, y, band)
-        tslearn_distance(x, y, band)
-        dtaidistance_path(x, y, band)
-        ours_path(x, y, band)
+        tslearn_paths([(x, y)], band)
+        tslearn_distances([(x, y)], band)
+        dtaidistance_paths([(x, y)], band)
+        ours_paths([(x, y), (y, x)], band)
+
+
+def print_table(rows):
+    header = ["case", "ours ms", "peer", "peer ms", "peer/ours", "check"]
+    widths = [max(len(row[i]) for row in [header] + rows) for i in range(len(header))]
+    for row in [header] + rows:
+        print("  ".join(cell.rjust(width) if i in (1, 3, 4) else cell.ljust(width)
+                        for i, (cell, width) in enumerate(zip(row, widths))))
 
 
 def main(argv=None) -> int:
@@ -145,30 +245,23 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="small sizes, one repeat (smoke run)")
     parser.add_argument("--blas-threads", type=int, default=1,
                         help="BLAS threads for our GEMM (default 1, like the peers; 0: as configured)")
+    parser.add_argument("--clock", choices=sorted(CLOCKS), default="cpu",
+                        help="cpu: CPU time of this process (default); wall: elapsed time")
     args = parser.parse_args(argv)
     limit = threadpool_limits(limits=args.blas_threads, user_api="blas") if args.blas_threads else None
     blas = ", ".join(f"{info['internal_api']} {info.get('version')} x{info['num_threads']}"
                      for info in threadpool_info() if info["user_api"] == "blas")
-    print(f"numpy {np.__version__}; BLAS: {blas}; OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', '')}")
+    print(f"numpy {np.__version__}; BLAS: {blas}; OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', '')}; "
+          f"clock: {args.clock}; load average: {', '.join(f'{load:.1f}' for load in os.getloadavg())}")
     warm_up()
-    if args.quick:
-        cases = [("300x350x93", 300, 350, 93, None, 3), ("1000x1000x93 band 100", 1000, 1000, 93, 100, 3)]
-    else:
-        cases = [("500x600x93", 500, 600, 93, None, 9),
-                 ("2000x2000x93", 2000, 2000, 93, None, 5),
-                 ("2000x2000x93 band 100", 2000, 2000, 93, 100, 9),
-                 ("1800x2000x93 band 100", 1800, 2000, 93, 100, 9)]
-    header = ["case", "ours ms", "dtai ms", "dtai/ours", "dtai check", "tslearn ms", "tsl/ours", "tslearn check"]
-    rows = [header]
-    for label, n, m, d, band, repeats in cases:
-        rows += run_case(label, n, m, d, band, repeats)
-    widths = [max(len(row[i]) for row in rows) for i in range(len(header))]
-    for row in rows:
-        print("  ".join(cell.rjust(width) if i in (1, 2, 3, 5, 6) else cell.ljust(width)
-                        for i, (cell, width) in enumerate(zip(row, widths))))
+    rows = []
+    for label, contenders, repeats in cases(args.quick):
+        rows += run_case(label, contenders, repeats, CLOCKS[args.clock])
+    print_table(rows)
     if not args.quick:
         seconds, peak = memory_case(10_000, 93)
         print(f"\npath of 10000x10000x93 (ours): {seconds:.2f} s, peak traced memory {peak / 2**20:.0f} MiB")
+    print(f"load average at the end: {', '.join(f'{load:.1f}' for load in os.getloadavg())}")
     if limit is not None:
         limit.restore_original_limits()
     return 0
