@@ -26,7 +26,7 @@ _STACK_PAIR_CELLS = 1 << 19
 # DP cells per chunk of the stacked kernel (per buffer), with at least _STACK_MIN_ROWS rows: its
 # three buffers then stay in a core's L2 cache, which matters more than the per-pair GEMM sizes.
 _STACK_CHUNK_CELLS = 1 << 15
-_STACK_MIN_ROWS = 4
+_STACK_MIN_ROWS = 16
 # Cells per stack of pairs: bounds its direction codes (one uint8 per padded cell) to a few MB.
 _STACK_CELLS = 1 << 22
 # Direction codes, one uint8 per cell: the step that reaches the cell; 3 (vertical beats diagonal,
@@ -270,7 +270,7 @@ def _scan_rows(row_views: tuple[list, ...], first: int, stop: int) -> None:
     for above_left, above, best, before, through, out in zip(*(views[first:stop] for views in row_views)):
         minimum(above_left, above, best)
         subtract(best, before, out)
-        scan(out, axis=-1, out=out)  # fmin = minimum here (no NaN can occur), and faster
+        scan(out, out=out)  # fmin = minimum here (no NaN can occur), and faster
         add(out, through, out)
 
 
@@ -387,15 +387,22 @@ def _stack(pairs: list[tuple[np.ndarray, np.ndarray]]) -> _Stack:
 
 def _stacked_accumulate(stack: _Stack, codes: np.ndarray | None) -> np.ndarray:
     """(n_pairs,) accumulated costs ``D[n-1, m-1]`` of every pair; direction codes into ``codes``
-    (n_rows, n_pairs, width) when given. The recurrence and scan of :func:`_accumulate`, one row
-    of all pairs per call: the buffers are those of :class:`_Workspace` with a pair axis."""
+    (n_rows, n_pairs, width) when given.
+
+    The recurrence and scan of :func:`_accumulate`, one row of all pairs per call. A row of the
+    buffers is flat over the pairs, each pair's ``width + 2`` columns framed by the inf columns of
+    :class:`_Workspace`, so the elementwise steps run over one contiguous run; only the scan goes
+    pair by pair (one 2-D call). Left of column 0 the minimum reads the previous pair's closing inf
+    column, so the frame stays inf; the closing column is reset after each row.
+    """
     count, width, longest = len(stack.rows), stack.width, int(stack.rows.max())
     rows = min(longest, max(_STACK_MIN_ROWS, _STACK_CHUNK_CELLS // (count * width)))
     d = np.full((rows + 1, count, width + 2), np.inf)
-    u = np.empty((rows, count, width))
-    product = np.zeros((rows, count, width + 1))  # finite where a pair has no rows left
-    views = (d[:-1, :, :width], d[:-1, :, 1:width + 1], u, product[:, :, :-1], product[:, :, 1:],
-             d[1:, :, 1:width + 1])
+    u = np.empty((rows, count, width + 2))
+    product = np.zeros((rows, count, width + 2))  # finite where a pair has no rows left
+    flat_d, flat_u, flat_product = d.reshape(rows + 1, -1), u.reshape(rows, -1), product.reshape(rows, -1)
+    views = (flat_d[:-1, :-1], flat_d[:-1, 1:], flat_u[:, 1:], flat_product[:, :-1], flat_product[:, 1:],
+             flat_d[1:, 1:], d[1:], flat_d[1:, width + 1::width + 2])
     row_views = tuple(list(view) for view in views)
     totals = np.empty(count)
     for a in range(0, longest, rows):
@@ -403,21 +410,33 @@ def _stacked_accumulate(stack: _Stack, codes: np.ndarray | None) -> np.ndarray:
         for pair, (xa, ya) in enumerate(stack.operands):
             live = min(k, len(xa) - a)
             if live > 0:
-                np.matmul(xa[a:a + live], ya.T, out=product[:live, pair])
+                np.matmul(xa[a:a + live], ya.T, out=product[:live, pair, :width + 1])
         first = 0
         if a == 0:  # row 0: D[0, j] = sum of c[0, :j+1], no predecessor above
-            np.subtract(product[0, :, 1:], product[0, :, :1], out=d[1, :, 1:width + 1])
+            np.subtract(product[0, :, 1:width + 1], product[0, :, :1], out=d[1, :, 1:width + 1])
             u[0] = np.inf
             first = 1
-        _scan_rows(row_views, first, k)
+        _scan_stacked_rows(row_views, first, k)
         if codes is not None:
-            _directions(d[:k + 1], u[:k], 0, codes[a:a + k])
+            _directions(d[:k + 1], u[:k, :, 1:width + 1], 0, codes[a:a + k])
         ending = np.flatnonzero((stack.rows > a) & (stack.rows <= a + k))
         totals[ending] = d[stack.rows[ending] - a, ending, stack.columns[ending]]
         d[0] = d[k]
     if codes is not None:
         codes[0] = _HORIZONTAL  # row 0 is reached from its left only
     return 2.0 * totals  # the DP ran on half costs
+
+
+def _scan_stacked_rows(row_views: tuple[list, ...], first: int, stop: int) -> None:
+    """Rows ``first:stop`` of a stacked chunk: five calls each, whatever the number of pairs."""
+    minimum, subtract, add, scan = np.minimum, np.subtract, np.add, np.fmin.accumulate
+    for above_left, above, best, before, through, out, by_pair, closing in zip(
+            *(views[first:stop] for views in row_views)):
+        minimum(above_left, above, best)
+        subtract(best, before, out)
+        scan(by_pair, axis=-1, out=by_pair)  # fmin = minimum here (no NaN can occur), and faster
+        add(out, through, out)
+        closing[...] = np.inf
 
 
 def _stacked_backtrack(codes: np.ndarray, stack: _Stack, pair: int) -> np.ndarray:
