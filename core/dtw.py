@@ -23,8 +23,9 @@ _PATH_BLOCK = 1024
 # Pairs with more cells run alone on the row kernel: their rows are long enough that the call
 # overhead the stacked kernel saves no longer matters.
 _STACK_PAIR_CELLS = 1 << 19
-# DP cells per chunk of the stacked kernel (per buffer), with at least _STACK_MIN_ROWS rows: its
-# three buffers then stay in a core's L2 cache, which matters more than the per-pair GEMM sizes.
+# DP cells per chunk of the stacked kernel (per buffer), so its three buffers stay in a core's L2
+# cache; but at least _STACK_MIN_ROWS rows, fewer make the per-pair GEMM calls dominate (measured
+# with bench/dtw.py on groups of 8 clips: 4 rows ~1.3x slower at 9 channels, 32 no faster).
 _STACK_CHUNK_CELLS = 1 << 15
 _STACK_MIN_ROWS = 16
 # Cells per stack of pairs: bounds its direction codes (one uint8 per padded cell) to a few MB.
