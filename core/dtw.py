@@ -8,8 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
-__all__ = ["Barycenter", "dtw", "dtw_distance", "dtw_pairs", "warp", "distance_matrix", "medoid", "barycenter",
-           "average_on_medoid"]
+__all__ = ["Barycenter", "dtw", "dtw_distance", "dtw_pairs", "warp", "distance_matrix", "medoid",
+           "barycenter", "average_on_medoid"]
 
 # DP cells per chunk (per buffer): bounds the working memory to a few MB whatever the clip
 # lengths, and keeps the rows being scanned in cache.
@@ -364,7 +364,7 @@ class _Stack:
     """Pairs that run together, pair p at index p of the middle axis of every buffer.
 
     Columns past a pair's m are phantoms of cost 0, right of its cells (never read by them); rows
-    past its n repeat no work of its own (their values are not read). ``operands`` per pair as
+    past its n compute values that nothing reads. ``operands`` per pair as
     :func:`_prefix_operands`, the y side padded to ``width`` columns with zero-cost phantoms.
     """
 
@@ -624,7 +624,8 @@ def distance_matrix(sequences, band=None, *, names=None) -> np.ndarray:
     Returns
     -------
     (k, k) float64 array
-        Symmetric, zero diagonal, entry (a, b) = ``dtw_distance(sequences[a], sequences[b])``.
+        Symmetric, zero diagonal, entry (a, b) = ``dtw_distance(sequences[a], sequences[b])`` (up
+        to rounding: small pairs run stacked, see :func:`dtw_pairs`).
     """
     group = _check_group(sequences, names, 1, "distance_matrix")
     return _distance_matrix(group, _check_band(band))
