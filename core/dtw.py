@@ -23,9 +23,12 @@ _PATH_BLOCK = 1024
 # Pairs with more cells run alone on the row kernel: their rows are long enough that the call
 # overhead the stacked kernel saves no longer matters.
 _STACK_PAIR_CELLS = 1 << 19
+# Pairs with more channels run alone on the row kernel: there the GEMM, not the call overhead,
+# dominates, and the stack's small chunks make it slower (groups of 8 clips of 150-300 frames,
+# CPU time against the row kernel: 1.2-1.4x faster at 9 channels, even at 20-45, 0.8x at 93).
+_STACK_MAX_CHANNELS = 64
 # DP cells per chunk of the stacked kernel (per buffer), so its three buffers stay in a core's L2
-# cache; but at least _STACK_MIN_ROWS rows, fewer make the per-pair GEMM calls dominate (measured
-# with bench/dtw.py on groups of 8 clips: 4 rows ~1.3x slower at 9 channels, 32 no faster).
+# cache, but at least _STACK_MIN_ROWS rows (64 rows: ~1.2x slower at 9 channels; 4: ~1.3x).
 _STACK_CHUNK_CELLS = 1 << 15
 _STACK_MIN_ROWS = 16
 # Cells per stack of pairs: bounds its direction codes (one uint8 per padded cell) to a few MB.
@@ -459,12 +462,13 @@ def _stacked_backtrack(codes: np.ndarray, stack: _Stack, pair: int) -> np.ndarra
 
 def _stack_batches(pairs: list[tuple[np.ndarray, np.ndarray]], band: int | None) -> list[list[int]]:
     """Pair indices in stacks of at most ``_STACK_CELLS`` cells. A pair alone in its list runs on
-    the row kernel: one with more than ``_STACK_PAIR_CELLS`` cells (call overhead no longer
-    matters) or one that a band constrains (the band kernel does only the band's work)."""
+    the row kernel: one with more than ``_STACK_PAIR_CELLS`` cells or ``_STACK_MAX_CHANNELS``
+    channels (call overhead no longer matters) or one that a band constrains (the band kernel
+    does only the band's work)."""
     batches, current, cells = [], [], 0
     for index, (x, y) in enumerate(pairs):
         size = len(x) * len(y)
-        if size > _STACK_PAIR_CELLS or _grid(len(x), len(y), band).slope:
+        if size > _STACK_PAIR_CELLS or x.shape[1] > _STACK_MAX_CHANNELS or _grid(len(x), len(y), band).slope:
             batches.append([index])
             continue
         if current and cells + size > _STACK_CELLS:

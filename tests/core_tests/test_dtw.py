@@ -328,13 +328,15 @@ def random_group(seed, k, d, shortest, longest):
 
 
 @pytest.mark.parametrize("seed, k, d, shortest, longest", [(40, 5, 3, 1, 40), (41, 6, 9, 20, 90), (42, 3, 93, 30, 60)])
-@pytest.mark.parametrize("chunk_cells", [None, 64])
-def test_stacked_pairs_equal_one_by_one(monkeypatch, seed, k, d, shortest, longest, chunk_cells):
+@pytest.mark.parametrize("chunk_rows", [None, 4])
+def test_stacked_pairs_equal_one_by_one(monkeypatch, seed, k, d, shortest, longest, chunk_rows):
     """All ordered pairs of a group with unequal lengths (1 frame included), stacked in lock-step:
     paths and distances exactly those of the single-pair kernel, also with a stack spanning many
-    chunks of rows (``chunk_cells`` 64: ``_STACK_MIN_ROWS`` rows per chunk)."""
-    if chunk_cells is not None:
-        monkeypatch.setattr(dtw_module, "_STACK_CHUNK_CELLS", chunk_cells)
+    chunks of rows (``chunk_rows`` 4)."""
+    monkeypatch.setattr(dtw_module, "_STACK_MAX_CHANNELS", 100)  # stack the 93-channel case too
+    if chunk_rows is not None:
+        monkeypatch.setattr(dtw_module, "_STACK_MIN_ROWS", chunk_rows)
+        monkeypatch.setattr(dtw_module, "_STACK_CHUNK_CELLS", 1)
     group = random_group(seed, k, d, shortest, longest)
     pairs = [(a, b) for a in group for b in group]
     assert dtw_module._stack_batches(pairs, None) == [list(range(len(pairs)))]  # one stack
@@ -380,6 +382,8 @@ def test_large_pairs_and_bands_leave_the_stack():
     assert dtw_module._stack_batches(pairs, None) == [[1], [0, 2]]  # 10^6 cells: the row kernel
     assert dtw_module._stack_batches([(short, short)] * 2, 2) == [[0], [1]]  # a band binds: one by one
     assert dtw_module._stack_batches([(short, short)] * 2, 9) == [[0, 1]]  # a band that holds every cell
+    wide = np.zeros((10, dtw_module._STACK_MAX_CHANNELS + 1))
+    assert dtw_module._stack_batches([(wide, wide)] * 2, None) == [[0], [1]]  # the GEMM dominates
 
 
 def test_dtw_pairs_is_dtw_of_each_pair():
