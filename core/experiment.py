@@ -24,7 +24,10 @@ PAPER_INPUTS = ("median", "average", "pose_distance", "sine")
 GROUP_INPUTS = signals.GROUP_KINDS  # kinds that need at least two clips
 METHODS = sysid.METHODS
 EVALUATIONS = ("reconstruction", "generation")
-MODELS = validation.MODELS
+MODELS = ("auto",) + validation.MODELS
+# "auto": the paper's per-clip models for reconstruction, the group model for generation, where it
+# generalises better (bench/generation.py: about 2x lower held-out error on the shared walks)
+AUTO_MODEL = {"reconstruction": "per-clip", "generation": "group"}
 ORDER_RULES = ("auto", "in-sample", "hankel")  # besides a fixed integer order
 _SYSID_ORDER = {"in-sample": "auto", "hankel": "gap"}  # rules the identification applies itself
 PRIORS = ("none",) + GROUP_INPUTS
@@ -87,10 +90,11 @@ class Settings:
     warm_frames : int
         Frames [frames] of a generated clip that its initial state is estimated from. They are
         excluded from the generation errors' means.
-    model : {"per-clip", "group"}
+    model : {"auto", "per-clip", "group"}
         ``"per-clip"`` (the paper): one LDS per clip and block. ``"group"``: one LDS per block
         shared by the clips, identified jointly, with an x0 per clip. In generation a per-clip
-        model is the model of the other clip nearest by DTW distance.
+        model is the model of the other clip nearest by DTW distance. ``"auto"``: per-clip for
+        reconstruction (the paper's protocol), group for generation (:data:`AUTO_MODEL`).
     unwrap : bool
         Make Euler angles continuous before identifying (2*pi wraps and branch flips, see
         :meth:`core.motion.Motion.unwrapped`); False identifies the raw channels (the paper).
@@ -115,7 +119,7 @@ class Settings:
     max_order: int | None = None
     evaluate: tuple[str, ...] = ("reconstruction",)
     warm_frames: int = DEFAULT_WARM_FRAMES
-    model: str = "per-clip"
+    model: str = "auto"
     prior: str = "none"
     unwrap: bool = True
 
@@ -150,6 +154,10 @@ class Settings:
         """Orders the automatic rule tries, up to ``max_order``."""
         bound = self.max_order or max(validation.ORDER_CANDIDATES)
         return tuple(n for n in validation.ORDER_CANDIDATES if n <= bound) or (1,)
+
+    def model_for(self, evaluation: str) -> str:
+        """The model kind ("per-clip" or "group") one evaluation uses."""
+        return AUTO_MODEL[evaluation] if self.model == "auto" else self.model
 
     def as_dict(self) -> dict:
         """Plain-data form for reports (JSON-safe)."""
@@ -533,7 +541,7 @@ class Experiment:
         scope = "training" if generation else "paper"
         choice = self._order_choice(evaluation, target if generation else None, kind, block, columns, pool, scope)
         order = choice.order if choice is not None else self.settings.order
-        if self.settings.model == "group":
+        if self.settings.model_for(evaluation) == "group":
             key = (evaluation, target if generation else None, kind, block)
             if key not in self._group_models:
                 self._group_models[key] = self._identify(pool, kind, block, columns, scope, target, order)
@@ -579,7 +587,7 @@ class Experiment:
             options = dict(method=s.method, feedthrough=s.feedthrough, stable=s.stable, horizon=s.horizon)
             try:
                 self._orders[key] = validation.choose_order(
-                    ys, us, model=s.model, warm_frames=s.warm_frames, rotation_columns=rotations,
+                    ys, us, model=s.model_for(evaluation), warm_frames=s.warm_frames, rotation_columns=rotations,
                     candidates=s.candidate_orders, identify_options=options)
             except ValueError as error:
                 names = ", ".join(f"'{self.group[k].name}'" for k in pool)
@@ -622,7 +630,7 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
         exclude_root: bool = False, horizon="auto", band: int | None = None,
         references_exclude_clip: bool = False, max_order: int | None = None,
         evaluate: Sequence[str] = ("reconstruction",), warm_frames: int = DEFAULT_WARM_FRAMES,
-        model: str = "per-clip", prior: str = "none", progress: Callable[[int, int, str], None] | None = None,
+        model: str = "auto", prior: str = "none", progress: Callable[[int, int, str], None] | None = None,
         should_cancel: Callable[[], bool] | None = None) -> ExperimentResult:
     """Reconstruct and/or generate every clip of ``group`` with every input kind.
 

@@ -81,8 +81,9 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
                         help="paper: the paper's protocol as MATLAB n4sid runs it (D = 0, order from the Hankel "
                              "singular values in 1..10, raw Euler, unnormalised inputs, root included, per-clip); "
                              "it overrides those options")
-    method.add_argument("--model", default="per-clip", choices=("per-clip", "group"),
-                        help="per-clip (the paper) or group (one model per body part for all clips)")
+    method.add_argument("--model", default="auto", choices=("auto", "per-clip", "group"),
+                        help="per-clip (the paper), group (one model per body part for all clips), or auto: "
+                             "per-clip for reconstruction, group for generation (default)")
     method.add_argument("--max-order", type=int, metavar="N", help="upper bound of the automatic order per block")
     output = parser.add_argument_group("output")
     output.add_argument("--out", required=True, metavar="DIR", help="folder for the reports, figures and .blend")

@@ -94,7 +94,8 @@ class MotionLDSSettings(bpy.types.PropertyGroup):
     warm_frames: IntProperty(name="Warm Frames", default=10, min=1, max=1000,
                              description="Generation: frames of the held-out clip its initial state is estimated "
                                          "from (not scored)")
-    model: EnumProperty(name="Model", default="per-clip", items=(
+    model: EnumProperty(name="Model", default="auto", items=(
+        ("auto", "Auto", "Per clip for reconstruction (the paper), group for generation (it generalises better)"),
         ("per-clip", "Per Clip", "One model per clip and body part (the paper); in generation, the model of the "
                                  "nearest other clip"),
         ("group", "Group", "One model per body part shared by the clips, an initial state per clip")))

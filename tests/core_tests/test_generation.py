@@ -73,11 +73,19 @@ def test_warped_baselines_come_from_the_other_clips(group):
 
 
 def test_per_clip_generation_uses_the_nearest_other_clip(group):
-    result = experiment.run(group, inputs=("sine",), order=2, evaluate=("generation",), warm_frames=WARM)
+    result = experiment.run(group, inputs=("sine",), order=2, evaluate=("generation",), warm_frames=WARM,
+                            model="per-clip")
     distances = signals.GroupAlignment(group).distances
     for target, clip in enumerate(group):
         nearest = min((k for k in range(len(group)) if k != target), key=lambda k: distances[target, k])
         assert result.get(clip.name, "sine", "generation").trained_on == (group[nearest].name,)
+
+
+def test_auto_model_is_per_clip_for_reconstruction_and_group_for_generation(group):
+    result = experiment.run(group, inputs=("sine",), order=2, evaluate=("reconstruction", "generation"),
+                            warm_frames=WARM)
+    assert result.get(group[0].name, "sine").trained_on == (group[0].name,)
+    assert result.get(group[0].name, "sine", "generation").trained_on == tuple(c.name for c in group[1:])
 
 
 def test_group_model_reconstruction_gives_each_clip_its_own_x0(group):
