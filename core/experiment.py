@@ -203,6 +203,8 @@ class Experiment:
                              f"{' with leave-one-out' if self.settings.leave_one_out else ''} "
                              "(pose_distance, sine and zero work on one clip)")
         self.group = tuple(clip.unwrapped() for clip in check_group(group))
+        sysid.check_frames([c.n_frames for c in self.group], self.group[0].n_channels, 0, self.settings.order,
+                           self.settings.horizon, names=[c.name for c in self.group])  # each block checks its own
         self.block_columns = self._block_columns()
         self._alignment = None
         self.result = ExperimentResult(self.settings, tuple(c.name for c in self.group), None,

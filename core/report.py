@@ -51,6 +51,7 @@ def build_report(result, group, *, blender: str, files=None) -> dict:
                 "block_orders": {name: int(n) for name, n in item.block_orders.items()},
                 "stable": bool(item.stable),
                 "seconds": _finite(item.seconds, f"{where}: seconds"),
+                "warnings": model_warnings(item),
             }
         entry = {"name": motion.name, "frames": int(motion.n_frames), "fps": float(motion.fps), "inputs": inputs}
         if files is not None:
@@ -58,6 +59,15 @@ def build_report(result, group, *, blender: str, files=None) -> dict:
         clips.append(entry)
     return {"schema": SCHEMA_VERSION, "blender": blender, "settings": result.settings.as_dict(),
             "group": {"clips": list(result.clips), "medoid": result.medoid}, "clips": clips}
+
+
+def model_warnings(item) -> list[str]:
+    """The identification warnings of an InputResult's model, each prefixed with its block's name."""
+    diagnostics = item.model.diagnostics
+    if "blocks" not in diagnostics:  # one model, not recombined blocks
+        return list(diagnostics.get("warnings", []))
+    return [f"{block}: {text}" for block, block_diagnostics in zip(item.block_orders, diagnostics["blocks"])
+            for text in block_diagnostics.get("warnings", [])]
 
 
 def report_json(report: dict) -> str:

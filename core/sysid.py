@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,7 +36,12 @@ STABLE_RADIUS = 0.9999
 CANDIDATE_BUDGET = 4.0e9
 ORDER_GRID = (1, 2, 3, 4, 6, 8, 10, 12, 16, 20, 24, 32, 48, 64)
 MODAL_CONDITION_LIMIT = 1.0e8
+STABILISE_SCALINGS = 50
 _CONSTANT_RTOL = 1e-12
+
+
+class IdentificationWarning(UserWarning):
+    """A model that needs caution; every such warning is also in ``diagnostics["warnings"]``."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,6 +70,7 @@ class _Candidate:
     offset: np.ndarray  # (n_outputs,) equilibrium output added to the centred output
     fit: float
     stabilised: bool
+    notes: tuple = ()  # warnings about this candidate (stabilisation failed, least-squares fallback)
 
 
 def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=True,
@@ -104,8 +111,17 @@ def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=T
     ------
     ValueError
         Bad shapes or dtypes, NaN/inf (naming clip, frame and channel), mismatched frames
-        between y and u, too few frames for the horizon (stating the minimum), an order
-        above the allowed maximum, an unknown method.
+        between y and u, a clip shorter than :func:`minimum_frames` (stating the minimum),
+        an order above the allowed maximum, an unknown method.
+
+    Warns
+    -----
+    IdentificationWarning
+        When the data matrix is ill-posed (no horizon gives as many columns as rows),
+        the order grid was coarsened (``CANDIDATE_BUDGET``), :func:`stabilise` could not
+        bring the spectral radius within ``STABLE_RADIUS``, or the normal equations of
+        B, D, x0 were not positive definite (least-squares fallback). The same texts are
+        listed in ``diagnostics["warnings"]``.
 
     Notes
     -----
@@ -154,15 +170,16 @@ def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=T
     max_order = None if max_order is None else int(max_order)
     prepared = _prepare(*_as_clips(y, u))
     n_outputs, n_inputs = prepared.ys[0].shape[1], prepared.us[0].shape[1]
+    lengths = [clip.shape[0] for clip in prepared.ys]
+    check_frames(lengths, max(n_outputs, 1), n_inputs, order, horizon)
     if n_outputs == 0:
         return _constant_model(prepared, method, dt)
-    lengths = [clip.shape[0] for clip in prepared.ys]
     n_cap = _order_bound(lengths, n_outputs, order, max_order, horizon)
     i = choose_horizon(lengths, n_outputs, n_inputs, n_cap) if horizon == "auto" else horizon
-    _check_frames(lengths, i)
+    notes = _posedness_notes(lengths, n_outputs, n_inputs, i)
     lq = lq_factor(data_matrix(prepared.ys, prepared.us, i), 1 + i * n_inputs, i * (n_inputs + n_outputs))
     U1, s, w1_inverse = weighted_svd(lq, method)
-    n_allowed = min((i - 1) * n_outputs, s.size, sum(lengths) - 1)
+    n_allowed = min((i - 1) * n_outputs, s.size, sum(lengths) - 1, _data_order_bound(lengths, n_inputs, i))
     if isinstance(order, int) and order > n_allowed:
         raise ValueError(f"order {order} is larger than allowed: at most {n_allowed} with horizon {i}, "
                          f"{n_outputs} non-constant output channels and {sum(lengths)} frames")
@@ -172,13 +189,97 @@ def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=T
     if isinstance(order, int):
         chosen, fits = fit_one(order), {}
     else:
-        chosen, fits = _choose_order(fit_one, s, min(n_cap, n_allowed), prepared, n_inputs, estimate_x0)
+        chosen, fits, grid_notes = _choose_order(fit_one, s, min(n_cap, n_allowed), prepared, n_inputs, estimate_x0)
+        notes += grid_notes
     diagnostics = {"method": method, "horizon": int(i), "order": int(chosen.A.shape[0]),
                    "order_rule": "fixed" if isinstance(order, int) else "auto",
                    "singular_values": s.tolist(), "fit": chosen.fit, "candidate_fits": fits,
                    "stabilised": chosen.stabilised, "feedthrough": bool(feedthrough),
-                   "n_clips": len(lengths), "n_frames": lengths}
+                   "n_clips": len(lengths), "n_frames": lengths,
+                   "warnings": _emit(notes + list(chosen.notes))}
     return _to_physical(chosen, prepared, dt, diagnostics)
+
+
+def _emit(notes) -> list[str]:
+    """Each distinct note once, in order, through ``warnings.warn``; returns them for the diagnostics."""
+    unique = list(dict.fromkeys(notes))
+    for note in unique:
+        warnings.warn(note, IdentificationWarning, stacklevel=3)
+    return unique
+
+
+def minimum_frames(n_outputs: int, n_inputs: int, order="auto", horizon="auto") -> int:
+    """Fewest frames per clip that :func:`identify` accepts.
+
+    Parameters
+    ----------
+    n_outputs, n_inputs : int
+        Non-constant output and input channels (``n_outputs`` at least 1).
+    order : "auto" or int
+        Fixed order n, or "auto" (then n = 1, the smallest candidate).
+    horizon : "auto" or int
+        Fixed horizon i, or "auto" (then ``i = max(2, ceil(n / n_outputs) + 1)``, the
+        smallest horizon the shift invariance allows).
+
+    Returns
+    -------
+    int
+        ``2 i + i n_inputs + n`` [frames].
+
+    Notes
+    -----
+    A clip of T frames gives ``T - 2 i + 1`` columns of the data matrix. Projecting out
+    the known rows ``[1; U_f]`` (rank up to ``1 + i n_inputs``) must leave at least n
+    columns, or no n-dimensional state space can be seen in the remaining row space.
+    More frames than this still give an ill-posed data matrix (fewer columns than the
+    ``1 + 2 i (n_inputs + n_outputs)`` rows) up to about ``2 i (n_inputs + n_outputs + 1)``
+    frames: :func:`identify` accepts it and warns (``IdentificationWarning``), because
+    in-sample fits stay close while held-out errors grow (``bench/horizon.py``).
+    """
+    n = 1 if order == "auto" else int(order)
+    i = max(2, math.ceil(n / max(int(n_outputs), 1)) + 1) if horizon == "auto" else int(horizon)
+    return 2 * i + i * int(n_inputs) + n
+
+
+def check_frames(lengths, n_outputs: int = 1, n_inputs: int = 0, order="auto", horizon="auto", *,
+                 names=None) -> None:
+    """ValueError naming the first clip shorter than :func:`minimum_frames`.
+
+    Parameters
+    ----------
+    lengths : sequence of int
+        Frames per clip.
+    n_outputs, n_inputs, order, horizon
+        As in :func:`minimum_frames`; the defaults give the smallest minimum of any
+        identification (a check before the channels of each block are known).
+    names : sequence of str, optional
+        Clip names for the message; default "clip k" (or "the clip" for one clip).
+    """
+    minimum = minimum_frames(n_outputs, n_inputs, order, horizon)
+    for k, length in enumerate(lengths):
+        if length < minimum:
+            clip = f"clip '{names[k]}'" if names is not None else f"clip {k}" if len(lengths) > 1 else "the clip"
+            raise ValueError(f"{clip} has {length} frame{'s' if length != 1 else ''}; identification needs at least "
+                             f"{minimum} frames per clip (order {order}, horizon {horizon}, {n_outputs} output and "
+                             f"{n_inputs} input channels)")
+
+
+def _data_order_bound(lengths, n_inputs: int, i: int) -> int:
+    """States the data matrix can show: its columns less the rank of ``[1; U_f]`` (see :func:`minimum_frames`)."""
+    columns = sum(max(0, length - 2 * i + 1) for length in lengths)
+    return max(1, columns - 1 - i * n_inputs)
+
+
+def _posedness_notes(lengths, n_outputs: int, n_inputs: int, i: int) -> list[str]:
+    """A warning when the data matrix of horizon i has fewer columns than rows (ill-posed)."""
+    columns = sum(max(0, length - 2 * i + 1) for length in lengths)
+    rows = 1 + 2 * i * (n_inputs + n_outputs)
+    if columns >= rows:
+        return []
+    needed = 2 * i + rows - 1
+    return [f"ill-posed data matrix: horizon {i} gives {columns} columns for {rows} rows ({n_outputs} outputs, "
+            f"{n_inputs} inputs); about {needed} frames per clip make it well-posed. The model may reconstruct "
+            "its own clip well but generalise badly"]
 
 
 def _fit_order(gamma, n, *, prepared, feedthrough, stable, estimate_x0) -> _Candidate:
@@ -193,14 +294,13 @@ def _fit_order(gamma, n, *, prepared, feedthrough, stable, estimate_x0) -> _Cand
     """
     n_outputs, n_inputs = prepared.ys[0].shape[1], prepared.us[0].shape[1]
     A, C = realise_ac(gamma[:, :n], n_outputs)
-    stabilised = False
-    if stable and n and np.max(np.abs(np.linalg.eigvals(A))) > STABLE_RADIUS:
-        A, stabilised = stabilise(A), True
+    A, stabilised, notes = _stabilised(A) if stable and n else (A, False, [])
     for constant in (True, False):
         us = [np.hstack([u, np.ones((u.shape[0], 1))]) for u in prepared.us] if constant else list(prepared.us)
         direct = np.r_[np.full(n_inputs, bool(feedthrough)), [True] if constant else []].astype(bool)
         dynamic = np.r_[np.ones(n_inputs, bool), [estimate_x0] if constant else []].astype(bool)
-        B, D, x0s = estimate_bdx0(A, C, prepared.ys, us, direct, estimate_x0, dynamic)
+        solve_notes = []  # of the attempt kept only
+        B, D, x0s = estimate_bdx0(A, C, prepared.ys, us, direct, estimate_x0, dynamic, notes=solve_notes)
         C_fit, D = refit_cd(A, B, x0s, prepared.ys, us, direct)
         offset = np.zeros(n_outputs)
         if not constant:
@@ -213,7 +313,19 @@ def _fit_order(gamma, n, *, prepared, feedthrough, stable, estimate_x0) -> _Cand
             break
     y_hat = _simulate_clips(A, B, C_fit, D, x0s, prepared.us)
     fit = float(np.mean(_fit_percent(prepared.ys, [y + offset for y in y_hat])))
-    return _Candidate(A, B, C_fit, D, x0s, offset, fit, stabilised)
+    return _Candidate(A, B, C_fit, D, x0s, offset, fit, stabilised, tuple(notes + solve_notes))
+
+
+def _stabilised(A: np.ndarray):
+    """(A stabilised if needed, whether it was, [a warning if :func:`stabilise` gave up])."""
+    if np.max(np.abs(np.linalg.eigvals(A))) <= STABLE_RADIUS:
+        return A, False, []
+    A = stabilise(A)
+    radius = np.max(np.abs(np.linalg.eigvals(A)))
+    if radius <= STABLE_RADIUS:
+        return A, True, []
+    return A, True, [f"stabilise gave up at order {A.shape[0]}: spectral radius {radius:.6g} > {STABLE_RADIUS} "
+                     f"after {STABILISE_SCALINGS} scalings (A is nearly defective); the model may diverge"]
 
 
 def _choose_order(fit_one, s, n_high, prepared, n_inputs, estimate_x0):
@@ -222,14 +334,19 @@ def _choose_order(fit_one, s, n_high, prepared, n_inputs, estimate_x0):
     Coarse-to-fine: the orders of ``ORDER_GRID`` up to n_high, n_high and the gap order
     are fitted; then every order between the chosen grid order and the grid order below
     it, so the result is the smallest order within ``FIT_TOLERANCE`` of the best fit.
+    Returns (chosen candidate, {order: fit}, notes).
     """
     n_gap = singular_value_gap_order(s, n_high)
     grid = sorted({n for n in ORDER_GRID if n <= n_high} | {n_high, n_gap})
     n_frames = sum(clip.shape[0] for clip in prepared.ys)
     width = n_inputs + 1 + (len(prepared.ys) if estimate_x0 else 0)
     cost = sum((n * width) ** 2 * n_frames for n in grid)
+    notes = []
     if cost > CANDIDATE_BUDGET:
-        grid = sorted({n_gap, n_high} | {max(1, round(n_high * k / 4)) for k in (1, 2, 3)})
+        coarse = sorted({n_gap, n_high} | {max(1, round(n_high * k / 4)) for k in (1, 2, 3)})
+        notes.append(f"order grid coarsened to {coarse} (of {grid}): about {cost:.2g} flops exceed the budget "
+                     f"of {CANDIDATE_BUDGET:.2g}; the order may be above the smallest that fits as well")
+        grid = coarse
     models = {n: fit_one(n) for n in grid}
     for _ in range(2):  # second pass only fills the gap below the chosen grid order
         best = max(model.fit for model in models.values())
@@ -237,7 +354,7 @@ def _choose_order(fit_one, s, n_high, prepared, n_inputs, estimate_x0):
         below = max((n for n in models if n < chosen), default=0)
         for n in range(below + 1, chosen):
             models[n] = fit_one(n)
-    return models[chosen], {str(n): models[n].fit for n in sorted(models)}
+    return models[chosen], {str(n): models[n].fit for n in sorted(models)}, notes
 
 
 def singular_value_gap_order(s: np.ndarray, n_high: int) -> int:
@@ -422,6 +539,8 @@ def stabilise(A: np.ndarray, radius: float = STABLE_RADIUS) -> np.ndarray:
     then the whole matrix is scaled by ``radius / ρ(A)`` until the computed spectral radius
     is within ``radius`` (mathematically one scaling suffices; the computed eigenvalues of
     a near-defective matrix are themselves uncertain, so it is checked as computed).
+    The result can still exceed ``radius`` after ``STABILISE_SCALINGS`` scalings; the
+    caller checks (:func:`identify` then warns).
     """
     T, Z = scipy.linalg.schur(A, output="real")
     n = T.shape[0]
@@ -434,7 +553,7 @@ def stabilise(A: np.ndarray, radius: float = STABLE_RADIUS) -> np.ndarray:
             T[k:k + size, k:k + size] = block * (min(1.0 / rho, radius) / rho)
         k += size
     stabilised = Z @ T @ Z.T
-    for _ in range(50):  # computed eigenvalues of a near-defective A are themselves inexact
+    for _ in range(STABILISE_SCALINGS):  # computed eigenvalues of a near-defective A are themselves inexact
         rho = np.max(np.abs(np.linalg.eigvals(stabilised))) if n else 0.0
         if rho <= radius:
             break
@@ -442,7 +561,7 @@ def stabilise(A: np.ndarray, radius: float = STABLE_RADIUS) -> np.ndarray:
     return stabilised
 
 
-def estimate_bdx0(A, C, ys, us, direct, estimate_x0: bool, dynamic=None):
+def estimate_bdx0(A, C, ys, us, direct, estimate_x0: bool, dynamic=None, *, notes=None):
     """B, D and per-clip x0 minimising the simulation error, A and C fixed.
 
     Parameters
@@ -454,6 +573,8 @@ def estimate_bdx0(A, C, ys, us, direct, estimate_x0: bool, dynamic=None):
     estimate_x0 : bool
     dynamic : (m,) bool array, optional
         Input columns that drive the state (default all); B is zero in the other columns.
+    notes : list, optional
+        Receives a warning text when the normal equations were not positive definite.
 
     Returns
     -------
@@ -485,7 +606,7 @@ def estimate_bdx0(A, C, ys, us, direct, estimate_x0: bool, dynamic=None):
             gram, rhs, V = _normal_equations_modal(A, C, ys, drives, n_extra, basis_u, modal)
         else:
             gram, rhs, V = _normal_equations_direct(A, C, ys, drives, n_extra, basis_u)
-        theta = _solve_symmetric(gram, rhs).reshape(n, m_dynamic + n_extra)
+        theta = _solve_symmetric(gram, rhs, notes).reshape(n, m_dynamic + n_extra)
         B[:, dynamic] = V @ theta[:, :m_dynamic]
         x0s = (V @ theta[:, m_dynamic:]).T if estimate_x0 else x0s
     if direct.any():
@@ -606,8 +727,12 @@ def _project_out(series: np.ndarray, basis: np.ndarray) -> np.ndarray:
     return (flat - basis @ (basis.T @ flat)).reshape(series.shape)
 
 
-def _solve_symmetric(gram: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """Solve the PSD normal equations with Jacobi scaling and a ridge of 1e-10 (relative)."""
+def _solve_symmetric(gram: np.ndarray, rhs: np.ndarray, notes=None) -> np.ndarray:
+    """Solve the PSD normal equations with Jacobi scaling and a ridge of 1e-10 (relative).
+
+    Cholesky first; when it fails (not positive definite in floating point) a
+    minimum-norm least-squares solution, noted in ``notes`` (a list) when given.
+    """
     scale = np.sqrt(np.maximum(np.diag(gram), 0.0))
     scale[scale == 0] = 1.0
     scaled = gram / np.outer(scale, scale)
@@ -616,6 +741,9 @@ def _solve_symmetric(gram: np.ndarray, rhs: np.ndarray) -> np.ndarray:
         solution = scipy.linalg.cho_solve(scipy.linalg.cho_factor(scaled), rhs / scale)
     except np.linalg.LinAlgError:
         solution = np.linalg.lstsq(scaled, rhs / scale, rcond=1e-12)[0]
+        if notes is not None:
+            notes.append(f"B, D, x0 normal equations ({gram.shape[0]} unknowns) not positive definite: "
+                         "Cholesky failed, least-squares solution used (parameters poorly determined)")
     return solution / scale
 
 
@@ -670,7 +798,7 @@ def _constant_model(prepared: _Prepared, method, dt) -> LDS:
                        np.zeros((len(prepared.ys), 0)), np.zeros(0), 100.0, False)
     diagnostics = {"method": method, "horizon": 0, "order": 0, "order_rule": "all outputs constant",
                    "singular_values": [], "fit": 100.0, "candidate_fits": {}, "stabilised": False,
-                   "n_clips": len(prepared.ys), "n_frames": [clip.shape[0] for clip in prepared.ys]}
+                   "n_clips": len(prepared.ys), "n_frames": [clip.shape[0] for clip in prepared.ys], "warnings": []}
     return _to_physical(empty, prepared, dt, diagnostics)
 
 
@@ -691,14 +819,6 @@ def _active_channels(centred: np.ndarray, raw: np.ndarray):
     magnitude = np.max(np.abs(raw), axis=0, initial=0.0)
     active = spread > _CONSTANT_RTOL * np.maximum(magnitude, 1.0)
     return active, centred[:, active].std(axis=0)
-
-
-def _check_frames(lengths, i: int) -> None:
-    short = [k for k, length in enumerate(lengths) if length < 2 * i]
-    if short:
-        k = short[0]
-        raise ValueError(f"too few frames for horizon {i}: clip {k} has {lengths[k]} frames, "
-                         f"at least {2 * i} frames (2 x horizon) are needed per clip")
 
 
 def _check_options(order, method, horizon, max_order, feedthrough, stable, estimate_x0) -> None:

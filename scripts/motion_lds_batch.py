@@ -24,6 +24,7 @@ import shutil
 import sys
 import tempfile
 import time
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -366,6 +367,16 @@ def check_output_folder(out: Path) -> tuple[Path, Path]:
 
 
 @contextlib.contextmanager
+def writing_into(out: Path):
+    """An OSError while writing the outputs names the output folder, not the staged file inside it."""
+    try:
+        yield
+    except OSError as error:
+        raise BatchError(f"motion_lds_batch: output folder '{out}' cannot be written: "
+                         f"{error.strerror or error}") from None
+
+
+@contextlib.contextmanager
 def silenced(enabled: bool = True, *, stderr: bool = False):
     """Mute stdout (and stderr if asked), including Blender's C-level prints, while enabled.
 
@@ -404,7 +415,8 @@ def run(args, say) -> int:
     check_same_rate([*args.bvh, *args.amc], [m.fps for m in motions_bvh] + [args.amc_fps] * len(motions_amc))
     frames = [m.n_frames for m in [*motions_bvh, *motions_amc]]
     group_name = args.name or _group_name([*args.bvh, *args.amc])
-    staging = Path(tempfile.mkdtemp(prefix=".motion_lds-", dir=writable))  # same file system: atomic moves
+    with writing_into(out):
+        staging = Path(tempfile.mkdtemp(prefix=".motion_lds-", dir=writable))  # same file system: atomic moves
     try:
         with silenced():  # the importers' own parse/progress chatter
             objects = import_clips(ext, args, motions_bvh, max(frames), staging)
@@ -414,9 +426,10 @@ def run(args, say) -> int:
         with silenced():
             configure(ext, args, objects, group_name)
         job = identify(ext, args, say)
-        with silenced(args.quiet):
+        with writing_into(out), silenced(args.quiet):
             paths = write_outputs(ext, args, job, [*args.bvh, *args.amc], staging, say)
-        published = publish(paths, out)
+        with writing_into(out):
+            published = publish(paths, out)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     say("wrote " + ", ".join(str(p) for p in published))
@@ -431,8 +444,14 @@ def _group_name(files) -> str:
     return prefix or "Motion Group"
 
 
+def _warning_line(message, category, *_) -> str:
+    """Warnings (e.g. identification warnings, also in report.json) as one line each, no source."""
+    return f"motion_lds_batch: {category.__name__}: {message}\n"
+
+
 def main() -> int:
     started = time.perf_counter()
+    warnings.formatwarning = _warning_line
     try:
         args = parse_arguments(script_arguments())
         say = (lambda message: None) if args.quiet else (lambda message: print(message, flush=True))

@@ -192,6 +192,12 @@ def test_unwritable_output_and_bad_arguments_exit_2(samples, extension, tmp_path
     for out in (blocker, blocker / "sub"):
         completed = run_batch(["--bvh", *samples[:2], "--out", out], extension.profile)
         assert completed.returncode == 2 and "a-file" in completed.stderr, completed.stderr
+    taken = tmp_path / "taken"
+    (taken / "report.json").mkdir(parents=True)  # an output name already used by a folder
+    completed = run_batch(["--bvh", *samples[:2], "--out", taken, "--inputs", "pose_distance"], extension.profile)
+    assert completed.returncode == 2 and f"output folder '{taken}' cannot be written" in completed.stderr
+    assert ".motion_lds-" not in completed.stderr, completed.stderr
+    assert completed.stderr.strip().splitlines()[-1].startswith("motion_lds_batch: output folder")
     completed = run_batch(["--bvh", *samples[:2], "--out", tmp_path / "c", "--inputs", "median,bogus"],
                           extension.profile)
     assert completed.returncode == 2 and "bogus" in completed.stderr

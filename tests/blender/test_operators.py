@@ -116,13 +116,15 @@ def _property_curve(action_io, obj):
     raise AssertionError(f"{obj.name} has no RMSE curve")
 
 
-@pytest.mark.parametrize("use_blocks, blocks", [(True, "auto"), (False, "none")])
-def test_rmse_equals_the_core_run_on_the_same_data(group, action_io, core, use_blocks, blocks):
+# one whole-body block: a 60-channel median input would need 125 frames (core.sysid.minimum_frames)
+@pytest.mark.parametrize("use_blocks, blocks, inputs", [(True, "auto", INPUTS), (False, "none", {"pose_distance"})])
+def test_rmse_equals_the_core_run_on_the_same_data(group, action_io, core, use_blocks, blocks, inputs):
     settings = bpy.context.scene.motion_lds
     settings.use_blocks = use_blocks  # no bone collections assigned: automatic blocks from bone names
+    settings.inputs = inputs
     assert bpy.ops.motion_lds.identify() == {'FINISHED'}
     motions = [action_io.read_motion(obj, name=obj.name) for obj in group]
-    kinds = [k for k in core.experiment.signals.INPUT_KINDS if k in INPUTS]
+    kinds = [k for k in core.experiment.signals.INPUT_KINDS if k in inputs]
     expected = core.experiment.run(motions, inputs=kinds, blocks=blocks)
     table = {(row.clip, row.kind): row for row in settings.results}
     assert table.keys() == expected.results.keys()

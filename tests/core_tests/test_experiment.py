@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from core import experiment, metrics, synthetic
+from core import experiment, metrics, synthetic, sysid
 from core.motion import ROTATION
 
 KINDS = ("median", "average", "pose_distance", "sine", "zero")
@@ -128,6 +128,22 @@ def test_bad_groups_name_the_clip(group):
     with pytest.raises(ValueError, match=f"clip '{other.name}' lacks channel"):
         experiment.run([group[0], other], inputs=("sine",))
     short = group[0].with_values(group[0].values[:3], name="short")
-    with pytest.raises(ValueError, match="clip 'short'.*at least 4 frames"):
+    with pytest.raises(ValueError, match="clip 'short' has 3 frames; identification needs at least 5 frames"):
+        experiment.run([short, group[1]], inputs=("sine",))
+    short = group[0].with_values(group[0].values[:6], name="short")  # enough for no input, not for one
+    with pytest.raises(ValueError, match="clip 'short', block '.+': the clip has 6 frames; .* at least 7 frames"):
         experiment.run([short, group[1]], inputs=("sine",))
     assert all(c.property in ("location", ROTATION) for c in group[0].channels)
+
+
+def test_a_one_frame_clip_in_a_good_group_is_refused_before_any_work(group):
+    tiny = group[0].with_values(group[0].values[:1], name="tiny")
+    with pytest.raises(ValueError, match=r"clip 'tiny' has 1 frame; identification needs at least 5 frames"):
+        experiment.Experiment([*group, tiny], experiment.Settings(inputs=("pose_distance", "median")))
+
+
+def test_identification_warnings_reach_the_model_diagnostics(group):
+    with pytest.warns(sysid.IdentificationWarning, match="ill-posed data matrix"):
+        result = experiment.run(group[:2], inputs=("sine",), blocks="none")
+    warnings = result.get(group[0].name, "sine").model.diagnostics["blocks"][0]["warnings"]
+    assert any(text.startswith("ill-posed data matrix: horizon 2") for text in warnings)

@@ -16,12 +16,12 @@ KINDS = ("median", "pose_distance", "zero")
 
 @pytest.fixture(scope="module")
 def group():
-    return synthetic.make_group("push", 2, n_frames=(40, 48), seed=2)
+    return synthetic.make_group("push", 2, n_frames=(60, 68), seed=2)
 
 
 @pytest.fixture(scope="module")
 def result(group):
-    return experiment.run(group, inputs=KINDS, blocks="none")
+    return experiment.run(group, inputs=KINDS)  # blocks: a median input of the whole body needs 125 frames
 
 
 def test_nice_ticks_cover_the_range_with_round_steps():
@@ -101,3 +101,15 @@ def test_report_csv_has_one_row_per_clip_and_input(result, group):
     assert [(r["clip"], r["input"]) for r in rows] == [(c, k) for c in result.clips for k in KINDS]
     first = result.get(rows[0]["clip"], rows[0]["input"])
     assert float(rows[0]["rotation_rmse_deg"]) == pytest.approx(first.rotation_rmse_deg, abs=1e-6)
+
+
+def test_report_lists_the_identification_warnings_per_block(result, group):
+    data = report.build_report(result, group, blender="none")
+    entries = [(clip["name"], kind, entry) for clip in data["clips"] for kind, entry in clip["inputs"].items()]
+    for name, kind, entry in entries:
+        blocks = result.get(name, kind).model.diagnostics["blocks"]
+        expected = [f"{block}: {text}" for block, diagnostics in zip(result.get(name, kind).block_orders, blocks)
+                    for text in diagnostics["warnings"]]
+        assert entry["warnings"] == expected
+    assert any(entry["warnings"] for *_, entry in entries)  # 60-frame clips: some block is ill-posed
+    assert all(text.split(": ", 1)[0] in result.blocks for *_, e in entries for text in e["warnings"])

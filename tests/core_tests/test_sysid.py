@@ -271,8 +271,8 @@ def test_bad_inputs_name_the_problem():
         sysid.identify(y, u, method="pem")
     with pytest.raises(ValueError, match="order 40 is larger than allowed: at most"):
         sysid.identify(y, u, order=40, horizon=5)
-    with pytest.raises(ValueError, match="at least 60 frames"):
-        sysid.identify(y[:50], u[:50], order=2, horizon=30)
+    with pytest.raises(ValueError, match="the clip has 50 frames; identification needs at least 92 frames"):
+        sysid.identify(y[:50], u[:50], order=2, horizon=30)  # 2 i + i m + n
     with pytest.raises(ValueError, match="2 clips but u has 1"):
         sysid.identify([y, y], [u])
     with pytest.raises(ValueError, match="both be lists"):
@@ -283,8 +283,10 @@ def test_bad_inputs_name_the_problem():
         sysid.identify(y, u, order=0)
     with pytest.raises(ValueError, match="horizon must be"):
         sysid.identify(y, u, horizon=1)
-    with pytest.raises(ValueError, match="at least 4 frames"):
+    with pytest.raises(ValueError, match="at least 7 frames"):
         sysid.identify(y[:3], u[:3], order=1)
+    with pytest.raises(ValueError, match="clip 1 has 1 frame; identification needs at least 7 frames"):
+        sysid.identify([y, y[:1]], [u, u[:1]])  # a single frame is all constant channels: still refused
 
 
 def test_inputs_are_not_mutated():
@@ -294,3 +296,45 @@ def test_inputs_are_not_mutated():
     sysid.identify(y, u, order=2)
     np.testing.assert_array_equal(y, y_copy)
     np.testing.assert_array_equal(u, u_copy)
+
+
+def test_minimum_frames_follows_the_column_rule():
+    assert sysid.minimum_frames(3, 1, 2, 30) == 92  # 2 i + i m + n
+    assert sysid.minimum_frames(93, 93) == 2 * 2 + 2 * 93 + 1  # auto: n = 1, i = 2
+    assert sysid.minimum_frames(1, 0, 4) == 2 * 5 + 4  # i = ceil(4 / 1) + 1
+    rng = np.random.default_rng(7)
+    for m in (0, 2):
+        T = sysid.minimum_frames(3, m, 2)
+        y, u = rng.standard_normal((T, 3)), rng.standard_normal((T, m)) if m else None
+        with pytest.warns(sysid.IdentificationWarning, match="ill-posed"):
+            assert sysid.identify(y, u, order=2).n_states == 2  # the minimum itself is accepted
+        with pytest.raises(ValueError, match=f"at least {T} frames"):
+            sysid.identify(y[:-1], None if u is None else u[:-1], order=2)
+
+
+def test_warnings_are_diagnostics_too():
+    rng = np.random.default_rng(8)
+    y, u = rng.standard_normal((400, 3)), rng.standard_normal((400, 1))
+    model = sysid.identify(y, u, order=2)
+    assert model.diagnostics["warnings"] == []  # well-posed, nothing to say
+    with pytest.warns(sysid.IdentificationWarning) as caught:
+        short = sysid.identify(y[:40], u[:40])
+    assert short.diagnostics["warnings"] == [str(w.message) for w in caught]
+    assert "40 frames" not in short.diagnostics["warnings"][0] and "columns for" in short.diagnostics["warnings"][0]
+
+
+def test_a_failed_cholesky_is_reported():
+    notes = []
+    gram = np.array([[1.0, 2.0], [2.0, 1.0]])  # indefinite: Cholesky fails
+    solution = sysid._solve_symmetric(gram, np.array([1.0, 0.0]), notes)
+    assert np.isfinite(solution).all() and len(notes) == 1 and "Cholesky failed" in notes[0]
+    assert sysid._solve_symmetric(np.eye(2), np.ones(2), notes) .tolist() == pytest.approx([1.0, 1.0])
+    assert len(notes) == 1
+
+
+def test_a_coarsened_order_grid_is_reported(monkeypatch):
+    monkeypatch.setattr(sysid, "CANDIDATE_BUDGET", 1.0)
+    rng = np.random.default_rng(9)
+    with pytest.warns(sysid.IdentificationWarning, match="order grid coarsened"):
+        model = sysid.identify(rng.standard_normal((300, 4)), rng.standard_normal((300, 1)))
+    assert any("order grid coarsened" in text for text in model.diagnostics["warnings"])
