@@ -243,7 +243,7 @@ def test_parse_amc_values(motion, values):
 def test_parse_amc_line_path_equals_bulk(skeleton, values, monkeypatch):
     text = amc_text(values)
     bulk = acclaim.parse_amc(text, skeleton)
-    monkeypatch.setattr(acclaim, "_amc_bulk", lambda body, dof: None)
+    monkeypatch.setattr(acclaim.amc, "_amc_bulk", lambda body, dof: None)
     lines = acclaim.parse_amc(text, skeleton)
     for name in DOF:
         np.testing.assert_array_equal(lines.values[name], bulk.values[name])
