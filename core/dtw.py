@@ -8,6 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
+from .limits import check_magnitude
+
 __all__ = ["Barycenter", "dtw", "dtw_distance", "warp", "distance_matrix", "medoid", "barycenter",
            "average_on_medoid"]
 
@@ -98,6 +100,7 @@ def _check_sequence(values, label: str) -> np.ndarray:
         if bad.any():
             frame, channel = np.argwhere(bad)[0]
             raise ValueError(f"{label} is {array[frame, channel]} at frame {frame}, channel {channel}")
+    check_magnitude(array, label)  # squared costs of larger values overflow
     return array
 
 

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .limits import check_magnitude
+
 FILE_FORMAT = "motion_lds.LDS"
 FILE_VERSION = 1
 FILE_SUFFIXES = (".npz", ".json")
@@ -117,6 +119,12 @@ class LDS:
         (n_frames, n_outputs) float array
             Output in the units of the identification output.
 
+        Raises
+        ------
+        ValueError
+            Bad shapes or values, or a simulation that diverges (an unstable A driven long
+            enough) until the output is no longer finite; never a NaN or inf result.
+
         Notes
         -----
         The state recursion ``x[t+1] = A x[t] + B v[t]`` is inherently sequential: it
@@ -125,8 +133,14 @@ class LDS:
         """
         v = self._centered_input(u, n_frames)
         x0 = self.x0 if x0 is None else _vector("x0", x0, self.n_states)
-        states = _state_sequence(self.A, v @ self.B.T, x0)
-        return states @ self.C.T + v @ self.D.T + self.output_offset
+        with np.errstate(over="ignore", invalid="ignore"):  # divergence is reported below, not warned
+            states = _state_sequence(self.A, v @ self.B.T, x0)
+            y = states @ self.C.T + v @ self.D.T + self.output_offset
+        bad = ~np.isfinite(y)
+        if bad.any():
+            raise ValueError(f"LDS: simulation diverged: output not finite from frame {np.argwhere(bad)[0][0]} of "
+                             f"{y.shape[0]} (spectral radius {self.spectral_radius:.6g})")
+        return y
 
     def estimate_initial_state(self, y, u=None) -> np.ndarray:
         """Least-squares initial state for one clip: the x0 for which ``simulate(u, x0)`` best matches y.
@@ -344,6 +358,7 @@ def _real_array(name: str, value) -> np.ndarray:
     array = np.array(array, dtype=np.float64)
     if not np.isfinite(array).all():
         raise ValueError(f"LDS: {name} contains NaN or inf at index {tuple(np.argwhere(~np.isfinite(array))[0])}")
+    check_magnitude(array, f"LDS: {name}")
     return array
 
 
@@ -359,6 +374,7 @@ def _matrix(name: str, value, n_columns: int) -> np.ndarray:
     if not np.isfinite(array).all():
         frame, column = np.argwhere(~np.isfinite(array))[0]
         raise ValueError(f"{name} is {array[frame, column]} at frame {frame}, channel {column}")
+    check_magnitude(array, name)
     return array
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .limits import check_magnitude
 from .motion import LOCATION, Motion
 
 
@@ -94,6 +95,7 @@ def _as_channels(name: str, values) -> np.ndarray:
         raise ValueError(f"{name} has shape {values.shape}, expected (n_frames, n_channels)")
     if not np.isfinite(values).all():
         raise ValueError(f"{name} contains NaN or inf")
+    check_magnitude(values, name)
     return values
 
 

@@ -6,6 +6,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .limits import check_magnitude
+
 LOCATION = "location"
 ROTATION = "rotation_euler"
 CHANNEL_PROPERTIES = (LOCATION, ROTATION)
@@ -133,6 +135,8 @@ class Motion:
             frame, column = np.argwhere(bad)[0]
             raise ValueError(f"clip '{self.name}': channel {channels[column]} is {values[frame, column]} "
                              f"at frame {self.frame_start + frame}")
+        check_magnitude(values, f"clip '{self.name}'",
+                        where=lambda frame, column: f"channel {channels[column]}, frame {self.frame_start + frame}")
         if not (np.isfinite(self.fps) and self.fps > 0):
             raise ValueError(f"clip '{self.name}': fps must be positive, got {self.fps}")
         values.setflags(write=False)

@@ -26,6 +26,7 @@ import scipy.linalg
 import scipy.signal
 
 from .lds import LDS, _state_sequence
+from .limits import check_magnitude
 
 METHODS = ("moesp", "n4sid", "cva")
 DEFAULT_MAX_ORDER = 24
@@ -882,4 +883,5 @@ def _clip_array(name, value, clip, allow_empty=False) -> np.ndarray:
     if bad.any():
         frame, channel = np.argwhere(bad)[0]
         raise ValueError(f"{name}{where} is {array[frame, channel]} at frame {frame}, channel {channel}")
+    check_magnitude(array, f"{name}{where}")
     return array

@@ -277,7 +277,7 @@ def test_inputs_are_not_mutated():
     (np.zeros((4, 3)), np.zeros((4, 2)), ["3 channels", "y has 2"]),
     (np.array(["a", "b"]), np.zeros(2), ["x", "dtype"]),
     (np.zeros(3, dtype=complex), np.zeros(3), ["dtype", "complex"]),
-    (np.array([[1e200, 0.0]]), np.zeros((1, 2)), ["too large"]),
+    (np.array([[1e200, 0.0]]), np.zeros((1, 2)), ["x is 1e+200", "beyond the supported magnitude"]),
 ])
 def test_bad_input_raises_value_error(x, y, words):
     for function in (dtw, dtw_distance):

@@ -121,3 +121,12 @@ def test_combine_blocks_errors():
         combine_blocks([first, second], [[0, 1], [2, 9]], [[0], [1]], 4, 2)
     with pytest.raises(ValueError, match="2 systems, 1 output"):
         combine_blocks([first, second], [[0, 1]], [[0], [1]], 4, 2)
+
+
+def test_a_diverging_simulation_is_an_error_not_inf():
+    model = LDS(np.array([[30.0]]), np.zeros((1, 0)), np.ones((1, 1)), np.zeros((1, 0)), np.ones(1),
+                np.zeros(1), np.zeros(0))
+    assert np.isfinite(model.simulate(n_frames=200)).all()  # 30^199 is still a float
+    with pytest.raises(ValueError, match=r"simulation diverged: output not finite from frame 2\d\d of 400 "
+                                         r"\(spectral radius 30\)"):
+        model.simulate(n_frames=400)
