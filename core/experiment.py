@@ -15,7 +15,7 @@ from typing import Callable, Iterator, Mapping, Sequence
 import numpy as np
 
 from . import blocks as body_parts
-from . import metrics, signals, sysid
+from . import limits, metrics, signals, sysid
 from .lds import LDS, combine_blocks
 from .motion import Motion, check_group
 
@@ -48,8 +48,10 @@ class Settings:
     exclude_root : bool
         Drop the root bone's channels from multi-channel inputs (the paper's future work).
         The output always keeps every channel, so errors stay comparable.
-    band : int or None
-        Sakoe-Chiba radius [frames] of every DTW; None for unconstrained.
+    band : "auto", int or None
+        Sakoe-Chiba radius [frames] of every DTW; None for unconstrained; "auto" (default):
+        unconstrained up to ``core.limits.AUTO_BAND_FRAMES`` frames, then
+        :func:`core.limits.auto_band` of the longest clip, so long groups stay sub-quadratic.
     leave_one_out : bool
         Extract median/average/DBA inputs from the *other* clips of the group only (at
         least 3 clips). The paper includes the clip itself, so the medoid's median input
@@ -67,7 +69,7 @@ class Settings:
     normalize: str = "none"
     exclude_root: bool = False
     horizon: object = "auto"
-    band: int | None = None
+    band: object = "auto"
     leave_one_out: bool = False
     max_order: int | None = None
 
@@ -90,6 +92,8 @@ class Settings:
             value = getattr(self, name)
             if value != "auto" and not (isinstance(value, (int, np.integer)) and value >= 1):
                 raise ValueError(f"settings: {name} must be 'auto' or a positive integer, got {value!r}")
+        if not (self.band in ("auto", None) or isinstance(self.band, (int, np.integer)) and self.band >= 0):
+            raise ValueError(f"settings: band must be 'auto', None or a non-negative integer, got {self.band!r}")
         if self.max_order is not None and not (isinstance(self.max_order, (int, np.integer)) and self.max_order >= 1):
             raise ValueError(f"settings: max_order must be None or a positive integer, got {self.max_order!r}")
         if not (self.blocks in ("auto", "none") or isinstance(self.blocks, Mapping)):
@@ -229,7 +233,8 @@ class Experiment:
 
     def _get_alignment(self):
         if self._alignment is None:
-            self._alignment = signals.GroupAlignment(self.group, band=self.settings.band)
+            band = limits.resolve_band(self.settings.band, max(clip.n_frames for clip in self.group))
+            self._alignment = signals.GroupAlignment(self.group, band=band)
         return self._alignment
 
     def _block_columns(self) -> dict[str, np.ndarray]:
@@ -349,7 +354,7 @@ def _from_identification_units(clip: Motion, values: np.ndarray) -> np.ndarray:
 
 def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks="auto", order="auto",
         method: str = "moesp", feedthrough: bool = True, stable: bool = True, normalize: str = "none",
-        exclude_root: bool = False, horizon="auto", band: int | None = None, leave_one_out: bool = False,
+        exclude_root: bool = False, horizon="auto", band="auto", leave_one_out: bool = False,
         max_order: int | None = None, progress: Callable[[int, int, str], None] | None = None,
         should_cancel: Callable[[], bool] | None = None) -> ExperimentResult:
     """Reconstruct every clip of ``group`` with every input kind.

@@ -1,6 +1,8 @@
-"""Bounds the core works within: the largest value magnitude, and the DTW band of long clips."""
+"""Bounds the core works within: the largest value magnitude, and the default DTW band of long clips."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -29,3 +31,28 @@ def check_magnitude(values: np.ndarray, label: str, *, where=None) -> None:
         cell = f"index {index}"
     raise ValueError(f"{label} is {values[index]:.3g} at {cell}, beyond the supported magnitude "
                      f"{MAX_MAGNITUDE:.0e}: rescale the data")
+
+
+# DTW of long clips: unconstrained up to AUTO_BAND_FRAMES, then a Sakoe-Chiba radius growing like
+# sqrt(n) (AUTO_BAND_FRACTION of the length at the threshold), so the cells n * band grow as n^1.5.
+AUTO_BAND_FRAMES = 2000  # [frames]
+AUTO_BAND_FRACTION = 0.1
+
+
+def auto_band(n_frames: int) -> int | None:
+    """The default DTW band [frames] for clips of up to ``n_frames``: None (unconstrained) or a radius.
+
+    ``ceil(AUTO_BAND_FRACTION * sqrt(AUTO_BAND_FRAMES * n_frames))`` above ``AUTO_BAND_FRAMES``:
+    200 frames at 2000, 283 at 4000, 400 at 8000, 566 at 16000. The band (dtaidistance
+    ``window`` semantics) also allows the clips' length difference, so only the drift
+    beyond a uniform time scaling is bounded. Its accuracy cost is measured by
+    ``bench/scaling.py``.
+    """
+    if n_frames <= AUTO_BAND_FRAMES:
+        return None
+    return math.ceil(AUTO_BAND_FRACTION * math.sqrt(AUTO_BAND_FRAMES * n_frames))
+
+
+def resolve_band(band, n_frames: int) -> int | None:
+    """``band`` as DTW takes it: "auto" -> :func:`auto_band` of ``n_frames``; None or a radius unchanged."""
+    return auto_band(n_frames) if band == "auto" else band

@@ -171,6 +171,21 @@ class Motion:
         """Same channels and skeleton, new (n_frames', n_channels) values."""
         return replace(self, values=values, name=self.name if name is None else name)
 
+    def frames(self, first: int, last: int) -> "Motion":
+        """The clip restricted to scene frames ``first`` .. ``last`` (inclusive), keeping their numbers.
+
+        ValueError naming the clip when the range is empty or not inside
+        ``frame_start .. frame_start + n_frames - 1``.
+        """
+        end = self.frame_start + self.n_frames - 1
+        if not (isinstance(first, (int, np.integer)) and isinstance(last, (int, np.integer))):
+            raise ValueError(f"clip '{self.name}': frame range ({first!r}, {last!r}) must be two integers")
+        if not self.frame_start <= first <= last <= end:
+            raise ValueError(f"clip '{self.name}': frame range {first}..{last} is not within its frames "
+                             f"{self.frame_start}..{end}")
+        start = first - self.frame_start
+        return replace(self, values=self.values[start:start + last - first + 1], frame_start=int(first))
+
     def select(self, mask_or_indices) -> "Motion":
         """The clip restricted to some channels (bool mask or index array), in the given order."""
         indices = np.flatnonzero(mask_or_indices) if np.asarray(mask_or_indices).dtype == bool \

@@ -6,6 +6,7 @@ the same steps run blocking. Results are written only once every step has finish
 so a cancelled or failed run leaves the scene as it was.
 """
 
+import dataclasses
 import time
 
 import bpy
@@ -56,6 +57,15 @@ class IdentificationJob:
         self.gathered = bridge.gather_group(self.settings, max_order=max_order)
         self.experiment = experiment.Experiment(self.gathered.motions, self.gathered.settings)
         self.started = time.perf_counter()
+
+    def replan(self, settings, *, frame_range=None) -> None:
+        """Run with other core settings (``experiment.Settings``, e.g. band, horizon) and, if given,
+        only the scene frames ``frame_range = (first, last)`` of every clip. Before :meth:`steps`."""
+        motions = self.gathered.motions
+        if frame_range is not None:
+            motions = tuple(motion.frames(*frame_range) for motion in motions)
+        self.gathered = dataclasses.replace(self.gathered, motions=motions, settings=settings)
+        self.experiment = experiment.Experiment(motions, settings)
 
     @property
     def n_steps(self) -> int:

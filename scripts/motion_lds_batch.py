@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import importlib
 import importlib.util
 import os
@@ -71,6 +72,12 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     method.add_argument("--leave-one-out", action="store_true",
                         help="median/average/dba inputs from the other clips only (needs 3 clips)")
     method.add_argument("--max-order", type=int, metavar="N", help="upper bound of the automatic order per block")
+    method.add_argument("--horizon", default="auto", help="block-Hankel horizon [frames]: auto or an integer >= 2")
+    method.add_argument("--band", default="auto",
+                        help="DTW Sakoe-Chiba radius [frames]: auto (unconstrained up to 2000 frames, then growing "
+                             "like the square root of the length), none, or an integer >= 0")
+    method.add_argument("--frame-range", nargs=2, type=int, metavar=("START", "END"),
+                        help="use only scene frames START..END (inclusive) of every clip (frames start at 1)")
     output = parser.add_argument_group("output")
     output.add_argument("--out", required=True, metavar="DIR", help="folder for the reports, figures and .blend")
     output.add_argument("--name", help="group name (default: from the file names)")
@@ -86,6 +93,12 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         raise BatchError(f"motion_lds_batch: --order must be 'auto' or a positive integer, not {args.order!r}")
     if args.max_order is not None and not 1 <= args.max_order <= 64:
         raise BatchError("motion_lds_batch: --max-order must be between 1 and 64")
+    if args.horizon != "auto" and not (args.horizon.isdigit() and int(args.horizon) >= 2):
+        raise BatchError(f"motion_lds_batch: --horizon must be 'auto' or an integer >= 2, not {args.horizon!r}")
+    if args.band not in ("auto", "none") and not args.band.isdigit():
+        raise BatchError(f"motion_lds_batch: --band must be 'auto', 'none' or an integer >= 0, not {args.band!r}")
+    if args.frame_range is not None and not 1 <= args.frame_range[0] <= args.frame_range[1]:
+        raise BatchError(f"motion_lds_batch: --frame-range needs 1 <= START <= END, not {args.frame_range}")
     if args.every < 1 or args.skip_frames < 0:
         raise BatchError("motion_lds_batch: --every must be at least 1 and --skip-frames at least 0")
     return args
@@ -292,6 +305,10 @@ def identify(ext, args, say):
     import bpy
 
     job = ext.operators.identify.IdentificationJob(bpy.context, max_order=args.max_order)
+    band = {"auto": "auto", "none": None}.get(args.band) if not args.band.isdigit() else int(args.band)
+    horizon = "auto" if args.horizon == "auto" else int(args.horizon)
+    settings = dataclasses.replace(job.gathered.settings, band=band, horizon=horizon)
+    job.replan(settings, frame_range=None if args.frame_range is None else tuple(args.frame_range))
     for done, message in job.steps():
         say(f"[{done:>3}/{job.n_steps}] {message}")
     job.finish(bpy.context)

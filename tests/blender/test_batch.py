@@ -245,3 +245,20 @@ def test_clips_at_different_frame_rates_exit_2(samples, extension, tmp_path):
     completed = run_batch(["--bvh", samples[1], faster, "--out", tmp_path / "out"], extension.profile)
     assert completed.returncode == 2 and "faster.bvh" in completed.stderr and "fps" in completed.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_band_horizon_and_frame_range_reach_the_core(samples, extension, tmp_path):
+    out = tmp_path / "out"
+    completed = run_batch(["--bvh", *samples[:2], "--out", out, "--inputs", "median,pose_distance", "--quiet",
+                           "--band", "3", "--horizon", "2", "--frame-range", "5", "54"], extension.profile)
+    assert completed.returncode == 0, completed.stderr
+    report = json.loads((out / "report.json").read_text())
+    jsonschema.validate(report, SCHEMA)
+    assert (report["settings"]["band"], report["settings"]["horizon"]) == (3, 2)
+    assert [clip["frames"] for clip in report["clips"]] == [50, 50]
+    assert all(len(entry["per_frame_rotation_rmse_deg"]) == 50 for clip in report["clips"]
+               for entry in clip["inputs"].values())
+    completed = run_batch(["--bvh", samples[0], "--out", tmp_path / "x", "--inputs", "sine",
+                           "--frame-range", "5", "5000"], extension.profile)
+    assert completed.returncode == 2 and "frame range 5..5000 is not within" in completed.stderr, completed.stderr
+    assert samples[0].stem in completed.stderr.strip().splitlines()[-1]

@@ -147,3 +147,18 @@ def test_identification_warnings_reach_the_model_diagnostics(group):
         result = experiment.run(group[:2], inputs=("sine",), blocks="none")
     warnings = result.get(group[0].name, "sine").model.diagnostics["blocks"][0]["warnings"]
     assert any(text.startswith("ill-posed data matrix: horizon 2") for text in warnings)
+
+
+def test_band_auto_is_the_default_and_resolved_per_group(group, monkeypatch):
+    assert experiment.Settings().band == "auto"
+    bands = []
+    original = experiment.signals.GroupAlignment
+    monkeypatch.setattr(experiment.signals, "GroupAlignment",
+                        lambda clips, band: bands.append(band) or original(clips, band=band))
+    monkeypatch.setattr(experiment.limits, "AUTO_BAND_FRAMES", 40)  # the group's clips are 50-64 frames
+    experiment.run(group, inputs=("median",))
+    assert bands == [experiment.limits.auto_band(max(c.n_frames for c in group))] and bands[0] >= 1
+    experiment.run(group, inputs=("median",), band=None)
+    assert bands[-1] is None
+    with pytest.raises(ValueError, match="band must be 'auto', None or a non-negative integer"):
+        experiment.Settings(band=-1)

@@ -206,3 +206,16 @@ def test_metrics_are_finite_or_a_named_error(group):
     fit = raises_named(lambda: metrics.fit_percent(original.values, other.values))
     if fit is not None:
         assert fit.shape == (len(CHANNELS),) and np.isfinite(fit).all() and (fit <= 100.0).all()
+
+
+@PROFILE
+@given(st.integers(-5, 5), st.integers(1, 12), st.integers(-20, 20), st.integers(-20, 20))
+def test_a_frame_range_keeps_scene_frame_numbers_or_names_the_clip(frame_start, n_frames, first, last):
+    values = np.arange(n_frames * len(CHANNELS), dtype=float).reshape(n_frames, -1) / 1e3
+    clip = Motion("walk", values, CHANNELS, 30.0, SKELETON, frame_start=frame_start)
+    part = raises_named(lambda: clip.frames(first, last))
+    if part is not None:
+        assert part.frame_start == first and part.n_frames == last - first + 1
+        np.testing.assert_array_equal(part.values, values[first - frame_start:last - frame_start + 1])
+    else:
+        assert not frame_start <= first <= last <= frame_start + n_frames - 1
