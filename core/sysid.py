@@ -29,6 +29,7 @@ from .lds import LDS, _state_sequence
 from .limits import check_magnitude
 
 METHODS = ("moesp", "n4sid", "cva")
+ORDER_RULES = ("auto", "gap")  # simulation fit on the data / largest Hankel singular-value gap (MATLAB-like)
 DEFAULT_MAX_ORDER = 24
 MAX_HORIZON = 30
 MAX_HANKEL_ROWS = 1200
@@ -85,8 +86,9 @@ def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=T
     u : (n_frames, n_inputs) array, None, (n_frames, 0), or list matching ``y``
         Input. None or zero channels gives an output-only (stochastic) realisation
         driven by x0 alone.
-    order : "auto" or int
-        Number of states; "auto" chooses it (see Notes).
+    order : "auto", "gap" or int
+        Number of states; "auto" chooses it by simulation fit (see Notes), "gap" at the largest
+        gap of the singular values up to ``max_order`` (MATLAB n4sid's default rule).
     method : {"moesp", "n4sid", "cva"}
         Weighting of the subspace step.
     feedthrough : bool
@@ -167,7 +169,8 @@ def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=T
     control", Proc. 29th IEEE CDC, 1990.
     """
     _check_options(order, method, horizon, max_order, feedthrough, stable, estimate_x0)
-    order, horizon = (order if order == "auto" else int(order)), (horizon if horizon == "auto" else int(horizon))
+    order = order if order in ORDER_RULES else int(order)
+    horizon = horizon if horizon == "auto" else int(horizon)
     max_order = None if max_order is None else int(max_order)
     prepared = _prepare(*_as_clips(y, u))
     n_outputs, n_inputs = prepared.ys[0].shape[1], prepared.us[0].shape[1]
@@ -176,36 +179,94 @@ def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=T
     if n_outputs == 0:
         return _constant_model(prepared, method, dt)
     n_cap = _order_bound(lengths, n_outputs, order, max_order, horizon)
-    i = choose_horizon(lengths, n_outputs, n_inputs, n_cap) if horizon == "auto" else horizon
-    notes = _posedness_notes(lengths, n_outputs, n_inputs, i)
-    lq = lq_factor(data_matrix(prepared.ys, prepared.us, i), 1 + i * n_inputs, i * (n_inputs + n_outputs))
-    U1, s, w1_inverse = weighted_svd(lq, method)
-    n_allowed = min((i - 1) * n_outputs, s.size, sum(lengths) - 1, _data_order_bound(lengths, n_inputs, i))
+    i, s, gamma, n_allowed, notes = _subspace(prepared, n_cap, horizon, method)
     if isinstance(order, int) and order > n_allowed:
         raise ValueError(f"order {order} is larger than allowed: at most {n_allowed} with horizon {i}, "
                          f"{n_outputs} non-constant output channels and {sum(lengths)} frames")
-    gamma = (w1_inverse @ U1) * np.sqrt(s)
     fit_one = functools.partial(_fit_order, gamma, prepared=prepared, feedthrough=feedthrough,
                                 stable=stable, estimate_x0=estimate_x0)
     if isinstance(order, int):
         chosen, fits = fit_one(order), {}
+    elif order == "gap":
+        chosen, fits = fit_one(singular_value_gap_order(s, min(n_cap, n_allowed))), {}
     else:
         chosen, fits, grid_notes = _choose_order(fit_one, s, min(n_cap, n_allowed), prepared, n_inputs, estimate_x0)
         notes += grid_notes
-    diagnostics = {"method": method, "horizon": int(i), "order": int(chosen.A.shape[0]),
-                   "order_rule": "fixed" if isinstance(order, int) else "auto",
-                   "singular_values": s.tolist(), "fit": chosen.fit, "candidate_fits": fits,
-                   "stabilised": chosen.stabilised, "feedthrough": bool(feedthrough),
-                   "n_clips": len(lengths), "n_frames": lengths,
-                   "warnings": _emit(notes + list(chosen.notes))}
+    rule = "fixed" if isinstance(order, int) else order
+    diagnostics = _diagnostics(chosen, method, i, rule, s, fits, feedthrough, lengths, notes)
     return _to_physical(chosen, prepared, dt, diagnostics)
+
+
+def identify_orders(y, u=None, orders=(1, 2, 4, 8), method="moesp", feedthrough=True, stable=True,
+                    estimate_x0=True, horizon="auto", dt: float = 1.0) -> dict:
+    """Models of several fixed orders from one subspace step (steps 1-5 shared, 6-8 per order).
+
+    Parameters
+    ----------
+    y, u, method, feedthrough, stable, estimate_x0, horizon, dt
+        As in :func:`identify`.
+    orders : sequence of int
+        Candidate numbers of states (>= 1). The horizon is sized for the largest.
+
+    Returns
+    -------
+    dict of int to LDS
+        One model per order that the data allow (at most ``(i - 1) p`` states); larger
+        orders are left out, so callers see which candidates exist. Each model is exactly
+        what ``identify(y, u, order=n, horizon=<the shared horizon>, ...)`` returns.
+
+    Raises
+    ------
+    ValueError
+        As :func:`identify`; also when ``orders`` is empty or holds a non-positive order.
+    """
+    orders = sorted({int(n) for n in orders})
+    if not orders or orders[0] < 1:
+        raise ValueError(f"orders must be a non-empty sequence of positive integers, got {orders!r}")
+    _check_options(orders[-1], method, horizon, None, feedthrough, stable, estimate_x0)
+    prepared = _prepare(*_as_clips(y, u))
+    lengths = [clip.shape[0] for clip in prepared.ys]
+    check_frames(lengths, max(prepared.ys[0].shape[1], 1), prepared.us[0].shape[1], orders[0], horizon)
+    if prepared.ys[0].shape[1] == 0:
+        return {n: _constant_model(prepared, method, dt) for n in orders[:1]}
+    n_cap = _order_bound(lengths, prepared.ys[0].shape[1], orders[-1], None, horizon)
+    i, s, gamma, n_allowed, notes = _subspace(prepared, n_cap, horizon, method)
+    models = {}
+    for n in (n for n in orders if n <= n_allowed):
+        chosen = _fit_order(gamma, n, prepared=prepared, feedthrough=feedthrough, stable=stable,
+                            estimate_x0=estimate_x0)
+        diagnostics = _diagnostics(chosen, method, i, "fixed", s, {}, feedthrough, lengths, notes)
+        models[n] = _to_physical(chosen, prepared, dt, diagnostics)
+    return models
+
+
+def _diagnostics(chosen: _Candidate, method, i, rule, s, fits, feedthrough, lengths, notes) -> dict:
+    """What :attr:`LDS.diagnostics` records of an identification (plain data); emits the warnings."""
+    return {"method": method, "horizon": int(i), "order": int(chosen.A.shape[0]), "order_rule": rule,
+            "singular_values": s.tolist(), "fit": chosen.fit, "candidate_fits": fits,
+            "stabilised": chosen.stabilised, "feedthrough": bool(feedthrough),
+            "n_clips": len(lengths), "n_frames": lengths, "warnings": _emit(list(notes) + list(chosen.notes))}
+
+
+def _subspace(prepared: _Prepared, n_cap: int, horizon, method: str):
+    """Steps 2-4 for data sized for ``n_cap`` states: (horizon i, singular values, Γ_i, largest order, notes).
+
+    The clips must already have :func:`minimum_frames`; ``notes`` warns of an ill-posed data matrix.
+    """
+    lengths = [clip.shape[0] for clip in prepared.ys]
+    n_outputs, n_inputs = prepared.ys[0].shape[1], prepared.us[0].shape[1]
+    i = choose_horizon(lengths, n_outputs, n_inputs, n_cap) if horizon == "auto" else int(horizon)
+    lq = lq_factor(data_matrix(prepared.ys, prepared.us, i), 1 + i * n_inputs, i * (n_inputs + n_outputs))
+    U1, s, w1_inverse = weighted_svd(lq, method)
+    n_allowed = min((i - 1) * n_outputs, s.size, sum(lengths) - 1, _data_order_bound(lengths, n_inputs, i))
+    return i, s, (w1_inverse @ U1) * np.sqrt(s), n_allowed, _posedness_notes(lengths, n_outputs, n_inputs, i)
 
 
 def _emit(notes) -> list[str]:
     """Each distinct note once, in order, through ``warnings.warn``; returns them for the diagnostics."""
     unique = list(dict.fromkeys(notes))
     for note in unique:
-        warnings.warn(note, IdentificationWarning, stacklevel=3)
+        warnings.warn(note, IdentificationWarning, stacklevel=4)  # _emit, _diagnostics, identify, caller
     return unique
 
 
@@ -216,8 +277,8 @@ def minimum_frames(n_outputs: int, n_inputs: int, order="auto", horizon="auto") 
     ----------
     n_outputs, n_inputs : int
         Non-constant output and input channels (``n_outputs`` at least 1).
-    order : "auto" or int
-        Fixed order n, or "auto" (then n = 1, the smallest candidate).
+    order : "auto", "gap" or int
+        Fixed order n, or a rule (then n = 1, the smallest candidate).
     horizon : "auto" or int
         Fixed horizon i, or "auto" (then ``i = max(2, ceil(n / n_outputs) + 1)``, the
         smallest horizon the shift invariance allows).
@@ -237,7 +298,7 @@ def minimum_frames(n_outputs: int, n_inputs: int, order="auto", horizon="auto") 
     frames: :func:`identify` accepts it and warns (``IdentificationWarning``), because
     in-sample fits stay close while held-out errors grow (``bench/horizon.py``).
     """
-    n = 1 if order == "auto" else int(order)
+    n = int(order) if _is_int(order) else 1  # "auto" and "gap" may choose a single state
     i = max(2, math.ceil(n / max(int(n_outputs), 1)) + 1) if horizon == "auto" else int(horizon)
     return 2 * i + i * int(n_inputs) + n
 
@@ -407,7 +468,7 @@ def _order_bound(lengths, n_outputs: int, order, max_order, horizon) -> int:
     lowered, when the shortest clip is too short, to the largest order whose minimal
     horizon still fits: ``(floor(T_min / 2) - 1) p`` (or ``(horizon - 1) p``).
     """
-    if order != "auto":
+    if order not in ORDER_RULES:
         return order
     bound = max_order or DEFAULT_MAX_ORDER
     i_fit = horizon if horizon != "auto" else min(lengths) // 2
@@ -825,8 +886,8 @@ def _active_channels(centred: np.ndarray, raw: np.ndarray):
 def _check_options(order, method, horizon, max_order, feedthrough, stable, estimate_x0) -> None:
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; valid choices are {METHODS}")
-    if not (order == "auto" or _is_int(order) and order >= 1):
-        raise ValueError(f"order must be 'auto' or an int >= 1, got {order!r}")
+    if not (order in ORDER_RULES or _is_int(order) and order >= 1):
+        raise ValueError(f"order must be one of {ORDER_RULES} or an int >= 1, got {order!r}")
     if not (horizon == "auto" or _is_int(horizon) and horizon >= 2):
         raise ValueError(f"horizon must be 'auto' or an int >= 2, got {horizon!r}")
     if not (max_order is None or _is_int(max_order) and max_order >= 1):
