@@ -95,27 +95,51 @@ def run_experiment(n_clips: int, n_frames: int) -> dict:
 CASES = {"dtw": run_dtw, "identify": run_identify, "alignment": run_alignment, "experiment": run_experiment}
 
 
+def run_target(n_clips: int, n_frames: int) -> dict:
+    """The whole experiment step by step, printing the measurements so far after every step (see bench_target)."""
+    started = time.perf_counter()
+    runner = experiment.Experiment(_group(n_clips, n_frames), experiment.Settings())
+    for done, message in runner.steps():
+        print(json.dumps({"done": done, "total": runner.n_steps, "step": message, **_so_far(started)}), flush=True)
+    return {"done": runner.n_steps, "total": runner.n_steps}
+
+
+def _so_far(started: float) -> dict:
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: KiB
+    return {"seconds": time.perf_counter() - started, "traced_mb": tracemalloc.get_traced_memory()[1] / 2 ** 20,
+            "rss_mb": rss / 2 ** 20}
+
+
+CASES["target"] = run_target
+
+
 def child(case: str, arguments: list) -> None:
     """Run one case in this process and print its measurements as one JSON line."""
     warnings.simplefilter("ignore", sysid.IdentificationWarning)
     tracemalloc.start()
     started = time.perf_counter()
     facts = CASES[case](*arguments)
-    seconds = time.perf_counter() - started
-    peak = tracemalloc.get_traced_memory()[1]
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: KiB
-    print(json.dumps({"seconds": seconds, "traced_mb": peak / 2 ** 20, "rss_mb": rss / 2 ** 20, **facts}))
+    print(json.dumps({**_so_far(started), **facts}))
 
 
-def measure(case: str, arguments: list, timeout: float) -> dict | None:
+def measure(case: str, arguments: list, timeout: float, *, partial: bool = False) -> dict | None:
+    """The child's last JSON line; None on timeout, or with ``partial`` its last line so far."""
     command = [sys.executable, __file__, "--child", case, json.dumps(arguments)]
-    try:
-        completed = subprocess.run(command, capture_output=True, text=True, timeout=timeout)
-    except subprocess.TimeoutExpired:
-        return None
-    if completed.returncode != 0:
-        raise SystemExit(f"scaling: case {case} {arguments} failed:\n{completed.stderr.strip()}")
-    return json.loads(completed.stdout.strip().splitlines()[-1])
+    with tempfile.TemporaryFile("w+") as output:
+        process = subprocess.Popen(command, stdout=output, stderr=subprocess.PIPE, text=True)
+        try:
+            _, stderr = process.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.communicate()
+            if not partial:
+                return None
+            stderr = ""
+        if process.returncode not in (0, -9):  # -9: killed at the timeout
+            raise SystemExit(f"scaling: case {case} {arguments} failed:\n{stderr.strip()}")
+        output.seek(0)
+        lines = output.read().strip().splitlines()
+    return json.loads(lines[-1]) if lines else None
 
 
 def _row(label: str, facts: dict | None, extra: str = "") -> str:
@@ -197,9 +221,14 @@ def bench_target(timeout) -> None:
     k, n = TARGET
     print(f"\nTarget: a group of {k} clips x {n} frames, whole experiment (paper's four inputs), peak <= 1 GB")
     print(f"{'case':<34} {'seconds':>9} {'traced MB':>10} {'RSS MB':>9}")
-    facts = measure("experiment", [k, n], timeout)
-    verdict = "" if facts is None else ("within 1 GB" if facts["rss_mb"] <= 1024 else "ABOVE 1 GB")
-    print(_row(f"{k} clips x {n} frames", facts, verdict))
+    facts = measure("target", [k, n], timeout, partial=True)
+    if facts is None:
+        print(_row(f"{k} clips x {n} frames", None))
+        return
+    verdict = "within 1 GB" if facts["rss_mb"] <= 1024 else "ABOVE 1 GB"
+    steps = f"after {facts['done']} of {facts['total']} steps" + ("" if facts["done"] == facts["total"] else
+                                                                    " (timed out: peak so far)")
+    print(_row(f"{k} clips x {n} frames", facts, f"{verdict}, {steps}"))
 
 
 def main(argv=None) -> int:
