@@ -338,3 +338,13 @@ def test_a_coarsened_order_grid_is_reported(monkeypatch):
     with pytest.warns(sysid.IdentificationWarning, match="order grid coarsened"):
         model = sysid.identify(rng.standard_normal((300, 4)), rng.standard_normal((300, 1)))
     assert any("order grid coarsened" in text for text in model.diagnostics["warnings"])
+
+
+def test_a_stabilisation_that_gives_up_is_reported(monkeypatch):
+    A = np.diag([1.5, 0.5])
+    assert sysid._stabilised(np.diag([0.5, 0.2]))[1:] == (False, [])
+    fixed, stabilised, notes = sysid._stabilised(A)
+    assert stabilised and notes == [] and np.max(np.abs(np.linalg.eigvals(fixed))) <= sysid.STABLE_RADIUS
+    monkeypatch.setattr(sysid, "stabilise", lambda matrix: matrix)  # as if every scaling failed
+    _, stabilised, notes = sysid._stabilised(A)
+    assert stabilised and len(notes) == 1 and "stabilise gave up at order 2: spectral radius 1.5" in notes[0]
