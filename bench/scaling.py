@@ -11,8 +11,9 @@ reports its wall time, the peak of memory traced by ``tracemalloc`` (numpy's buf
 included) and its peak resident set size (RSS, the interpreter and libraries included).
 
 Data: DTW and identification get 93 channels (the paper's pose vector) made of a few
-smooth periodic components with a per-clip time warp and 1 % noise, so that DTW has
-warping to find and identification has dynamics to fit; identification uses a one-channel
+smooth periodic components; DTW compares the same motion performed at two speeds (T and
+1.05 T frames) with different smooth time warps (up to 5 % of the length; a stress case
+20 %) and 1 % noise, so it has warping to find; identification uses a one-channel
 input (pose-distance-like). Group alignment (``core.signals.GroupAlignment``: the DTW
 distance matrix and medoid, then the average input of clip 0) and the whole experiment
 (``core.experiment.run``, the paper's four inputs, automatic blocks) run on groups from
@@ -49,13 +50,15 @@ GROUP_FRAMES = 1000
 TARGET = (8, 10000)  # clips, frames: the group that must stay within 1 GB
 
 
-def pose_signals(n_frames: int, seed: int) -> np.ndarray:
-    """(n_frames, 93) smooth periodic channels with a per-clip time warp and 1 % noise."""
-    rng = np.random.default_rng(seed)
+def pose_signals(n_frames: int, seed: int, warp: float = 0.05, cycles: float | None = None) -> np.ndarray:
+    """(n_frames, 93): one motion (the same for every seed) of ``cycles`` periods (default one per
+    120 frames), time-warped per seed by up to ``warp`` of its length, with 1 % noise."""
+    motion, rng = np.random.default_rng(0), np.random.default_rng(seed)
+    cycles = n_frames / 120.0 if cycles is None else cycles
     t = np.linspace(0.0, 1.0, n_frames)
-    phase = n_frames / 120.0 * (t + 0.05 * np.sin(2 * np.pi * (t * rng.uniform(1, 3) + rng.uniform())))
-    components = np.stack([np.sin(2 * np.pi * k * phase + rng.uniform(0, 2 * np.pi)) for k in (1, 2, 3)], 1)
-    values = components @ rng.normal(size=(3, N_CHANNELS)) * 20.0
+    phase = cycles * (t + warp * np.sin(2 * np.pi * (t * rng.uniform(1, 3) + rng.uniform())))
+    components = np.stack([np.sin(2 * np.pi * k * phase + motion.uniform(0, 2 * np.pi)) for k in (1, 2, 3)], 1)
+    values = components @ motion.normal(size=(3, N_CHANNELS)) * 20.0
     return values + 0.01 * values.std() * rng.normal(size=values.shape)
 
 
@@ -63,8 +66,8 @@ def _group(n_clips: int, n_frames: int):
     return synthetic.make_group("walk", n_clips, n_frames=(n_frames, n_frames), seed=1)
 
 
-def run_dtw(n_frames: int, band: str, path_file: str) -> dict:
-    x, y = pose_signals(n_frames, 1), pose_signals(int(n_frames * 1.05), 2)
+def run_dtw(n_frames: int, band: str, path_file: str, warp: float = 0.05) -> dict:
+    x, y = pose_signals(n_frames, 1, warp), pose_signals(int(n_frames * 1.05), 2, warp, cycles=n_frames / 120.0)
     radius = limits.resolve_band(band, max(len(x), len(y))) if band == "auto" else None
     distance, path = dtw.dtw(x, y, band=radius)
     np.save(path_file, path)
@@ -173,6 +176,16 @@ def bench_dtw(frames, timeout) -> None:
                 previous[band] = facts
             if len(paths) == 2 and paths["auto"][0]["band"] is not None:
                 print("    band cost: " + _band_cost(paths["none"], paths["auto"]))
+        for n in [n for n in frames if 2000 < n <= 8000][-1:]:  # a stress case: warps of 20 % of the length
+            runs = {}
+            for band in ("none", "auto"):
+                path_file = str(Path(folder) / f"stress-{band}-{n}.npy")
+                facts = measure("dtw", [n, band, path_file, 0.2], timeout)
+                if facts is not None:
+                    runs[band] = (facts, np.load(path_file))
+            if len(runs) == 2:
+                print(f"    band cost, T = {n} with time warps up to 20 % of the length: "
+                      + _band_cost(runs["none"], runs["auto"]))
 
 
 def _band_cost(full, banded) -> str:
