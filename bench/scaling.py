@@ -7,8 +7,9 @@ Run from the repository root::
     ./dev bench scaling --target        # also the group of 8 clips x 10k frames (memory target 1 GB)
 
 Every case runs in a fresh child process (one at a time, ``--timeout`` seconds each), which
-reports its wall time, the peak of memory traced by ``tracemalloc`` (numpy's buffers
-included) and its peak resident set size (RSS, the interpreter and libraries included).
+reports its wall time, its CPU time (user + system; growth exponents use it, as wall time
+depends on the machine's load), the peak of memory traced by ``tracemalloc`` (numpy's
+buffers included) and its peak resident set size (RSS, the interpreter and libraries included).
 
 Data: DTW and identification get 93 channels (the paper's pose vector) made of a few
 smooth periodic components; DTW compares the same motion performed at two speeds (T and
@@ -108,9 +109,10 @@ def run_target(n_clips: int, n_frames: int) -> dict:
 
 
 def _so_far(started: float) -> dict:
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: KiB
-    return {"seconds": time.perf_counter() - started, "traced_mb": tracemalloc.get_traced_memory()[1] / 2 ** 20,
-            "rss_mb": rss / 2 ** 20}
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return {"seconds": time.perf_counter() - started, "cpu_s": usage.ru_utime + usage.ru_stime,
+            "traced_mb": tracemalloc.get_traced_memory()[1] / 2 ** 20,
+            "rss_mb": usage.ru_maxrss * 1024 / 2 ** 20}  # ru_maxrss: KiB on Linux
 
 
 CASES["target"] = run_target
@@ -148,19 +150,20 @@ def measure(case: str, arguments: list, timeout: float, *, partial: bool = False
 def _row(label: str, facts: dict | None, extra: str = "") -> str:
     if facts is None:
         return f"{label:<34} {'(timed out)':>10}"
-    return f"{label:<34} {facts['seconds']:>9.2f} {facts['traced_mb']:>10.0f} {facts['rss_mb']:>9.0f}  {extra}"
+    return (f"{label:<34} {facts['seconds']:>9.2f} {facts.get('cpu_s', float('nan')):>8.2f} "
+            f"{facts['traced_mb']:>10.0f} {facts['rss_mb']:>9.0f}  {extra}")
 
 
 def _growth(previous, current, frames_ratio) -> str:
-    """Exponent k of time ~ frames^k between two sizes."""
-    if previous is None or current is None or previous["seconds"] <= 0:
+    """Exponent k of CPU time ~ frames^k between two sizes (CPU time: wall time varies with the machine's load)."""
+    if previous is None or current is None or previous.get("cpu_s", 0) <= 0 or "cpu_s" not in current:
         return ""
-    return f"time ~ frames^{np.log(current['seconds'] / previous['seconds']) / np.log(frames_ratio):.2f}"
+    return f"CPU time ~ frames^{np.log(current['cpu_s'] / previous['cpu_s']) / np.log(frames_ratio):.2f}"
 
 
 def bench_dtw(frames, timeout) -> None:
     print("\nDTW, two clips of T and 1.05 T frames x 93 channels (dtw with path)")
-    print(f"{'case':<34} {'seconds':>9} {'traced MB':>10} {'RSS MB':>9}")
+    print(f"{'case':<34} {'seconds':>9} {'CPU s':>8} {'traced MB':>10} {'RSS MB':>9}")
     previous = {}
     with tempfile.TemporaryDirectory() as folder:
         for n in frames:
@@ -201,7 +204,7 @@ def _band_cost(full, banded) -> str:
 
 def bench_identify(frames, timeout) -> None:
     print("\nIdentification, 93 outputs, 1 input, automatic order and horizon (sysid.identify)")
-    print(f"{'case':<34} {'seconds':>9} {'traced MB':>10} {'RSS MB':>9}")
+    print(f"{'case':<34} {'seconds':>9} {'CPU s':>8} {'traced MB':>10} {'RSS MB':>9}")
     previous = None
     for n in frames:
         facts = measure("identify", [n], timeout)
@@ -215,14 +218,14 @@ def bench_identify(frames, timeout) -> None:
 def bench_groups(sizes, n_frames, timeout) -> None:
     print(f"\nGroup alignment, synthetic walks of {n_frames} frames x 90 channels (GroupAlignment: "
           "distance matrix, medoid, average input)")
-    print(f"{'case':<34} {'seconds':>9} {'traced MB':>10} {'RSS MB':>9}")
+    print(f"{'case':<34} {'seconds':>9} {'CPU s':>8} {'traced MB':>10} {'RSS MB':>9}")
     for k in sizes:
         print(_row(f"{k} clips", measure("alignment", [k, n_frames], timeout)))
 
 
 def bench_experiment(frames, timeout) -> None:
     print("\nWhole experiment, 2 synthetic walks of T frames, the paper's four inputs, automatic blocks")
-    print(f"{'case':<34} {'seconds':>9} {'traced MB':>10} {'RSS MB':>9}")
+    print(f"{'case':<34} {'seconds':>9} {'CPU s':>8} {'traced MB':>10} {'RSS MB':>9}")
     previous = None
     for n in frames:
         facts = measure("experiment", [2, n], timeout)
@@ -233,7 +236,7 @@ def bench_experiment(frames, timeout) -> None:
 def bench_target(timeout) -> None:
     k, n = TARGET
     print(f"\nTarget: a group of {k} clips x {n} frames, whole experiment (paper's four inputs), peak <= 1 GB")
-    print(f"{'case':<34} {'seconds':>9} {'traced MB':>10} {'RSS MB':>9}")
+    print(f"{'case':<34} {'seconds':>9} {'CPU s':>8} {'traced MB':>10} {'RSS MB':>9}")
     facts = measure("target", [k, n], timeout, partial=True)
     if facts is None:
         print(_row(f"{k} clips x {n} frames", None))
