@@ -135,6 +135,7 @@ def measure(case: str, arguments: list, timeout: float, *, partial: bool = False
         try:
             _, stderr = process.communicate(timeout=timeout)
         except subprocess.TimeoutExpired:
+            peak_rss_mb = _peak_rss_mb(process.pid)  # the step in progress may have used more than the last report
             process.kill()
             process.communicate()
             if not partial:
@@ -144,7 +145,17 @@ def measure(case: str, arguments: list, timeout: float, *, partial: bool = False
             raise SystemExit(f"scaling: case {case} {arguments} failed:\n{stderr.strip()}")
         output.seek(0)
         lines = output.read().strip().splitlines()
-    return json.loads(lines[-1]) if lines else None
+    facts = json.loads(lines[-1]) if lines else None
+    if facts is not None and process.returncode == -9:
+        facts["rss_mb"] = max(facts["rss_mb"], peak_rss_mb)
+    return facts
+
+
+def _peak_rss_mb(pid: int) -> float:
+    """VmHWM (peak resident set size) of a running process [MiB] (Linux)."""
+    with open(f"/proc/{pid}/status") as status:
+        line = next(line for line in status if line.startswith("VmHWM:"))
+    return int(line.split()[1]) / 1024
 
 
 def _row(label: str, facts: dict | None, extra: str = "") -> str:
