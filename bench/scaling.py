@@ -132,6 +132,7 @@ def measure(case: str, arguments: list, timeout: float, *, partial: bool = False
     command = [sys.executable, __file__, "--child", case, json.dumps(arguments)]
     with tempfile.TemporaryFile("w+") as output:
         process = subprocess.Popen(command, stdout=output, stderr=subprocess.PIPE, text=True)
+        peak_rss_mb = 0.0
         try:
             _, stderr = process.communicate(timeout=timeout)
         except subprocess.TimeoutExpired:
