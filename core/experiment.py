@@ -16,7 +16,7 @@ import numpy as np
 
 from . import baselines
 from . import blocks as body_parts
-from . import metrics, rotations, signals, sysid, validation
+from . import limits, metrics, rotations, signals, sysid, validation
 from .lds import LDS, combine_blocks
 from .motion import Motion, check_group
 
@@ -73,8 +73,10 @@ class Settings:
     exclude_root : bool
         Drop the root bone's channels from multi-channel inputs (the paper's future work).
         The output always keeps every channel, so errors stay comparable.
-    band : int or None
-        Sakoe-Chiba radius [frames] of every DTW; None for unconstrained.
+    band : "auto", int or None
+        Sakoe-Chiba radius [frames] of every DTW; None for unconstrained; "auto" (default):
+        unconstrained up to ``core.limits.AUTO_BAND_FRAMES`` frames, then
+        :func:`core.limits.auto_band` of the longest clip, so long groups stay sub-quadratic.
     references_exclude_clip : bool
         Reconstruction only: build a clip's median/average/DBA input from the *other* clips
         (at least 3). The paper includes the clip, so the medoid's median input is the clip
@@ -120,7 +122,7 @@ class Settings:
     normalize: str = "none"
     exclude_root: bool = False
     horizon: object = "auto"
-    band: int | None = None
+    band: object = "auto"
     references_exclude_clip: bool = False
     max_order: int | None = None
     evaluate: tuple[str, ...] = ("reconstruction",)
@@ -156,6 +158,8 @@ class Settings:
             value = getattr(self, name)
             if not (value is None and name == "max_order") and not _positive_int(value):
                 raise ValueError(f"settings: {name} must be a positive integer, got {value!r}")
+        if not (self.band in ("auto", None) or isinstance(self.band, (int, np.integer)) and self.band >= 0):
+            raise ValueError(f"settings: band must be 'auto', None or a non-negative integer, got {self.band!r}")
         if not (self.blocks in ("auto", "none") or isinstance(self.blocks, Mapping)):
             raise ValueError(f"settings: blocks must be 'auto', 'none' or a mapping, got {self.blocks!r}")
 
@@ -367,6 +371,8 @@ class Experiment:
         group = tuple(group)
         self._check_group_size(group)
         self.group = tuple(clip.unwrapped() if self.settings.unwrap else clip for clip in check_group(group))
+        sysid.check_frames([c.n_frames for c in self.group], self.group[0].n_channels, 0, self.settings.order,
+                           self.settings.horizon, names=[c.name for c in self.group])  # each block checks its own
         self._check_warm_frames()
         self.block_columns = self._block_columns()
         self._chart = self._rotation_chart()
@@ -425,14 +431,18 @@ class Experiment:
 
     def _get_alignment(self) -> signals.GroupAlignment:
         if self._alignment is None:
-            self._alignment = signals.GroupAlignment(self.group, band=self.settings.band, orientation=self._orientation)
+            self._alignment = signals.GroupAlignment(self.group, band=self._band(), orientation=self._orientation)
         return self._alignment
+
+    def _band(self) -> int | None:
+        """The DTW band of every alignment: ``settings.band`` with "auto" resolved for the longest clip."""
+        return limits.resolve_band(self.settings.band, max(clip.n_frames for clip in self.group))
 
     def _training_alignment(self, target: int) -> signals.GroupAlignment:
         """The DTW work of the group without clip ``target`` (generation's training clips)."""
         if target not in self._training_alignments:
             others = [clip for k, clip in enumerate(self.group) if k != target]
-            self._training_alignments[target] = signals.GroupAlignment(others, band=self.settings.band,
+            self._training_alignments[target] = signals.GroupAlignment(others, band=self._band(),
                                                                        orientation=self._orientation)
         return self._training_alignments[target]
 
@@ -678,7 +688,7 @@ def _from_identification_units(clip: Motion, values: np.ndarray,
 
 def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks="auto", order="auto",
         method: str = "moesp", feedthrough: bool = True, stable: bool = True, normalize: str = "none",
-        exclude_root: bool = False, horizon="auto", band: int | None = None,
+        exclude_root: bool = False, horizon="auto", band="auto",
         references_exclude_clip: bool = False, max_order: int | None = None,
         evaluate: Sequence[str] = ("reconstruction",), warm_frames: int = DEFAULT_WARM_FRAMES,
         model: str = "auto", prior: str = "none", representation: str = "euler",

@@ -91,6 +91,7 @@ def _scores(item, where: str) -> dict:
         "stable": bool(item.stable),
         "seconds": _finite(item.seconds, f"{where}: seconds"),
         "trained_on": list(item.trained_on),
+        "warnings": model_warnings(item),
     }
     if item.order_validation:
         scores["order_validation"] = item.order_validation
@@ -123,6 +124,15 @@ def _mean_geodesic(result, evaluation: str) -> dict:
 
 def _finite_list(values, what: str) -> list:
     return [_finite(v, what) for v in np.asarray(values).tolist()]
+
+
+def model_warnings(item) -> list[str]:
+    """The identification warnings of an InputResult's model, each prefixed with its block's name."""
+    diagnostics = item.model.diagnostics
+    if "blocks" not in diagnostics:  # one model, not recombined blocks
+        return list(diagnostics.get("warnings", []))
+    return [f"{block}: {text}" for block, block_diagnostics in zip(item.block_orders, diagnostics["blocks"])
+            for text in block_diagnostics.get("warnings", [])]
 
 
 def report_json(report: dict) -> str:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import importlib
 import importlib.util
 import os
@@ -24,6 +25,7 @@ import shutil
 import sys
 import tempfile
 import time
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -88,6 +90,12 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
                         help="rotations of the identified output and multi-channel inputs: euler (the paper) "
                              "or rotation_vector (per bone, relative to the group's mean orientation)")
     method.add_argument("--max-order", type=int, metavar="N", help="upper bound of the automatic order per block")
+    method.add_argument("--horizon", default="auto", help="block-Hankel horizon [frames]: auto or an integer >= 2")
+    method.add_argument("--band", default="auto",
+                        help="DTW Sakoe-Chiba radius [frames]: auto (unconstrained up to 2000 frames, then growing "
+                             "like the square root of the length), none, or an integer >= 0")
+    method.add_argument("--frame-range", nargs=2, type=int, metavar=("START", "END"),
+                        help="use only scene frames START..END (inclusive) of every clip (frames start at 1)")
     output = parser.add_argument_group("output")
     output.add_argument("--out", required=True, metavar="DIR", help="folder for the reports, figures and .blend")
     output.add_argument("--name", help="group name (default: from the file names)")
@@ -111,6 +119,12 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         raise BatchError("motion_lds_batch: --warm-frames must be at least 1")
     if args.max_order is not None and not 1 <= args.max_order <= 64:
         raise BatchError("motion_lds_batch: --max-order must be between 1 and 64")
+    if args.horizon != "auto" and not (args.horizon.isdigit() and int(args.horizon) >= 2):
+        raise BatchError(f"motion_lds_batch: --horizon must be 'auto' or an integer >= 2, not {args.horizon!r}")
+    if args.band not in ("auto", "none") and not args.band.isdigit():
+        raise BatchError(f"motion_lds_batch: --band must be 'auto', 'none' or an integer >= 0, not {args.band!r}")
+    if args.frame_range is not None and not 1 <= args.frame_range[0] <= args.frame_range[1]:
+        raise BatchError(f"motion_lds_batch: --frame-range needs 1 <= START <= END, not {args.frame_range}")
     if args.every < 1 or args.skip_frames < 0:
         raise BatchError("motion_lds_batch: --every must be at least 1 and --skip-frames at least 0")
     return args
@@ -323,6 +337,10 @@ def identify(ext, args, say):
     import bpy
 
     job = ext.operators.identify.IdentificationJob(bpy.context, max_order=args.max_order)
+    band = {"auto": "auto", "none": None}.get(args.band) if not args.band.isdigit() else int(args.band)
+    horizon = "auto" if args.horizon == "auto" else int(args.horizon)
+    settings = dataclasses.replace(job.gathered.settings, band=band, horizon=horizon)
+    job.replan(settings, frame_range=None if args.frame_range is None else tuple(args.frame_range))
     for done, message in job.steps():
         say(f"[{done:>3}/{job.n_steps}] {message}")
     job.finish(bpy.context)
@@ -401,6 +419,16 @@ def check_output_folder(out: Path) -> tuple[Path, Path]:
 
 
 @contextlib.contextmanager
+def writing_into(out: Path):
+    """An OSError while writing the outputs names the output folder, not the staged file inside it."""
+    try:
+        yield
+    except OSError as error:
+        raise BatchError(f"motion_lds_batch: output folder '{out}' cannot be written: "
+                         f"{error.strerror or error}") from None
+
+
+@contextlib.contextmanager
 def silenced(enabled: bool = True, *, stderr: bool = False):
     """Mute stdout (and stderr if asked), including Blender's C-level prints, while enabled.
 
@@ -439,7 +467,8 @@ def run(args, say) -> int:
     check_same_rate([*args.bvh, *args.amc], [m.fps for m in motions_bvh] + [args.amc_fps] * len(motions_amc))
     frames = [m.n_frames for m in [*motions_bvh, *motions_amc]]
     group_name = args.name or _group_name([*args.bvh, *args.amc])
-    staging = Path(tempfile.mkdtemp(prefix=".motion_lds-", dir=writable))  # same file system: atomic moves
+    with writing_into(out):
+        staging = Path(tempfile.mkdtemp(prefix=".motion_lds-", dir=writable))  # same file system: atomic moves
     try:
         with silenced():  # the importers' own parse/progress chatter
             objects = import_clips(ext, args, motions_bvh, max(frames), staging)
@@ -449,9 +478,10 @@ def run(args, say) -> int:
         with silenced():
             configure(ext, args, objects, group_name)
         job = identify(ext, args, say)
-        with silenced(args.quiet):
+        with writing_into(out), silenced(args.quiet):
             paths = write_outputs(ext, args, job, [*args.bvh, *args.amc], staging, say)
-        published = publish(paths, out)
+        with writing_into(out):
+            published = publish(paths, out)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     say("wrote " + ", ".join(str(p) for p in published))
@@ -467,8 +497,14 @@ def _group_name(files) -> str:
     return prefix or "Motion Group"
 
 
+def _warning_line(message, category, *_) -> str:
+    """Warnings (e.g. identification warnings, also in report.json) as one line each, no source."""
+    return f"motion_lds_batch: {category.__name__}: {message}\n"
+
+
 def main() -> int:
     started = time.perf_counter()
+    warnings.formatwarning = _warning_line
     try:
         args = parse_arguments(script_arguments())
         say = (lambda message: None) if args.quiet else (lambda message: print(message, flush=True))
