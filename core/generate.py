@@ -1,0 +1,576 @@
+"""Generation: drive an identified model with a new input and return the generated clip.
+
+The inputs (issue 7, part 4): (a) another clip's input (timing or style transfer); (b) a group
+reference warped to any length; (c) a sine or pose-distance cycle of a chosen period, number of
+cycles and amplitude; (d) the model's own input scaled in amplitude or resampled in time; (e) a
+periodic own input extended by whole cycles. Each builder returns a :class:`DrivingInput`;
+:func:`generate` simulates the model from an initial state estimated on the input's warm-start
+frames and returns a :class:`core.motion.Motion`.
+
+All arrays are in identification units (rotations in degrees, locations in scene units) as in
+:mod:`core.experiment`; a generated clip keeps the source clip's channels, skeleton and frame rate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from . import signals
+from .experiment import MIN_GENERATION_CLIPS, _from_identification_units, _identification_units
+from .lds import LDS
+from .motion import Channel, Motion, check_group
+
+SHAPES = ("sine", "pose_distance")  # one-channel inputs of a chosen period (mode c)
+MODES = ("transfer", "reference") + SHAPES + ("scale", "time", "extend")
+PERIODICITY_THRESHOLD = 0.6  # normalised autocorrelation at the fitted period above which an input is periodic
+MIN_CYCLES_SEEN = 2.0  # a period is measured only when the input shows at least two cycles
+DOUBLE_PERIOD_MARGIN = 0.1  # autocorrelation a doubled period must gain to replace the fitted one
+MIN_GENERATED_FRAMES = 2
+
+
+@dataclass(frozen=True, eq=False)
+class SourceModel:
+    """A model to generate from, with what it was identified on.
+
+    Attributes
+    ----------
+    clip : str
+        The clip the model belongs to (its reconstruction or held-out generation).
+    kind : str
+        Input kind, one of :data:`core.signals.INPUT_KINDS`.
+    evaluation : str
+        ``"reconstruction"`` (fitted to the clip) or ``"generation"`` (fitted to the other clips).
+    model : LDS
+        Block-diagonal system of the whole pose vector, identification units.
+    channels : tuple of Channel, (n_outputs,)
+        The output channel of each model output row.
+    input_names : tuple of str, (n_inputs,)
+        The channel each input column copies, or the kind for a one-channel input.
+    normalize : str
+        The input's normalisation (:data:`core.signals.NORMALIZATIONS`).
+    warm_frames : int
+        Frames [frames] of a driving input that the initial state is estimated from.
+    blocks : dict of str to list of str
+        Body-part block -> its channel names.
+    order_rule : str or int
+        The order setting the model was identified with.
+    prior : str
+        The experiment's prior reference (only ``"none"`` can be generated from).
+    unwrap : bool
+        The clips' Euler angles were made continuous before identification.
+    """
+
+    clip: str
+    kind: str
+    evaluation: str
+    model: LDS
+    channels: tuple
+    input_names: tuple
+    normalize: str = "none"
+    warm_frames: int = 10
+    blocks: dict | None = None
+    order_rule: object = "auto"
+    prior: str = "none"
+    unwrap: bool = True
+
+    @property
+    def one_channel(self) -> bool:
+        return self.kind not in signals.GROUP_KINDS
+
+    def check_clip(self, clip: Motion) -> None:
+        """ValueError naming the first model channel the clip lacks (or the first in another order)."""
+        indices = clip.channel_indices(self.channels)
+        if clip.n_channels != len(self.channels) or not np.array_equal(indices, np.arange(clip.n_channels)):
+            extra = [c for c in clip.channels if c not in set(self.channels)]
+            what = f"has channel {extra[0]} the model lacks" if extra else "has its channels in another order"
+            raise ValueError(f"clip '{clip.name}' {what} (model of clip '{self.clip}')")
+
+
+def source_model(result, clip: str, kind: str, evaluation: str = "reconstruction") -> SourceModel:
+    """The :class:`SourceModel` of one cell of a :class:`core.experiment.ExperimentResult`."""
+    item = result.get(clip, kind, evaluation)
+    s = result.settings
+    return SourceModel(clip=clip, kind=kind, evaluation=evaluation, model=item.model,
+                       channels=item.reconstruction.channels, input_names=tuple(item.input_names),
+                       normalize=s.normalize, warm_frames=s.warm_frames, blocks=dict(result.blocks),
+                       order_rule=s.order, prior=s.prior, unwrap=s.unwrap)
+
+
+@dataclass(frozen=True, eq=False)
+class DrivingInput:
+    """An input to drive a model with.
+
+    Attributes
+    ----------
+    values : (n_frames, n_inputs) float array
+        The input, in the model's input units (after its normalisation).
+    start : (n_start, n_outputs) float array
+        Poses (identification units) whose first ``warm_frames`` frames, with the input's
+        first frames, give the initial state.
+    label : str
+        Short description, used in names (e.g. ``"extend 3 cycles"``).
+    """
+
+    values: np.ndarray
+    start: np.ndarray
+    label: str
+
+
+@dataclass(frozen=True)
+class Periodicity:
+    """The period of an input measured by autocorrelation.
+
+    ``period`` [frames] (NaN when not measurable), ``score`` the normalised autocorrelation at it
+    (-1..1), ``periodic`` whether ``score >= PERIODICITY_THRESHOLD``.
+    """
+
+    period: float
+    score: float
+    periodic: bool
+
+
+# ---------------------------------------------------------------------------------------------
+# Measuring and resampling
+
+
+def autocorrelation(u: np.ndarray, lag: int) -> float:
+    """Normalised autocorrelation of the mean-removed (n_frames, n_inputs) ``u`` at ``lag`` [frames].
+
+    ``sum_t <c[t], c[t+lag]> / sqrt(sum_t |c[t]|^2 * sum_t |c[t+lag]|^2)`` over the overlap, with
+    ``c = u - mean(u)``; 1 for a signal that repeats exactly after ``lag`` frames.
+    """
+    centred = u - u.mean(axis=0)
+    head, tail = centred[:-lag], centred[lag:]
+    energy = np.sqrt((head * head).sum() * (tail * tail).sum())
+    return float((head * tail).sum() / energy) if energy > 0 else 0.0
+
+
+def measure_period(u: np.ndarray) -> Periodicity:
+    """The period of an (n_frames, n_inputs) input: a sine fit, refined by autocorrelation.
+
+    Notes
+    -----
+    Each channel's least-squares line is removed first (a walk's root travels). The first
+    principal component of the mean-removed input is fitted with
+    :func:`core.signals.fit_sine`; the integer lag within +-20 % of that period (or of twice it, for
+    signals whose dominant component is a half cycle) with the highest :func:`autocorrelation` is
+    refined by a parabola through its neighbours. Inputs showing fewer than ``MIN_CYCLES_SEEN``
+    cycles, and constant ones, are not periodic.
+    """
+    n_frames = u.shape[0]
+    u = _detrended(u)
+    centred = u - u.mean(axis=0)
+    if u.shape[1] == 0 or np.abs(centred).max(initial=0.0) <= 1e-12 * max(np.abs(u).max(initial=0.0), 1.0):
+        return Periodicity(float("nan"), 0.0, False)
+    component = np.linalg.svd(centred, full_matrices=False)[0][:, 0]
+    guess = signals.fit_sine(component).period
+    candidates = [_best_lag(u, base, n_frames) for base in (guess, 2.0 * guess)]
+    candidates = [found for found in candidates if found is not None]
+    if not candidates:
+        return Periodicity(float("nan"), 0.0, False)
+    # the doubled period wins only by a clear margin: a periodic signal also repeats after two periods
+    best, scores = candidates[0]
+    if len(candidates) == 2 and (candidates[0][1][candidates[0][0]] + DOUBLE_PERIOD_MARGIN
+                                 < candidates[1][1][candidates[1][0]]):
+        best, scores = candidates[1]
+    period = float(best)
+    if best - 1 in scores and best + 1 in scores:
+        left, middle, right = scores[best - 1], scores[best], scores[best + 1]
+        curvature = left - 2.0 * middle + right
+        if curvature < 0:
+            period += 0.5 * (left - right) / curvature
+    return Periodicity(period, scores[best], scores[best] >= PERIODICITY_THRESHOLD)
+
+
+def _slopes(u: np.ndarray) -> np.ndarray:
+    """(n_inputs,) least-squares slope of each column [units / frame]."""
+    times = np.arange(u.shape[0], dtype=np.float64)
+    times -= times.mean()
+    return times @ (u - u.mean(axis=0)) / max(times @ times, 1e-300)
+
+
+def _detrended(u: np.ndarray) -> np.ndarray:
+    times = np.arange(u.shape[0], dtype=np.float64)
+    return u - np.outer(times - times.mean(), _slopes(u))
+
+
+def _best_lag(u: np.ndarray, base: float, n_frames: int):
+    """(lag, {lag: autocorrelation}) of the best integer lag within +-20 % of ``base``, or None."""
+    lags = [lag for lag in range(int(np.floor(0.8 * base)), int(np.ceil(1.2 * base)) + 1)
+            if 2 <= lag <= n_frames / MIN_CYCLES_SEEN]
+    if not lags:
+        return None
+    scores = {lag: autocorrelation(u, lag) for lag in lags}
+    return max(scores, key=scores.get), scores
+
+
+def sample(values: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """(len(times), n_columns) ``values`` (n_frames, n_columns) linearly interpolated at fractional
+    frame ``times`` [frames], clamped to the first and last frame."""
+    times = np.clip(np.asarray(times, dtype=np.float64), 0.0, values.shape[0] - 1)
+    below = np.floor(times).astype(np.intp)
+    above = np.minimum(below + 1, values.shape[0] - 1)
+    fraction = (times - below)[:, None]
+    return values[below] * (1.0 - fraction) + values[above] * fraction
+
+
+def resample(values: np.ndarray, n_frames: int) -> np.ndarray:
+    """(n_frames, n_columns) ``values`` stretched linearly onto ``n_frames`` frames (ends kept)."""
+    if values.shape[0] == 1:
+        return np.repeat(values, n_frames, axis=0)
+    return sample(values, np.linspace(0.0, values.shape[0] - 1, n_frames))
+
+
+# ---------------------------------------------------------------------------------------------
+# The clips a source model is driven on
+
+
+def _prepared(source: SourceModel, group: Sequence[Motion]) -> tuple[Motion, ...]:
+    """The group as the model saw it (Euler angles made continuous), its channels checked."""
+    group = check_group(group)
+    for clip in group:
+        source.check_clip(clip)
+    return tuple(clip.unwrapped() if source.unwrap else clip for clip in group)
+
+
+def _index(group: Sequence[Motion], name: str) -> int:
+    names = [clip.name for clip in group]
+    if name not in names:
+        raise ValueError(f"no clip '{name}' in the group (clips: {', '.join(names)})")
+    return names.index(name)
+
+
+def _input_columns(source: SourceModel, clip: Motion) -> np.ndarray:
+    """Columns of the pose a multi-channel model's input copies, in input order."""
+    lookup = {str(channel): k for k, channel in enumerate(clip.channels)}
+    missing = [name for name in source.input_names if name not in lookup]
+    if missing:
+        raise ValueError(f"clip '{clip.name}' has no channel {missing[0]} (an input of the model of "
+                         f"clip '{source.clip}')")
+    return np.array([lookup[name] for name in source.input_names], dtype=np.intp)
+
+
+def _check_group_size(group: Sequence[Motion], what: str) -> None:
+    if len(group) < MIN_GENERATION_CLIPS:
+        raise ValueError(f"group has {len(group)} clip(s); {what} needs at least {MIN_GENERATION_CLIPS}")
+
+
+def clip_input(source: SourceModel, group: Sequence[Motion], name: str, *, band: int | None = None) -> np.ndarray:
+    """(n_frames, n_inputs) the input of ``source.kind`` for clip ``name``, made as the experiment makes it.
+
+    Median/average/DBA references are warped onto the clip from the whole group in reconstruction
+    and from the other clips in generation; the model's normalisation is applied.
+    """
+    group = _prepared(source, group)
+    target = _index(group, name)
+    if source.kind not in signals.GROUP_KINDS:
+        return signals.make_input(source.kind, group, target, normalize=source.normalize)
+    alignment = signals.GroupAlignment(group, band=band)
+    exclude = source.evaluation == "generation" and len(group) >= 3
+    warped = alignment.warped(source.kind, target, exclude_target=exclude)
+    return signals._normalized(warped[:, _input_columns(source, group[target])], source.normalize)
+
+
+def _start(source: SourceModel, group: Sequence[Motion], name: str) -> np.ndarray:
+    clip = _prepared(source, group)[_index(group, name)]
+    return _identification_units(clip)
+
+
+def _require_input(source: SourceModel) -> None:
+    if source.model.n_inputs == 0:
+        raise ValueError(f"the model of clip '{source.clip}' ({source.kind}) has no input to drive")
+
+
+# ---------------------------------------------------------------------------------------------
+# Builders of the driving inputs (a)-(e)
+
+
+def transfer(source: SourceModel, group: Sequence[Motion], target: str, *, band: int | None = None) -> DrivingInput:
+    """(a) The input of another clip ``target``: the model's style on the target's timing.
+
+    The initial state is estimated on the target's first frames, so the phase is the target's too.
+    """
+    _require_input(source)
+    _check_group_size(group, "a transfer")
+    if target == source.clip:
+        raise ValueError(f"transfer: clip '{target}' is the model's own clip; choose another")
+    u = clip_input(source, group, target, band=band)
+    return DrivingInput(u, _start(source, group, target), f"transfer {target}")
+
+
+def reference(source: SourceModel, group: Sequence[Motion], kind: str, n_frames: int, *,
+              band: int | None = None) -> DrivingInput:
+    """(b) The group's median/average/DBA reference, linearly stretched onto ``n_frames`` frames.
+
+    Only for multi-channel (median/average/dba) models, which read pose channels.
+    """
+    _require_input(source)
+    _check_group_size(group, "a group reference")
+    if kind not in signals.GROUP_KINDS:
+        raise ValueError(f"reference: unknown reference {kind!r}; choose from {signals.GROUP_KINDS}")
+    if source.one_channel:
+        raise ValueError(f"reference: the model of clip '{source.clip}' reads a one-channel {source.kind} input, "
+                         f"not pose channels; use a {source.kind} input")
+    _check_frames(n_frames, source, "reference")
+    prepared = _prepared(source, group)
+    pose = resample(signals.GroupAlignment(prepared, band=band).reference(kind), int(n_frames))
+    u = signals._normalized(pose[:, _input_columns(source, prepared[0])], source.normalize)
+    return DrivingInput(u, pose, f"{kind} {int(n_frames)} frames")
+
+
+def periodic_shape(source: SourceModel, group: Sequence[Motion], shape: str, *, period: float, cycles: float,
+                   amplitude: float = 1.0) -> DrivingInput:
+    """(c) A one-channel input of ``cycles`` cycles of ``period`` [frames], scaled by ``amplitude``.
+
+    ``"sine"``: ``sin(2 pi t / period)``. ``"pose_distance"``: one cycle of the source clip's own pose
+    distance (its measured period; the whole clip if it is not periodic) stretched onto ``period``.
+    The model's normalisation is applied before ``amplitude`` (1: as identified).
+    """
+    _require_input(source)
+    if shape not in SHAPES:
+        raise ValueError(f"unknown input shape {shape!r}; choose from {SHAPES}")
+    if not source.one_channel:
+        raise ValueError(f"{shape}: the model of clip '{source.clip}' reads {source.model.n_inputs} pose channels "
+                         f"({source.kind}); a {shape} input has one")
+    for name, value in (("period", period), ("cycles", cycles), ("amplitude", amplitude)):
+        if not np.isfinite(value) or (value <= 0 and name != "amplitude"):
+            raise ValueError(f"{shape}: {name} must be {'finite' if name == 'amplitude' else 'positive'}, got {value}")
+    n_frames = int(round(period * cycles))
+    _check_frames(n_frames, source, shape)
+    times = np.arange(n_frames, dtype=np.float64)
+    if shape == "sine":
+        raw = np.sin(2.0 * np.pi * times / period)[:, None]
+    else:
+        clip = _prepared(source, group)[_index(group, source.clip)]
+        distance = signals.pose_distance([clip], 0)
+        found = measure_period(distance)
+        cycle = distance[:int(round(found.period)) + 1] if found.periodic else distance
+        raw = sample(cycle, (times % period) * (cycle.shape[0] - 1) / period)
+    u = amplitude * signals._normalized(raw, source.normalize)
+    label = f"{shape} period {period:g} x {cycles:g}" + ("" if amplitude == 1 else f" amplitude {amplitude:g}")
+    return DrivingInput(u, _start(source, group, source.clip), label)
+
+
+def scaled(source: SourceModel, group: Sequence[Motion], factor: float, *, own_input=None) -> DrivingInput:
+    """(d) The own input scaled about its mean by ``factor`` (> 1 exaggerates, < 1 softens).
+
+    ``own_input`` (n_frames, n_inputs): the input the model was driven by, when at hand
+    (:attr:`core.experiment.InputResult.input`); otherwise it is rebuilt with :func:`clip_input`.
+    """
+    u = _own(source, group, own_input)
+    if not np.isfinite(factor):
+        raise ValueError(f"scale: the factor must be finite, got {factor}")
+    mean = u.mean(axis=0)
+    return DrivingInput(mean + factor * (u - mean), _start(source, group, source.clip), f"scale {factor:g}")
+
+
+def retimed(source: SourceModel, group: Sequence[Motion], factor: float, *, own_input=None) -> DrivingInput:
+    """(d) The own input resampled in time: ``factor`` times as many frames (2: twice as slow), same fps.
+
+    Linear interpolation at frame ``t / factor`` of the original; the start poses are the clip
+    resampled the same way.
+    """
+    u = _own(source, group, own_input)
+    if not (np.isfinite(factor) and factor > 0):
+        raise ValueError(f"time: the factor must be positive, got {factor}")
+    n_frames = int(round(u.shape[0] * factor))
+    _check_frames(n_frames, source, f"time {factor:g}")
+    times = np.arange(n_frames) / factor
+    start = sample(_start(source, group, source.clip), times)
+    return DrivingInput(sample(u, times), start, f"time {factor:g}")
+
+
+def extended(source: SourceModel, group: Sequence[Motion], cycles: int, *, own_input=None) -> DrivingInput:
+    """(e) A periodic own input continued by ``cycles`` whole cycles past the clip's end.
+
+    Frame ``t >= n`` of the extension copies frame ``t - k P`` (linear interpolation), with ``P``
+    the measured period (:func:`measure_period`) and the smallest whole ``k`` that lands inside the clip.
+    Location channels (a multi-channel input's root travel) also move on by ``k P`` times their mean
+    velocity (least-squares slope) so the walk goes on; rotations repeat as they are, so they cannot drift.
+
+    Raises
+    ------
+    ValueError
+        The input is not periodic (autocorrelation at its period below ``PERIODICITY_THRESHOLD``).
+    """
+    u = _own(source, group, own_input)
+    if isinstance(cycles, bool) or not float(cycles).is_integer() or cycles < 1:
+        raise ValueError(f"extend: the number of cycles must be a positive whole number, got {cycles!r}")
+    found = measure_period(u)
+    if not found.periodic:
+        measured = f"autocorrelation {found.score:.2f} at {found.period:.1f} frames" if np.isfinite(found.period) \
+            else "fewer than two cycles found"
+        raise ValueError(f"extend: the {source.kind} input of clip '{source.clip}' is not periodic ({measured}; "
+                         f"needs {PERIODICITY_THRESHOLD})")
+    n_frames = u.shape[0]
+    times = np.arange(n_frames + int(round(int(cycles) * found.period)), dtype=np.float64)
+    shifts = np.where(times > n_frames - 1, np.ceil((times - (n_frames - 1)) / found.period), 0.0)
+    travel = np.array([".location[" in name for name in source.input_names]) if not source.one_channel \
+        else np.zeros(u.shape[1], dtype=bool)
+    values = sample(u, times - shifts * found.period)
+    values += np.outer(shifts * found.period, np.where(travel, _slopes(u), 0.0))
+    return DrivingInput(values, _start(source, group, source.clip), f"extend {int(cycles)} cycles")
+
+
+def _own(source: SourceModel, group, own_input) -> np.ndarray:
+    _require_input(source)
+    if own_input is None:
+        return clip_input(source, group, source.clip)
+    u = np.asarray(own_input, dtype=np.float64)
+    if u.ndim != 2 or u.shape[1] != source.model.n_inputs:
+        raise ValueError(f"the own input of clip '{source.clip}' has shape {u.shape}, expected "
+                         f"(n_frames, {source.model.n_inputs})")
+    return u
+
+
+def _check_frames(n_frames, source: SourceModel, what: str) -> None:
+    if n_frames <= max(source.warm_frames, MIN_GENERATED_FRAMES - 1):
+        raise ValueError(f"{what}: the generated input would have {n_frames} frame(s); it needs more than the "
+                         f"{source.warm_frames} warm frames")
+
+
+# ---------------------------------------------------------------------------------------------
+# Simulation
+
+
+def generate(source: SourceModel, driving: DrivingInput, group: Sequence[Motion], *,
+             use_model_x0: bool = False) -> Motion:
+    """The clip the model generates from ``driving``.
+
+    Parameters
+    ----------
+    source : SourceModel
+    driving : DrivingInput
+    group : sequence of Motion
+        Clips with the model's channels; the source clip's skeleton, channels and fps are kept.
+    use_model_x0 : bool
+        Start from the model's own x0 instead of the state estimated on the first
+        ``warm_frames`` frames of ``driving.start`` with the first frames of ``driving.values``.
+
+    Returns
+    -------
+    Motion
+        (n_frames, n_channels), rotations [rad], named ``"<clip> <label>"``, frames from 1.
+
+    Raises
+    ------
+    ValueError
+        NaN or infinite input, too few frames, warm frames not fewer than the frames, a prior model.
+    """
+    if source.prior != "none":
+        raise ValueError(f"the model of clip '{source.clip}' is relative to the {source.prior} prior; "
+                         "generating from prior models is not supported")
+    u = np.asarray(driving.values, dtype=np.float64)
+    bad = np.argwhere(~np.isfinite(u))
+    if bad.size:
+        raise ValueError(f"the generated input for clip '{source.clip}' ({driving.label}) is {u[tuple(bad[0])]} "
+                         f"at frame {bad[0][0]}")
+    if u.shape[0] < MIN_GENERATED_FRAMES or source.warm_frames >= min(u.shape[0], driving.start.shape[0]):
+        raise ValueError(f"the generated input for clip '{source.clip}' ({driving.label}) has {u.shape[0]} "
+                         f"frame(s); warm frames ({source.warm_frames}) must be fewer")
+    template = group[_index(group, source.clip)]
+    model = source.model
+    u_model = u if model.n_inputs else None
+    x0 = model.x0 if use_model_x0 else warm_state(model, driving.start[:source.warm_frames],
+                                                   None if u_model is None else u[:source.warm_frames])
+    y = model.simulate(u_model, x0, n_frames=u.shape[0])
+    return Motion(name=f"{template.name} {driving.label}", values=_from_identification_units(template, y),
+                  channels=template.channels, fps=template.fps, skeleton=template.skeleton,
+                  metadata={"generated_from": source.clip, "input": source.kind, "mode": driving.label})
+
+
+def warm_state(model: LDS, y, u) -> np.ndarray:
+    """(n_states,) initial state of a block-diagonal model, estimated block by block.
+
+    ``y`` (n_warm, n_outputs) and ``u`` (n_warm, n_inputs) or None. Per block as in
+    :func:`core.validation.warm_start`: one least-squares problem for all blocks would let the
+    blocks with the largest gains set the cut-off of the others' singular values.
+    """
+    x0 = np.empty(model.n_states)
+    for states, outputs, inputs in _block_layout(model):
+        block = LDS(model.A[states, states], model.B[states][:, inputs], model.C[outputs][:, states],
+                    model.D[outputs][:, inputs], model.x0[states], model.output_offset[outputs],
+                    model.input_offset[inputs], model.dt)
+        x0[states] = block.estimate_initial_state(y[:, outputs], None if u is None or not inputs.size
+                                                  else u[:, inputs])
+    return x0
+
+
+def _block_layout(model: LDS) -> list[tuple[slice, np.ndarray, np.ndarray]]:
+    """[(state slice, output columns, input columns)] per block from :func:`core.lds.combine_blocks`'s
+    diagnostics; one block of everything for a model without them."""
+    diagnostics = model.diagnostics
+    if not all(key in diagnostics for key in ("blocks", "output_indices", "input_indices")):
+        return [(slice(0, model.n_states), np.arange(model.n_outputs), np.arange(model.n_inputs))]
+    layout, start = [], 0
+    for block, outputs, inputs in zip(diagnostics["blocks"], diagnostics["output_indices"],
+                                      diagnostics["input_indices"]):
+        order = int(block["order"])
+        layout.append((slice(start, start + order), np.asarray(outputs, dtype=np.intp),
+                       np.asarray(inputs, dtype=np.intp)))
+        start += order
+    if start != model.n_states:
+        raise ValueError(f"model: the blocks' orders add up to {start} states, the model has {model.n_states}")
+    return layout
+
+
+# ---------------------------------------------------------------------------------------------
+# Modes as text (batch flags): extend:3, time:2, scale:1.5, transfer:CLIP, reference:average:400,
+# sine:period=40,cycles=5,amplitude=1, pose_distance:period=40,cycles=5
+
+
+def parse_mode(text: str) -> tuple[str, list[str]]:
+    """``"MODE:ARGS"`` -> (mode, [arguments]); ValueError naming the valid modes."""
+    mode, _, rest = str(text).partition(":")
+    if mode not in MODES:
+        raise ValueError(f"unknown generation mode {mode!r} in {text!r}; choose from {', '.join(MODES)}")
+    arguments = rest.split(":") if rest else []
+    expected = {"transfer": 1, "reference": 2, "sine": 1, "pose_distance": 1, "scale": 1, "time": 1, "extend": 1}
+    if len(arguments) != expected[mode] or not all(arguments):
+        raise ValueError(f"generation mode {text!r}: {mode} takes {expected[mode]} argument(s), e.g. "
+                         f"{_EXAMPLES[mode]}")
+    return mode, arguments
+
+
+_EXAMPLES = {"transfer": "transfer:CLIP", "reference": "reference:average:400",
+             "sine": "sine:period=40,cycles=5,amplitude=1", "pose_distance": "pose_distance:period=40,cycles=5",
+             "scale": "scale:1.5", "time": "time:2", "extend": "extend:3"}
+
+
+def build_input(text: str, source: SourceModel, group: Sequence[Motion], *, own_input=None,
+                band: int | None = None) -> DrivingInput:
+    """The :class:`DrivingInput` a mode text (:func:`parse_mode`) describes."""
+    mode, arguments = parse_mode(text)
+    if mode == "transfer":
+        return transfer(source, group, arguments[0], band=band)
+    if mode == "reference":
+        return reference(source, group, arguments[0], _number(text, arguments[1], int), band=band)
+    if mode in SHAPES:
+        return periodic_shape(source, group, mode, **_shape_options(text, arguments[0]))
+    builder = {"scale": scaled, "time": retimed, "extend": extended}[mode]
+    value = _number(text, arguments[0], int if mode == "extend" else float)
+    return builder(source, group, value, own_input=own_input)
+
+
+def _number(text: str, value: str, kind):
+    try:
+        return kind(value)
+    except ValueError:
+        raise ValueError(f"generation mode {text!r}: {value!r} is not {'a whole' if kind is int else 'a'} "
+                         "number") from None
+
+
+def _shape_options(text: str, argument: str) -> dict:
+    options = {"amplitude": 1.0}
+    for item in argument.split(","):
+        name, _, value = item.partition("=")
+        if name not in ("period", "cycles", "amplitude") or not value:
+            raise ValueError(f"generation mode {text!r}: expected period=P,cycles=N[,amplitude=A], got {item!r}")
+        options[name] = _number(text, value, float)
+    missing = [name for name in ("period", "cycles") if name not in options]
+    if missing:
+        raise ValueError(f"generation mode {text!r}: missing {missing[0]}=")
+    return options
