@@ -277,12 +277,8 @@ def save(lds: LDS, path) -> None:
             np.savez(stream, format=np.array(FILE_FORMAT), version=np.array(FILE_VERSION), dt=np.array(lds.dt),
                      diagnostics=np.array(diagnostics), **arrays)
     elif path.suffix == ".json":
-        document = {"format": FILE_FORMAT, "version": FILE_VERSION, "dt": lds.dt,
-                    "diagnostics": json.loads(diagnostics)}
-        document.update({name: {"shape": list(getattr(lds, name).shape), "data": getattr(lds, name).ravel().tolist()}
-                         for name in _MATRIX_NAMES})
         with open(path, "w", encoding="utf-8") as stream:
-            json.dump(document, stream)
+            json.dump(to_document(lds), stream)
     else:
         raise ValueError(f"cannot save an LDS as '{path.name}': the suffix must be one of {FILE_SUFFIXES}")
 
@@ -299,16 +295,34 @@ def load(path) -> LDS:
         dt, diagnostics = float(document["dt"]), json.loads(str(document["diagnostics"]))
     elif path.suffix == ".json":
         with open(path, encoding="utf-8") as stream:
-            document = json.load(stream)
-        _check_document(path, document, ("format", "version", "dt", "diagnostics") + _MATRIX_NAMES)
-        header = (document["format"], document["version"])
-        arrays = {name: _array_from_json(path, name, document[name]) for name in _MATRIX_NAMES}
-        dt, diagnostics = float(document["dt"]), document["diagnostics"]
+            return from_document(json.load(stream), path.name)
     else:
         raise ValueError(f"cannot load an LDS from '{path.name}': the suffix must be one of {FILE_SUFFIXES}")
     if header != (FILE_FORMAT, FILE_VERSION):
         raise ValueError(f"'{path.name}' is not a {FILE_FORMAT} version {FILE_VERSION} file (found {header})")
     return LDS(dt=dt, diagnostics=diagnostics, **arrays)
+
+
+def to_document(lds: LDS) -> dict:
+    """The JSON form of ``lds`` (plain lists and numbers), as :func:`save` writes it to ``.json``."""
+    diagnostics = json.dumps(lds.diagnostics, default=_json_default, allow_nan=False)
+    document = {"format": FILE_FORMAT, "version": FILE_VERSION, "dt": lds.dt, "diagnostics": json.loads(diagnostics)}
+    document.update({name: {"shape": list(getattr(lds, name).shape), "data": getattr(lds, name).ravel().tolist()}
+                     for name in _MATRIX_NAMES})
+    return document
+
+
+def from_document(document, source: str) -> LDS:
+    """The LDS of a :func:`to_document` dict; ValueError naming ``source`` (e.g. the file) when malformed."""
+    label = Path(source)
+    _check_document(label, document, ("format", "version", "dt", "diagnostics") + _MATRIX_NAMES)
+    header = (document["format"], document["version"])
+    if header != (FILE_FORMAT, FILE_VERSION):
+        raise ValueError(f"'{label.name}' is not a {FILE_FORMAT} version {FILE_VERSION} file (found {header})")
+    arrays = {name: _array_from_json(label, name, document[name]) for name in _MATRIX_NAMES}
+    if not isinstance(document["dt"], (int, float)) or not isinstance(document["diagnostics"], dict):
+        raise ValueError(f"'{label.name}': dt must be a number and diagnostics an object")
+    return LDS(dt=float(document["dt"]), diagnostics=document["diagnostics"], **arrays)
 
 
 def _check_document(path, document, keys) -> None:
@@ -322,8 +336,11 @@ def _check_document(path, document, keys) -> None:
 def _array_from_json(path, name, entry) -> np.ndarray:
     if not (isinstance(entry, dict) and "shape" in entry and "data" in entry):
         raise ValueError(f"'{path.name}': entry {name} must be an object with 'shape' and 'data'")
-    data = np.asarray(entry["data"], dtype=np.float64)
-    shape = tuple(int(s) for s in entry["shape"])
+    try:
+        data = np.asarray(entry["data"], dtype=np.float64)
+        shape = tuple(int(s) for s in entry["shape"])
+    except (TypeError, ValueError):
+        raise ValueError(f"'{path.name}': entry {name} must hold numbers") from None
     if data.size != int(np.prod(shape)):
         raise ValueError(f"'{path.name}': entry {name} has {data.size} values for shape {shape}")
     return data.reshape(shape)

@@ -1,0 +1,176 @@
+"""Saved models: one :class:`core.generate.SourceModel` per JSON file, plain data, never code.
+
+A file holds ``"format": "motion_lds.models"``, ``"schema": 1``, the clip, evaluation, output
+channels, body-part block map, the input (kind, normalisation, the channel each column copies),
+warm frames, order rule, prior, unwrapping and the LDS as :func:`core.lds.to_document` writes it.
+Loading checks all of it (format, schema, shapes, finiteness, names) and raises one
+``ValueError`` naming the file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import tempfile
+from pathlib import Path
+from typing import Sequence
+
+from . import lds as lds_io
+from . import signals
+from .experiment import EVALUATIONS
+from .generate import SourceModel
+from .motion import CHANNEL_PROPERTIES, Channel
+
+FORMAT = "motion_lds.models"
+SCHEMA = 1
+SUFFIX = ".json"
+_KEYS = ("format", "schema", "clip", "evaluation", "channels", "blocks", "input", "warm_frames", "order_rule",
+         "prior", "unwrap", "lds")
+_INPUT_KEYS = ("kind", "normalize", "names")
+
+
+def to_document(source: SourceModel) -> dict:
+    """The JSON-ready dict of one saved model."""
+    return {"format": FORMAT, "schema": SCHEMA, "clip": source.clip, "evaluation": source.evaluation,
+            "channels": [[c.bone, c.property, int(c.index)] for c in source.channels],
+            "blocks": {name: list(channels) for name, channels in (source.blocks or {}).items()},
+            "input": {"kind": source.kind, "normalize": source.normalize, "names": list(source.input_names)},
+            "warm_frames": int(source.warm_frames), "order_rule": source.order_rule, "prior": source.prior,
+            "unwrap": bool(source.unwrap), "lds": lds_io.to_document(source.model)}
+
+
+def from_document(document, name: str) -> SourceModel:
+    """The :class:`SourceModel` of a :func:`to_document` dict; ValueError naming ``name`` when it is not one."""
+    if not isinstance(document, dict) or document.get("format") != FORMAT:
+        found = document.get("format") if isinstance(document, dict) else type(document).__name__
+        raise ValueError(f"'{name}' is not a Motion LDS model file (format {found!r}, expected {FORMAT!r})")
+    if document.get("schema") != SCHEMA:
+        raise ValueError(f"'{name}' has model schema {document.get('schema')!r}; this version reads schema {SCHEMA}")
+    missing = [key for key in _KEYS if key not in document]
+    if missing:
+        raise ValueError(f"'{name}' is not a complete model file: missing {', '.join(missing)}")
+    entry = document["input"]
+    if not isinstance(entry, dict) or any(key not in entry for key in _INPUT_KEYS):
+        raise ValueError(f"'{name}': 'input' must be an object with {', '.join(_INPUT_KEYS)}")
+    _check_choice(name, "input kind", entry["kind"], signals.INPUT_KINDS)
+    _check_choice(name, "normalisation", entry["normalize"], signals.NORMALIZATIONS)
+    _check_choice(name, "evaluation", document["evaluation"], EVALUATIONS)
+    try:
+        model = lds_io.from_document(document["lds"], name)
+    except ValueError as error:
+        raise ValueError(f"'{name}': {error}") from None
+    channels = _channels(name, document["channels"], model.n_outputs)
+    input_names = _strings(name, "input names", entry["names"])
+    if len(input_names) != model.n_inputs:
+        raise ValueError(f"'{name}': {len(input_names)} input names for a model of {model.n_inputs} inputs")
+    if not isinstance(document["warm_frames"], int) or document["warm_frames"] < 1:
+        raise ValueError(f"'{name}': warm_frames must be a positive integer, got {document['warm_frames']!r}")
+    if not isinstance(document["clip"], str) or not isinstance(document["prior"], str):
+        raise ValueError(f"'{name}': clip and prior must be text")
+    return SourceModel(clip=document["clip"], kind=entry["kind"], evaluation=document["evaluation"], model=model,
+                       channels=channels, input_names=input_names, normalize=entry["normalize"],
+                       warm_frames=document["warm_frames"], blocks=_blocks(name, document["blocks"], channels),
+                       order_rule=document["order_rule"], prior=document["prior"], unwrap=bool(document["unwrap"]))
+
+
+def _check_choice(name: str, what: str, value, choices) -> None:
+    if value not in choices:
+        raise ValueError(f"'{name}': unknown {what} {value!r}; expected one of {choices}")
+
+
+def _strings(name: str, what: str, values) -> tuple:
+    if not isinstance(values, list) or not all(isinstance(v, str) for v in values):
+        raise ValueError(f"'{name}': {what} must be a list of text")
+    return tuple(values)
+
+
+def _channels(name: str, entries, n_outputs: int) -> tuple:
+    if not isinstance(entries, list) or len(entries) != n_outputs:
+        count = len(entries) if isinstance(entries, list) else "no"
+        raise ValueError(f"'{name}': {count} channels for a model of {n_outputs} outputs")
+    channels = []
+    for entry in entries:
+        if not (isinstance(entry, list) and len(entry) == 3 and isinstance(entry[0], str)
+                and entry[1] in CHANNEL_PROPERTIES and entry[2] in (0, 1, 2)):
+            raise ValueError(f"'{name}': channel {entry!r} is not [bone, 'location'|'rotation_euler', 0..2]")
+        channels.append(Channel(entry[0], entry[1], int(entry[2])))
+    if len(set(channels)) != len(channels):
+        raise ValueError(f"'{name}': channels repeat")
+    return tuple(channels)
+
+
+def _blocks(name: str, blocks, channels) -> dict:
+    if not isinstance(blocks, dict):
+        raise ValueError(f"'{name}': blocks must be an object of block name -> channel names")
+    known = {str(c) for c in channels}
+    out = {}
+    for block, members in blocks.items():
+        members = _strings(name, f"block '{block}'", members)
+        unknown = [m for m in members if m not in known]
+        if unknown:
+            raise ValueError(f"'{name}': block '{block}' names channel {unknown[0]}, which the model lacks")
+        out[block] = list(members)
+    return out
+
+
+def file_name(source: SourceModel) -> str:
+    """``<clip>__<kind>__<evaluation>.json`` with characters unsafe in file names replaced by '_'."""
+    stem = "__".join(re.sub(r"[^A-Za-z0-9._-]+", "_", part) for part in (source.clip, source.kind, source.evaluation))
+    return stem + SUFFIX
+
+
+def save(source: SourceModel, path) -> Path:
+    """Write one model file atomically (a temporary file renamed into place); returns the path."""
+    return save_all([source], Path(path).parent, names=[Path(path).name])[0]
+
+
+def save_all(sources: Sequence[SourceModel], folder, *, names: Sequence[str] | None = None) -> list[Path]:
+    """Write every model into ``folder`` (created); each file appears whole or not at all.
+
+    Every document is serialised before the first file is written, so a model that cannot be
+    written (non-finite numbers) leaves the folder untouched.
+    """
+    folder = Path(folder)
+    names = list(names) if names is not None else [file_name(s) for s in sources]
+    if len(set(names)) != len(names):
+        raise ValueError("two models would be saved under the same file name")
+    texts = [json.dumps(to_document(source), allow_nan=False) for source in sources]
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name, text in zip(names, texts):
+        handle, partial = tempfile.mkstemp(prefix=".motion_lds-", suffix=SUFFIX, dir=folder)
+        try:
+            with os.fdopen(handle, "w", encoding="utf-8") as stream:
+                stream.write(text)
+            os.replace(partial, folder / name)
+        except BaseException:
+            Path(partial).unlink(missing_ok=True)
+            raise
+        written.append(folder / name)
+    return written
+
+
+def load(path) -> SourceModel:
+    """Read one model file; ValueError naming the file for anything that is not a valid model."""
+    path = Path(path)
+    try:
+        with open(path, encoding="utf-8") as stream:
+            document = json.load(stream)
+    except UnicodeDecodeError:
+        raise ValueError(f"'{path.name}' is not a Motion LDS model file (not text)") from None
+    except json.JSONDecodeError as error:
+        raise ValueError(f"'{path.name}' is not a Motion LDS model file (invalid JSON at line {error.lineno})") \
+            from None
+    return from_document(document, path.name)
+
+
+def load_all(folder) -> list[SourceModel]:
+    """Every ``*.json`` model file of ``folder``, sorted by file name; ValueError if there is none."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise ValueError(f"'{folder}' is not a folder of model files")
+    paths = sorted(p for p in folder.iterdir() if p.suffix == SUFFIX and not p.name.startswith("."))
+    if not paths:
+        raise ValueError(f"'{folder}' holds no {SUFFIX} model files")
+    return [load(path) for path in paths]
