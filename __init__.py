@@ -3,7 +3,7 @@
 from . import operators, ui
 
 # Properties before the operators and panels that use them; unregistered in reverse.
-modules = (ui.properties, operators, ui.panel)
+modules = (ui.properties, ui.generate_properties, operators, ui.panel, ui.generate_panel)
 
 
 def register():

@@ -453,7 +453,7 @@ def generate(source: SourceModel, driving: DrivingInput, group: Sequence[Motion]
     Returns
     -------
     Motion
-        (n_frames, n_channels), rotations [rad], named ``"<clip> <label>"``, frames from 1.
+        (n_frames, n_channels), rotations [rad], named ``"<clip> <label>"``, from the clip's first frame.
 
     Raises
     ------
@@ -479,7 +479,7 @@ def generate(source: SourceModel, driving: DrivingInput, group: Sequence[Motion]
     y = model.simulate(u_model, x0, n_frames=u.shape[0])
     return Motion(name=f"{template.name} {driving.label}", values=_from_identification_units(template, y),
                   channels=template.channels, fps=template.fps, skeleton=template.skeleton,
-                  metadata={"generated_from": source.clip, "input": source.kind, "mode": driving.label})
+                  frame_start=template.frame_start, metadata={"generated_from": source.clip, "input": source.kind, "mode": driving.label})
 
 
 def warm_state(model: LDS, y, u) -> np.ndarray:

@@ -12,7 +12,7 @@ import bpy
 
 from ..core import experiment
 from ..ui.properties import preferences
-from . import bridge
+from . import bridge, models_io
 
 
 def _settings(context):
@@ -79,6 +79,7 @@ class IdentificationJob:
         self.created = bridge.write_results(context, self.gathered, self.experiment.result, owner=owner,
                                             group_name=self.settings.group_name, spacing=spacing)
         self.settings.results_owner = owner
+        models_io.remember(owner, self.experiment.result)
         store_result_table(self.settings, self.experiment.result, self.created)
         return self.created
 

@@ -1,0 +1,152 @@
+"""Generate, Save Model and Load Model in real Blender: BVH import -> identify -> generate -> new armatures.
+
+Expected numbers come from the installed extension's own core on the clips read back from the
+imported armatures.
+"""
+
+import importlib
+import json
+import re
+
+import numpy as np
+import pytest
+
+import bpy
+
+GROUP = "Generate Walk"
+INPUTS = {"pose_distance", "sine"}
+
+
+@pytest.fixture(scope="module")
+def modules(extension):
+    return {name: importlib.import_module(f"{extension.module}.operators.{name}")
+            for name in ("bridge", "generate", "models_io")}
+
+
+@pytest.fixture
+def identified(empty_scene, tmp_path, import_walk_group):
+    objects = import_walk_group(tmp_path, n_performers=3, n_frames=(100, 120), seed=7, update_scene_duration=True)
+    for obj in bpy.context.view_layer.objects:
+        obj.select_set(obj in objects)
+    bpy.context.view_layer.objects.active = objects[0]
+    settings = empty_scene.motion_lds
+    settings.group_name, settings.inputs, settings.use_blocks = GROUP, INPUTS, False
+    settings.order_auto, settings.order = False, 4
+    assert bpy.ops.motion_lds.group_add_selected() == {'FINISHED'}
+    assert bpy.ops.motion_lds.identify() == {'FINISHED'}
+    return objects
+
+
+def _owned(modules):
+    owner = modules["bridge"].owner_tag(bpy.context.scene, GROUP)
+    return {d.name for d in modules["bridge"].owned_ids(owner)}
+
+
+def _core_generation(modules, core, action_io, objects, clip, kind, text):
+    """What the core generates from the same clips: the model of this run, the mode as text."""
+    owner = modules["models_io"].owner(bpy.context)
+    source, own = modules["models_io"].find(owner, clip, kind, "reconstruction")
+    gathered = modules["bridge"].gather_group(bpy.context.scene.motion_lds)
+    return core.generate.generate(source, core.generate.build_input(text, source, gathered.motions, own_input=own),
+                                  gathered.motions)
+
+
+def test_extend_writes_a_new_tagged_armature_equal_to_the_core_and_leaves_originals(identified, modules, core,
+                                                                                    action_io):
+    clip = identified[0]
+    originals = {obj.name: obj.animation_data.action for obj in identified}
+    before = _owned(modules)
+    assert bpy.ops.motion_lds.generate(clip=clip.name, kind="sine", mode="extend", extend_cycles=3) == {'FINISHED'}
+    expected = _core_generation(modules, core, action_io, identified, clip.name, "sine", "extend:3")
+    name = f"{expected.name} (generated)"
+    assert _owned(modules) - before == {name, f"{name} (Motion LDS)"}
+    obj = bpy.data.objects[name]
+    owner = modules["bridge"].owner_tag(bpy.context.scene, GROUP)
+    assert obj[modules["bridge"].OWNER_KEY] == owner and obj.animation_data.action[modules["bridge"].OWNER_KEY] == owner
+    written = action_io.read_motion(obj)
+    assert written.n_frames == expected.n_frames > action_io.read_motion(clip).n_frames
+    np.testing.assert_allclose(written.values, expected.values, atol=1e-4)
+    for original in identified:
+        assert original.animation_data.action == originals[original.name]
+        assert modules["bridge"].OWNER_KEY not in original.animation_data.action
+
+
+def test_generating_again_replaces_only_that_clip_and_clear_removes_all(identified, modules):
+    clip = identified[1].name
+    assert bpy.ops.motion_lds.generate(clip=clip, kind="pose_distance", mode="time", factor=2.0) == {'FINISHED'}
+    first = _owned(modules)
+    assert bpy.ops.motion_lds.generate(clip=clip, kind="pose_distance", mode="time", factor=2.0) == {'FINISHED'}
+    assert _owned(modules) == first
+    assert bpy.ops.motion_lds.generate(clip=clip, kind="pose_distance", mode="transfer",
+                                       transfer_clip=identified[2].name) == {'FINISHED'}
+    assert len(_owned(modules) - first) == 2  # one object and its action
+    assert bpy.ops.motion_lds.clear_results() == {'FINISHED'}
+    assert not _owned(modules)
+    assert all(obj.name in bpy.data.objects for obj in identified)
+
+
+@pytest.mark.parametrize("options, words", [
+    ({"kind": "sine", "mode": "reference"}, "reads a one-channel sine input"),
+    ({"kind": "median", "mode": "extend"}, "No reconstruction model of clip"),
+    ({"kind": "sine", "mode": "transfer", "transfer_clip": "nobody"}, "no clip 'nobody' in the group"),
+    ({"kind": "sine", "mode": "sine", "period": 3.0, "cycles": 2.0}, "needs more than the 10 warm frames"),
+])
+def test_bad_requests_report_one_error_and_write_nothing(identified, modules, options, words):
+    before = _owned(modules)
+    with pytest.raises(RuntimeError, match=re.escape(words)):
+        bpy.ops.motion_lds.generate(clip=identified[0].name, **options)
+    assert _owned(modules) == before
+
+
+def test_a_push_is_not_extended(empty_scene, tmp_path, core, modules):
+    paths = core.synthetic.write_sample_group(tmp_path, actions=("push",), n_performers=3, n_frames=(90, 100), seed=2)
+    objects = []
+    for path in paths:
+        assert bpy.ops.import_anim.bvh(filepath=str(path), update_scene_duration=True) == {'FINISHED'}
+        objects.append(bpy.context.view_layer.objects.active)
+    for obj in objects:
+        obj.select_set(True)
+    settings = empty_scene.motion_lds
+    settings.group_name, settings.inputs, settings.use_blocks, settings.order_auto = GROUP, {"pose_distance"}, False, False
+    assert bpy.ops.motion_lds.group_add_selected() == {'FINISHED'}
+    assert bpy.ops.motion_lds.identify() == {'FINISHED'}
+    before = _owned(modules)
+    with pytest.raises(RuntimeError, match="is not periodic"):
+        bpy.ops.motion_lds.generate(clip=objects[0].name, kind="pose_distance", mode="extend")
+    assert _owned(modules) == before
+
+
+def test_saved_model_loads_onto_a_group_armature_and_generates_the_same(identified, modules, tmp_path, action_io):
+    path = tmp_path / "model.json"
+    clip, other = identified[0], identified[2]
+    assert bpy.ops.motion_lds.save_model(filepath=str(path), clip=clip.name, kind="sine") == {'FINISHED'}
+    assert json.loads(path.read_text())["format"] == "motion_lds.models"
+    bpy.context.view_layer.objects.active = other
+    assert bpy.ops.motion_lds.load_model(filepath=str(path)) == {'FINISHED'}
+    owner = modules["models_io"].owner(bpy.context)
+    loaded, own = modules["models_io"].find(owner, other.name, "sine", "reconstruction")
+    saved, _ = modules["models_io"].find(owner, clip.name, "sine", "reconstruction")
+    assert own is None and np.array_equal(loaded.model.A, saved.model.A)
+    assert bpy.ops.motion_lds.generate(clip=other.name, kind="sine", mode="scale", factor=1.5) == {'FINISHED'}
+    assert any(name.startswith(f"{other.name} scale 1.5") for name in _owned(modules))
+
+
+def test_load_refuses_another_skeleton_and_corrupt_files(identified, modules, tmp_path):
+    path = tmp_path / "model.json"
+    assert bpy.ops.motion_lds.save_model(filepath=str(path), clip=identified[0].name, kind="sine") == {'FINISHED'}
+    renamed = identified[1]
+    renamed.data.bones["rToe"].name = "rToeRenamed"
+    bpy.context.view_layer.objects.active = renamed
+    with pytest.raises(RuntimeError, match=re.escape("it has no channel rToe.rotation_euler[0]")):
+        bpy.ops.motion_lds.load_model(filepath=str(path))
+    corrupt = tmp_path / "corrupt.json"
+    corrupt.write_text(path.read_text()[:200])
+    bpy.context.view_layer.objects.active = identified[2]
+    with pytest.raises(RuntimeError, match="'corrupt.json' is not a Motion LDS model file"):
+        bpy.ops.motion_lds.load_model(filepath=str(corrupt))
+
+
+def test_the_generate_panel_is_registered_with_the_scene_choices(identified):
+    assert "MOTION_LDS_PT_generate" in dir(bpy.types)
+    choices = bpy.context.scene.motion_lds_generate
+    assert choices.mode == "extend" and choices.extend_cycles == 3
