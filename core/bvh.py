@@ -34,6 +34,7 @@ from decimal import Decimal, InvalidOperation
 import numpy as np
 
 from ._files import read_text_file
+from .kinematics import continuous_euler, euler_to_matrix, matrix_to_euler
 from .motion import LOCATION, ROTATION, Channel, Motion, Skeleton
 
 _AXIS_LETTERS = "XYZ"
@@ -404,6 +405,60 @@ def format_bvh(motion: Motion, *, precision: int = 6) -> str:
     frames = "\n".join(row_format % tuple(row) for row in table.tolist())
     frame_time = f"{1.0 / motion.fps:.10g}"
     return f"{hierarchy}MOTION\nFrames: {motion.n_frames}\nFrame Time: {frame_time}\n{frames}\n"
+
+
+def with_identity_rest(motion: Motion, axes=None) -> Motion:
+    """The same poses on the skeleton with identity rest rotations that BVH needs.
+
+    Parameters
+    ----------
+    motion : Motion
+        A clip whose skeleton has rest rotations, e.g. read from an armature that Blender's BVH
+        importer made (rest = ``bone.matrix_local``); channels per bone as :func:`read_bvh` gives.
+    axes : (3, 3) array, optional
+        Rotation from the armature's space to the file's axes; Blender's BVH importer turns a Y-up
+        file Z-up, so its inverse (the transpose of ``axis_conversion(from_forward='-Z', from_up='Y')``)
+        gives back the file's own axes. Default: identity.
+
+    Returns
+    -------
+    Motion
+        Same channels and frames; heads ``axes @ head``; rest rotations identity; per bone, with
+        ``M = axes @ Rest``, rotation ``M R M^T`` (continuous Euler angles in the bone's order [rad]) and
+        location ``M loc`` [scene units].
+
+    Notes
+    -----
+    Blender's importer keys ``R = Rest0^T R_bvh Rest0`` and ``loc = Rest0^T (position - offset)``
+    (``import_bvh.py``) and then turns the rest, ``Rest = G Rest0``, by its axis conversion ``G``; with
+    ``axes = G^T`` this is the exact inverse.
+    """
+    skeleton = motion.skeleton
+    if skeleton is None:
+        raise ValueError(f"clip '{motion.name}': has no skeleton; BVH needs one")
+    axes = np.eye(3) if axes is None else np.asarray(axes, dtype=np.float64)
+    if axes.shape != (3, 3) or not np.allclose(axes @ axes.T, np.eye(3), atol=1e-9):
+        raise ValueError(f"clip '{motion.name}': axes must be a 3 x 3 rotation matrix")
+    values = motion.values.copy()
+    lookup = {channel: index for index, channel in enumerate(motion.channels)}
+    for bone, name in enumerate(skeleton.bone_names):
+        rest = axes @ skeleton.rest_matrices[bone, :3, :3]
+        for prop in (LOCATION, ROTATION):
+            columns = [lookup.get(Channel(name, prop, axis)) for axis in range(3)]
+            if None in columns:
+                if any(c is not None for c in columns):
+                    raise ValueError(f"clip '{motion.name}': bone '{name}' has only some {prop} channels")
+                continue
+            if prop == LOCATION:
+                values[:, columns] = values[:, columns] @ rest.T
+            else:
+                order = skeleton.rotation_orders[bone]
+                turned = rest @ euler_to_matrix(values[:, columns], order) @ rest.T
+                values[:, columns] = continuous_euler(matrix_to_euler(turned, order), order)
+    rest_matrices = np.tile(np.eye(4), (skeleton.n_bones, 1, 1))
+    rest_matrices[:, :3, 3] = skeleton.rest_matrices[:, :3, 3] @ axes.T
+    flat = Skeleton(skeleton.bone_names, skeleton.parents, rest_matrices, skeleton.rotation_orders)
+    return Motion(motion.name, values, motion.channels, motion.fps, flat, motion.frame_start, dict(motion.metadata))
 
 
 def _check_writable(motion: Motion) -> Skeleton:

@@ -20,6 +20,7 @@ import importlib
 import importlib.util
 import os
 import platform
+import re
 import shutil
 import sys
 import tempfile
@@ -84,6 +85,20 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     method.add_argument("--model", default="per-clip", choices=("per-clip", "group"),
                         help="per-clip (the paper) or group (one model per body part for all clips)")
     method.add_argument("--max-order", type=int, metavar="N", help="upper bound of the automatic order per block")
+    generate = parser.add_argument_group("generation from a model (generated_*.bvh, also in the .blend)")
+    generate.add_argument("--generate", action="append", default=[], metavar="MODE[:ARGS]",
+                          help="drive a model with a new input (repeatable): extend:CYCLES, time:FACTOR, "
+                               "scale:FACTOR, transfer:CLIP, reference:median|average|dba:FRAMES, "
+                               "sine:period=P,cycles=N[,amplitude=A], pose_distance:period=P,cycles=N[,amplitude=A]")
+    generate.add_argument("--generate-clip", metavar="NAME", help="whose model generates (default: the medoid)")
+    generate.add_argument("--generate-input", metavar="KIND",
+                          help="the model's input kind (default: the first of --inputs)")
+    generate.add_argument("--generate-evaluation", choices=("reconstruction", "generation"),
+                          help="the clip's own model or the one from the other clips (default: the first evaluated)")
+    generate.add_argument("--save-models", metavar="DIR", help="write every model as a JSON model file into DIR")
+    generate.add_argument("--load-models", metavar="DIR",
+                          help="generate from the model files in DIR (checked against the clips) instead of "
+                               "this run's models")
     output = parser.add_argument_group("output")
     output.add_argument("--out", required=True, metavar="DIR", help="folder for the reports, figures and .blend")
     output.add_argument("--name", help="group name (default: from the file names)")
@@ -123,8 +138,9 @@ def script_arguments() -> list[str]:
 # Finding the extension
 
 
-SUBMODULES = ("core.bvh", "core.acclaim", "core.signals", "core.report", "core.figures", "operators.action_io",
-              "operators.bridge", "operators.identify", "operators.import_acclaim", "operators.sheet")
+SUBMODULES = ("core.bvh", "core.acclaim", "core.signals", "core.report", "core.figures", "core.generate",
+              "core.model_file", "operators.action_io", "operators.bridge", "operators.identify",
+              "operators.import_acclaim", "operators.sheet", "operators.generate")
 
 
 def load_extension(say):
@@ -370,6 +386,74 @@ def render_sheet(ext, args, job, path: Path) -> Path:
                                             group_name=settings.results_owner)
 
 
+def load_models(ext, args) -> dict:
+    """{(clip, kind, evaluation): (SourceModel, None)} from --load-models (empty without it)."""
+    if not args.load_models:
+        return {}
+    return {(s.clip, s.kind, s.evaluation): (s, None) for s in ext.core.model_file.load_all(args.load_models)}
+
+
+def model_sources(ext, job) -> list:
+    """Every model of the run as a :class:`core.generate.SourceModel`."""
+    result = job.experiment.result
+    return [ext.core.generate.source_model(result, clip, kind, evaluation) for evaluation in result.settings.evaluate
+            for clip in result.clips for kind in result.settings.inputs]
+
+
+def generate_clips(ext, args, job, loaded: dict, staging: Path, say) -> list[Path]:
+    """Each --generate mode applied to the chosen model: generated_*.bvh in ``staging``, armatures in the scene.
+
+    Every clip is generated before the first file or armature is written.
+    """
+    import bpy
+
+    result, motions = job.experiment.result, job.gathered.motions
+    for source, _ in loaded.values():  # a model file for another skeleton is refused even when unused
+        try:
+            source.check_clip(motions[0])
+        except ValueError as error:
+            raise BatchError(f"motion_lds_batch: the {source.kind} model of clip '{source.clip}' in "
+                             f"'{args.load_models}' does not fit these clips: {error}") from None
+    if not args.generate:
+        return []
+    generate = ext.core.generate
+    clip = args.generate_clip or result.medoid or _medoid(ext, motions)
+    kind = args.generate_input or result.settings.inputs[0]
+    evaluation = args.generate_evaluation or result.settings.evaluate[0]
+    models = loaded or {key: (generate.source_model(result, *key), result.get(*key).input)
+                        for key in ((c, k, e) for e in result.settings.evaluate for c in result.clips
+                                    for k in result.settings.inputs)}
+    if (clip, kind, evaluation) not in models:
+        offered = ", ".join(f"{c}/{k}/{e}" for c, k, e in models)
+        raise BatchError(f"motion_lds_batch: no {evaluation} model of clip '{clip}' with the {kind} input "
+                         f"(models: {offered})")
+    source, own_input = models[(clip, kind, evaluation)]
+    clips = [generate.generate(source, generate.build_input(text, source, motions, own_input=own_input), motions)
+             for text in args.generate]
+    paths = []
+    for motion in clips:
+        path = staging / ("generated_" + re.sub(r"[^A-Za-z0-9._-]+", "_", f"{kind} {motion.name}") + ".bvh")
+        ext.core.bvh.write_bvh(ext.core.bvh.with_identity_rest(motion, axes=_file_axes()), path)
+        ext.operators.generate.write_generated(bpy.context, job.gathered, motion,
+                                               owner=bpy.context.scene.motion_lds.results_owner)
+        say(f"generated {motion.name} ({motion.n_frames} frames) with the {kind} model ({evaluation})")
+        paths.append(path)
+    return paths
+
+
+def _file_axes():
+    """Armature space -> BVH axes: the inverse of the importers' axis conversion (-Z forward, Y up)."""
+    from bpy_extras.io_utils import axis_conversion
+
+    return [list(row) for row in axis_conversion(from_forward='-Z', from_up='Y').to_3x3().transposed()]
+
+
+def _medoid(ext, motions) -> str:
+    if len(motions) < 2:
+        return motions[0].name
+    return motions[ext.core.signals.GroupAlignment(motions).medoid].name
+
+
 def publish(paths: list[Path], out: Path) -> list[Path]:
     """Move finished files into ``out`` (each os.replace is atomic on one file system)."""
     out.mkdir(parents=True, exist_ok=True)
@@ -421,10 +505,14 @@ def silenced(enabled: bool = True, *, stderr: bool = False):
 
 def run(args, say) -> int:
     out, writable = check_output_folder(Path(args.out))
+    if args.save_models:
+        check_output_folder(Path(args.save_models))
     check_files(args)
     import bpy  # noqa: F401  (after argument checks, so --help and bad arguments are fast)
 
     ext = load_extension(say)
+    for text in args.generate:  # mode texts are checked before any work
+        ext.core.generate.parse_mode(text)
     motions_bvh, motions_amc = read_clips(ext, args)
     if len(motions_bvh) > 1:  # Acclaim clips share their one ASF; mixed groups are checked on the armatures
         check_same_skeleton([(p, m.skeleton.bone_names) for p, m in zip(args.bvh, motions_bvh)])
@@ -440,10 +528,15 @@ def run(args, say) -> int:
             scratch_file.unlink()
         with silenced():
             configure(ext, args, objects, group_name)
+        loaded = load_models(ext, args)
         job = identify(ext, args, say)
+        generated = generate_clips(ext, args, job, loaded, staging, say)
+        models = model_sources(ext, job) if args.save_models else []
         with silenced(args.quiet):
             paths = write_outputs(ext, args, job, [*args.bvh, *args.amc], staging, say)
-        published = publish(paths, out)
+        published = publish(generated + paths, out)
+        if models:
+            published += ext.core.model_file.save_all(models, Path(args.save_models))
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     say("wrote " + ", ".join(str(p) for p in published))

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import bpy
+from bpy_extras.io_utils import axis_conversion
 
 GROUP = "Generate Walk"
 INPUTS = {"pose_distance", "sine"}
@@ -150,3 +151,20 @@ def test_the_generate_panel_is_registered_with_the_scene_choices(identified):
     assert "MOTION_LDS_PT_generate" in dir(bpy.types)
     choices = bpy.context.scene.motion_lds_generate
     assert choices.mode == "extend" and choices.extend_cycles == 3
+
+
+def test_a_clip_read_from_an_imported_armature_is_written_back_as_the_same_bvh(empty_scene, tmp_path, core,
+                                                                               action_io):
+    path = core.synthetic.write_sample_group(tmp_path, actions=("walk",), n_performers=1, n_frames=(40, 41))[0]
+    assert bpy.ops.import_anim.bvh(filepath=str(path)) == {'FINISHED'}
+    motion = action_io.read_motion(bpy.context.view_layer.objects.active)
+    written = tmp_path / "written.bvh"
+    to_file = np.array(axis_conversion(from_forward='-Z', from_up='Y').to_3x3().transposed())
+    core.bvh.write_bvh(core.bvh.with_identity_rest(motion, axes=to_file), written)
+    back, original = core.bvh.read_bvh(written), core.bvh.read_bvh(path)
+    assert back.channels == original.channels
+    np.testing.assert_allclose(back.skeleton.rest_matrices, original.skeleton.rest_matrices, atol=1e-4)
+    # joint positions, not angles: the importer re-rolls some bones when it applies its axis conversion, so a
+    # bone's twist about its own axis may be keyed differently from the file, the joints' places are not
+    np.testing.assert_allclose(core.kinematics.joint_positions(back), core.kinematics.joint_positions(original),
+                               atol=1e-3)  # [cm] float32 keys
