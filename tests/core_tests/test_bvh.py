@@ -8,8 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
-from core.bvh import format_bvh, parse_bvh, read_bvh, write_bvh
+from core import kinematics, synthetic
+from core.bvh import format_bvh, parse_bvh, read_bvh, with_identity_rest, write_bvh
 from core.motion import Channel, Motion, Skeleton
 
 TINY = """HIERARCHY
@@ -331,3 +333,32 @@ def test_real_files_parse_with_readme_counts():
         assert (motion.n_frames, motion.skeleton.n_bones, motion.n_channels) == (frames, joints, 3 * joints + 3)
         assert motion.fps == 120.0
     assert time.perf_counter() - start < 5.0
+
+
+def test_with_identity_rest_inverts_a_rest_rotated_armature_and_its_axes():
+    """Blender's BVH importer keys R = Q^T R_bvh Q and loc = Q^T loc_bvh on rest Q, then turns the rest by its
+    axis conversion G; with_identity_rest(axes=G^T) gives the file's own values back."""
+    clip = synthetic.make_motion("walk", n_frames=30, seed=1)
+    skeleton = clip.skeleton
+    rests = Rotation.random(skeleton.n_bones, random_state=3).as_matrix()
+    turn = kinematics.euler_to_matrix(np.deg2rad([90.0, 0.0, 0.0]), "XYZ")  # Y up -> Z up
+    values = clip.values.copy()
+    for bone, name in enumerate(skeleton.bone_names):
+        order, q = skeleton.rotation_orders[bone], rests[bone]
+        rotation = [k for k, c in enumerate(clip.channels) if c.bone == name and c.property == "rotation_euler"]
+        local = q.T @ kinematics.euler_to_matrix(values[:, rotation], order) @ q
+        values[:, rotation] = kinematics.matrix_to_euler(local, order)
+        location = [k for k, c in enumerate(clip.channels) if c.bone == name and c.property == "location"]
+        if location:
+            values[:, location] = values[:, location] @ q
+    rest = np.tile(np.eye(4), (skeleton.n_bones, 1, 1))
+    rest[:, :3, :3] = turn @ rests
+    rest[:, :3, 3] = skeleton.rest_matrices[:, :3, 3] @ turn.T
+    armature = type(clip)(clip.name, values, clip.channels, clip.fps,
+                          Skeleton(skeleton.bone_names, skeleton.parents, rest, skeleton.rotation_orders))
+    back = with_identity_rest(armature, axes=turn.T)
+    np.testing.assert_allclose(back.skeleton.rest_matrices, skeleton.rest_matrices, atol=1e-12)
+    np.testing.assert_allclose(back.values, clip.unwrapped().values, atol=1e-9)
+    np.testing.assert_allclose(parse_bvh(format_bvh(back), "back").values, clip.values, atol=1e-5)
+    with pytest.raises(ValueError, match="axes must be a 3 x 3 rotation"):
+        with_identity_rest(armature, axes=np.ones((3, 3)))
