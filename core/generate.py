@@ -468,8 +468,11 @@ def generate(source: SourceModel, driving: DrivingInput, group: Sequence[Motion]
     if bad.size:
         raise ValueError(f"the generated input for clip '{source.clip}' ({driving.label}) is {u[tuple(bad[0])]} "
                          f"at frame {bad[0][0]}")
-    if u.shape[0] < MIN_GENERATED_FRAMES or source.warm_frames >= min(u.shape[0], driving.start.shape[0]):
+    if u.shape[0] < MIN_GENERATED_FRAMES or source.warm_frames >= u.shape[0]:
         raise ValueError(f"the generated input for clip '{source.clip}' ({driving.label}) has {u.shape[0]} "
+                         f"frame(s); warm frames ({source.warm_frames}) must be fewer")
+    if source.warm_frames >= driving.start.shape[0]:
+        raise ValueError(f"the clip that starts '{source.clip}' ({driving.label}) has {driving.start.shape[0]} "
                          f"frame(s); warm frames ({source.warm_frames}) must be fewer")
     template = group[_index(group, source.clip)]
     model = source.model

@@ -171,6 +171,9 @@ def test_bad_generation_requests_get_one_clear_error(walk, walk_result):
         gen.periodic_shape(source, walk, "sine", period=4, cycles=2)
     with pytest.raises(ValueError, match="warm frames \\(10\\) must be fewer"):
         gen.generate(source, gen.DrivingInput(own[:10], gen._start(source, walk, walk[0].name), "short"), walk)
+    short_start = gen.DrivingInput(own, gen._start(source, walk, walk[0].name)[:10], "short start")
+    with pytest.raises(ValueError, match="the clip that starts 'walk_performer1' .* has 10 frame"):
+        gen.generate(source, short_start, walk)
     fewer_channels = walk[1].select(np.arange(walk[1].n_channels - 3))
     with pytest.raises(ValueError, match=re.escape(f"clip '{walk[1].name}' lacks channel {walk[1].channels[-3]}")):
         gen.transfer(source, [walk[0], fewer_channels, walk[2]], walk[1].name)
