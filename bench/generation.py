@@ -57,6 +57,8 @@ def main(argv=None) -> int:
     parser.add_argument("--orders", default="auto," + ",".join(map(str, FIXED_ORDERS)) + ",in-sample")
     parser.add_argument("--warm-frames", type=int, default=experiment.DEFAULT_WARM_FRAMES)
     parser.add_argument("--prior", default="none", choices=experiment.PRIORS)
+    parser.add_argument("--representation", default=experiment.Settings.representation,
+                        choices=experiment.signals.REPRESENTATIONS)
     parser.add_argument("--no-reconstruction", action="store_true", help="generation only")
     parser.add_argument("--quick", action="store_true", help="auto order and the group model only")
     args = parser.parse_args(argv)
@@ -71,7 +73,8 @@ def main(argv=None) -> int:
     orders = ["auto"] if args.quick else [int(o) if o.isdigit() else o for o in args.orders.split(",")]
     evaluations = ("generation",) if args.no_reconstruction else ("reconstruction", "generation")
     print(f"mean rotation RMSE [deg]; reconstruction is in-sample, generation is held-out performer "
-          f"(x0 from {args.warm_frames} warm frames, not scored); prior {args.prior}")
+          f"(x0 from {args.warm_frames} warm frames, not scored); prior {args.prior}, "
+          f"representation {args.representation}")
     header = f"{'group':28} {'model':9} {'order':9} {'evaluation':15}" + "".join(f"{k:>14}" for k in inputs)
     summary = []
     for name, (files, skip) in groups.items():
@@ -82,7 +85,7 @@ def main(argv=None) -> int:
             table = {}
             for order in orders:
                 options = dict(inputs=inputs, order=order, model=model, warm_frames=args.warm_frames,
-                               prior=args.prior)
+                               prior=args.prior, representation=args.representation)
                 for evaluation in evaluations:
                     result, seconds = run_case(group, options, evaluation)
                     means = result.mean_rotation_rmse(evaluation)

@@ -145,7 +145,7 @@ def test_sine_and_pose_distance_shapes_have_the_chosen_period_cycles_and_amplitu
 
 
 def test_group_reference_is_stretched_to_the_chosen_length(walk):
-    result = experiment.run(walk, inputs=("average",), order=2, blocks="none")
+    result = experiment.run(walk, inputs=("average",), order=2)  # per-block inputs: short clips suffice
     source = gen.source_model(result, walk[0].name, "average")
     driving = gen.reference(source, walk, "median", 300)
     alignment = signals.GroupAlignment([clip.unwrapped() for clip in walk])
