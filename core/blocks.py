@@ -7,7 +7,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .motion import Motion
+from .motion import Motion, Skeleton
 
 BLOCK_NAMES = ("Torso", "Left Arm", "Right Arm", "Left Leg", "Right Leg")
 TORSO = BLOCK_NAMES[0]
@@ -120,6 +120,31 @@ def assign_blocks(bone_names: Sequence[str], parents, *, heads=None) -> dict[str
             block = parent_block
         blocks.append(block)
     return {block: tuple(n for n, b in zip(names, blocks) if b == block) for block in BLOCK_NAMES}
+
+
+def assign_blocks_for(skeleton: Skeleton) -> dict[str, tuple[str, ...]]:
+    """The automatic body-part blocks of ``skeleton``: :func:`assign_blocks` with its rest heads.
+
+    The one partition behind both the experiment's ``blocks="auto"`` and Blender's Assign
+    Body Parts, so the bone collections it creates are the blocks an automatic run uses.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+        Bone names, parents and rest matrices (heads ``rest_matrices[:, :3, 3]`` [scene units]).
+
+    Returns
+    -------
+    dict
+        As :func:`assign_blocks`. On a rig that neither its bone names nor its rest pose
+        reveal, every bone is Torso (see :func:`limbs_found`).
+    """
+    return assign_blocks(skeleton.bone_names, skeleton.parents, heads=skeleton.rest_matrices[:, :3, 3])
+
+
+def limbs_found(partition: Mapping[str, Sequence[str]]) -> bool:
+    """Whether a partition of :func:`assign_blocks` puts any bone into an arm or a leg."""
+    return any(bones for block, bones in partition.items() if block != TORSO)
 
 
 def _check_hierarchy(bone_names, parents) -> tuple[tuple[str, ...], np.ndarray]:

@@ -16,12 +16,9 @@ import numpy as np
 
 from . import blocks as body_parts
 from . import metrics, signals, sysid
+from .choices import GROUP_INPUTS, METHODS, PAPER_INPUTS
 from .lds import LDS, combine_blocks
 from .motion import Motion, check_group
-
-PAPER_INPUTS = ("median", "average", "pose_distance", "sine")
-GROUP_INPUTS = ("median", "average", "dba")  # kinds that need at least two clips
-METHODS = ("moesp", "n4sid", "cva")
 
 
 class ExperimentCancelled(Exception):
@@ -237,8 +234,7 @@ class Experiment:
         if self.settings.blocks == "auto":
             skeleton = clip.skeleton
             if skeleton is not None:
-                partition = body_parts.assign_blocks(skeleton.bone_names, skeleton.parents,
-                                                     heads=skeleton.rest_matrices[:, :3, 3])
+                partition = body_parts.assign_blocks_for(skeleton)
             else:
                 names = tuple(dict.fromkeys(c.bone for c in clip.channels))
                 partition = body_parts.assign_blocks(names, np.array([-1] + [0] * (len(names) - 1)))

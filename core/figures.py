@@ -148,24 +148,31 @@ PLOTTED_JOINTS = (
 
 
 def plotted_input_columns(input_names, root_bone: str | None) -> list[tuple[str, int]]:
-    """[(label, column)] of a multi-channel input to plot: root, left shoulder, elbow, hip, knee.
+    """[(label, column)] of a multi-channel input to plot: the paper's five joints, three angles each.
 
-    For each joint its first rotation channel present in the input is taken; joints
-    missing from the input (e.g. the root when it is excluded) are skipped.
+    The joints are the root, left shoulder, elbow, hip and knee (Figs. A.3-A.6 show all
+    three rotation components of each); labels are ``"<joint> <x|y|z>"`` (the Euler
+    component). Joints missing from the input (e.g. the root when it is excluded) are
+    skipped, and so are components the input does not have.
     """
     import re
 
     def bone_of(name: str) -> str:
         return name.rsplit(".", 1)[0].split(":")[-1]
 
+    component = re.compile(r"\.rotation_euler\[([012])\]$")
     chosen = []
     wanted = ([("root", re.compile(re.escape(root_bone) + "$"))] if root_bone else []) + \
         [(label, re.compile(pattern, re.IGNORECASE)) for label, pattern in PLOTTED_JOINTS]
     for label, pattern in wanted:
+        bone = next((bone_of(name) for name in input_names if component.search(name)
+                     and pattern.match(bone_of(name))), None)
+        if bone is None:
+            continue
         for column, name in enumerate(input_names):
-            if "rotation" in name and pattern.match(bone_of(name)):
-                chosen.append((label, column))
-                break
+            match = component.search(name)
+            if match and bone_of(name) == bone:
+                chosen.append((f"{label} {'xyz'[int(match.group(1))]}", column))
     return chosen
 
 
@@ -180,9 +187,9 @@ def plotted_inputs(item) -> list[tuple[str, int]]:
 def inputs_figure(result) -> str:
     """The input signal of every clip and input kind (the paper's Figs. A.3-A.6).
 
-    One panel per clip x input kind with an input; multi-channel inputs show the root,
-    left shoulder, left elbow, left hip and left knee channels [deg], one-channel inputs
-    their single curve.
+    One panel per clip x input kind with an input; multi-channel inputs show the three
+    rotation components of the root, left shoulder, left elbow, left hip and left knee
+    [deg] (:func:`plotted_input_columns`), one-channel inputs their single curve.
     """
     panels = []
     for clip in result.clips:

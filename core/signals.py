@@ -16,11 +16,10 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from . import dtw, kinematics
+from .choices import GROUP_INPUTS as GROUP_KINDS  # noqa: F401  (defined once in core.choices)
+from .choices import INPUT_KINDS, NORMALIZATIONS  # noqa: F401
 from .motion import Motion, check_group
 
-INPUT_KINDS = ("median", "average", "dba", "pose_distance", "sine", "zero")
-GROUP_KINDS = ("median", "average", "dba")
-NORMALIZATIONS = ("none", "max", "standard")
 FEATURES = ("standard", "degrees")
 
 # Options each kind understands; make_input drops the other known ones (band means nothing to a sine).

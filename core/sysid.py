@@ -24,9 +24,9 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from .choices import METHODS
 from .lds import LDS, _state_sequence
 
-METHODS = ("moesp", "n4sid", "cva")
 DEFAULT_MAX_ORDER = 24
 MAX_HORIZON = 30
 MAX_HANKEL_ROWS = 1200

@@ -237,8 +237,9 @@ def _key_diagnostics(obj, item, motion):
 
     A one-channel input is keyed as ``motion_lds_input_<kind>``; of a multi-channel input
     (median, average, dba: one channel per pose channel) the channels the paper plots in
-    its Figs. A.3-A.6 (root, left shoulder, elbow, hip, knee) as
-    ``motion_lds_input_<joint>``, so a result does not carry a hundred extra curves.
+    its Figs. A.3-A.6, the three rotation components of the root, left shoulder, elbow, hip
+    and knee, as ``motion_lds_input_<joint>_<x|y|z>``, so a result does not carry a hundred
+    extra curves.
     """
     key_custom_property(obj, RMSE_PROPERTY, item.per_frame_rotation_rmse_deg, motion.frame_start)
     for label, column in figures.plotted_inputs(item):

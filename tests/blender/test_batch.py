@@ -98,7 +98,8 @@ def test_figures_are_svg_with_one_curve_per_clip_and_input(batch_run, samples):
     assert len(panels) == len(samples) * len(INPUTS)
     median_panel = next(p for p in panels if p.get("data-title").endswith(": median"))
     series = {c.get("data-series") for c in median_panel.iter(f"{SVG}polyline")}
-    assert series == {"root", "left shoulder", "left elbow", "left hip", "left knee"}
+    assert series == {f"{joint} {axis}" for joint in ("root", "left shoulder", "left elbow", "left hip", "left knee")
+                      for axis in "xyz"}
 
 
 def test_sheet_is_a_picture_of_the_poses(batch_run, empty_scene):

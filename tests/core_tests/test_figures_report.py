@@ -68,7 +68,8 @@ def test_inputs_figure_plots_the_papers_joints_and_skips_zero(result):
     assert titles == [f"{clip}: {kind}" for clip in result.clips for kind in ("median", "pose_distance")]
     median = root.find(f"{SVG}g[@data-title='{result.clips[0]}: median']")
     assert [c.get("data-series") for c in median.findall(f"{SVG}polyline")] == [
-        "root", "left shoulder", "left elbow", "left hip", "left knee"]
+        f"{joint} {axis}" for joint in ("root", "left shoulder", "left elbow", "left hip", "left knee")
+        for axis in "xyz"]
 
 
 def test_render_svg_rejects_bad_series():
