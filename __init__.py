@@ -1,9 +1,9 @@
 """Motion LDS: identify linear dynamical systems from groups of motion clips (Blender extension)."""
 
-from . import operators, ui
+from . import operators, preferences, ui
 
-# Properties before the operators and panels that use them; unregistered in reverse.
-modules = (ui.properties, operators, ui.panel)
+# Preferences and properties before the operators and panels that use them; unregistered in reverse.
+modules = (preferences, ui.properties, operators, ui.panel)
 
 
 def register():

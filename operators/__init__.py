@@ -1,8 +1,8 @@
 """Blender operators of Motion LDS (thin: gather data -> call core -> write results)."""
 
-from . import group, identify, import_acclaim
+from . import group, identify, import_acclaim, sheet
 
-modules = (group, identify, import_acclaim)
+modules = (group, identify, import_acclaim, sheet)
 
 
 def register():

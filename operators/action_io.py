@@ -53,14 +53,15 @@ def fcurve_owner(id_data):
 
 
 def _assign_new_action(id_data, name: str):
-    """A new action assigned to ``id_data`` (in a new slot on 4.4+); returns (action, F-Curve owner)."""
+    """A new action assigned to ``id_data`` (in a new slot of the action's name on 4.4+);
+    returns (action, F-Curve owner)."""
     action = bpy.data.actions.new(name)
     animation_data = id_data.animation_data or id_data.animation_data_create()
     if not _SLOTTED_ACTIONS:
         action.id_root = id_data.id_type
         animation_data.action = action
         return action, action
-    slot = action.slots.new(id_type=id_data.id_type, name=id_data.name)
+    slot = action.slots.new(id_type=id_data.id_type, name=name)  # a slot is named after its action
     animation_data.action = action
     animation_data.action_slot = slot
     return action, _ensure_channelbag(action, slot)
@@ -413,6 +414,7 @@ def _write_from_template(obj, template, action_name: str, curves: dict, frames: 
     animation_data = obj.animation_data or obj.animation_data_create()
     animation_data.action = action
     if _SLOTTED_ACTIONS:
+        action.slots[0].name_display = action_name  # the copy kept the template's slot name
         animation_data.action_slot = action.slots[0]
     owner = fcurve_owner(obj)
     wanted = {(path, index) for _, path, index in curves}

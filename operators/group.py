@@ -4,7 +4,7 @@ import bpy
 
 from ..core import blocks as body_parts
 from .action_io import OWNER_PROPERTY as OWNER_KEY
-from .action_io import skeleton_from_armature
+from .action_io import channel_count, skeleton_from_armature
 
 
 def _settings(context):
@@ -14,6 +14,19 @@ def _settings(context):
 def group_objects(settings):
     """The armature objects of the group, in list order (empty slots skipped)."""
     return [member.object for member in settings.members if member.object is not None]
+
+
+def describe_member(member) -> None:
+    """Store what the clip list shows of a member (action, frame range, channels), so that
+    drawing the list reads no F-Curves; called when members are added or refreshed."""
+    obj = member.object
+    action = obj.animation_data.action if obj is not None and obj.animation_data else None
+    if action is None:
+        member.action_name, member.frame_start, member.frame_end, member.n_channels = "", 0, 0, 0
+        return
+    start, end = action.frame_range
+    member.action_name, member.frame_start, member.frame_end = action.name, int(start), int(end)
+    member.n_channels = channel_count(obj)
 
 
 def refresh_block_list(settings):
@@ -52,6 +65,7 @@ class MOTION_LDS_OT_group_add_selected(bpy.types.Operator):
             if obj.type == 'ARMATURE' and obj not in present and OWNER_KEY not in obj:
                 member = settings.members.add()
                 member.object, member.name = obj, obj.name  # the name lets the list filter and sort
+                describe_member(member)
                 added += 1
         if not added:
             self.report({'INFO'}, "The selected armatures are already in the group")
@@ -84,15 +98,29 @@ class MOTION_LDS_OT_group_remove(bpy.types.Operator):
         return {'FINISHED'}
 
 
-def assign_body_part_collections(obj):
-    """Create the body-part bone collections of armature object ``obj`` that are missing.
+def body_part_partition(obj) -> dict[str, tuple[str, ...]]:
+    """{block: bone names} of armature object ``obj`` by :func:`core.blocks.assign_blocks_for`,
+    the same partition an automatic identification run uses.
+
+    Raises ValueError naming the armature when neither its bone names nor its rest pose
+    show an arm or a leg.
+    """
+    skeleton = skeleton_from_armature(obj)
+    partition = body_parts.assign_blocks_for(skeleton)
+    if skeleton.n_bones > 1 and not body_parts.limbs_found(partition):
+        shown = ", ".join(skeleton.bone_names[:6]) + (", ..." if skeleton.n_bones > 6 else "")
+        raise ValueError(f"Armature '{obj.name}': no arm or leg recognised in its bone names ({shown}) "
+                         "or its rest pose; create the body-part bone collections by hand")
+    return partition
+
+
+def assign_body_part_collections(obj, partition) -> list[str]:
+    """Create the bone collections of ``partition`` that armature object ``obj`` lacks.
 
     Existing collections of those names are kept as the user left them. Returns the
     names of the collections created.
     """
     armature = obj.data
-    skeleton = skeleton_from_armature(obj)
-    partition = body_parts.assign_blocks(skeleton.bone_names, skeleton.parents)
     created = []
     for block_name, bone_names in partition.items():
         if not bone_names or block_name in armature.collections_all:
@@ -121,12 +149,15 @@ class MOTION_LDS_OT_assign_body_parts(bpy.types.Operator):
 
     def execute(self, context):
         settings = _settings(context)
-        created = 0
-        seen = set()
+        armatures = {}
         for obj in group_objects(settings):
-            if obj.data not in seen:  # duplicates may share one armature
-                seen.add(obj.data)
-                created += len(assign_body_part_collections(obj))
+            armatures.setdefault(obj.data, obj)  # duplicates may share one armature
+        try:  # every partition first, so an unknown rig leaves every armature as it was
+            partitions = [(obj, body_part_partition(obj)) for obj in armatures.values()]
+        except ValueError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        created = sum(len(assign_body_part_collections(obj, partition)) for obj, partition in partitions)
         refresh_block_list(settings)
         for block in settings.blocks:
             if block.name in body_parts.BLOCK_NAMES:
@@ -137,14 +168,17 @@ class MOTION_LDS_OT_assign_body_parts(bpy.types.Operator):
 
 
 class MOTION_LDS_OT_refresh_blocks(bpy.types.Operator):
-    """Re-read the bone collections offered as body-part blocks"""
+    """Re-read the bone collections offered as body-part blocks, and each clip's action, frames and channels"""
 
     bl_idname = "motion_lds.refresh_blocks"
-    bl_label = "Refresh Body Parts"
+    bl_label = "Refresh"
     bl_options = {'REGISTER', 'UNDO'}
 
     def execute(self, context):
-        refresh_block_list(_settings(context))
+        settings = _settings(context)
+        for member in settings.members:
+            describe_member(member)
+        refresh_block_list(settings)
         return {'FINISHED'}
 
 

@@ -11,8 +11,9 @@ import time
 import bpy
 
 from ..core import experiment
-from ..ui.properties import preferences
+from ..preferences import preferences
 from . import bridge
+from .reporting import report_failure
 
 
 def _settings(context):
@@ -38,6 +39,7 @@ def store_result_table(settings, result, created) -> None:
             row.order = item.order
             row.stable = item.stable
             row.object = created[(clip, kind)]
+            row.original = created[(clip, "original")]
 
 
 class IdentificationJob:
@@ -87,6 +89,74 @@ class IdentificationJob:
                 f"{len(self.experiment.settings.inputs)} input(s) in {seconds:.1f} s")
 
 
+class ModalRun:
+    """One interactive run: the job's steps one per timer tick, the progress bar, timer and status text.
+
+    Every way a run ends (done, failed, cancelled) goes through :meth:`end`, whatever was
+    raised. Kept apart from the operator so tests can drive its ticks in real bpy: a
+    headless Blender delivers no timer events to a modal operator.
+    """
+
+    active = None  # the run in progress, one at a time (the operator's poll refuses a second)
+
+    def __init__(self, context, job: IdentificationJob, report):
+        self.job, self.report = job, report
+        self._steps = job.steps()
+        window_manager = context.window_manager
+        window_manager.progress_begin(0, job.n_steps)
+        self._timer = window_manager.event_timer_add(0.01, window=context.window)
+        ModalRun.active = self
+
+    def tick(self, context) -> set:
+        """One step; ``{'RUNNING_MODAL'}`` while steps remain, else the run's outcome (results
+        written on success). Any exception is reported and ends the run."""
+        outcome = {'CANCELLED'}
+        try:
+            progress = next(self._steps, None)  # (steps done, description)
+            if progress is not None:
+                self._show_progress(context, *progress)
+                outcome = {'RUNNING_MODAL'}
+            else:
+                outcome = _finish(self.job, context, self.report)
+        except Exception as error:  # noqa: BLE001  (every failure must end the run, see report_failure)
+            outcome = report_failure(self.report, error)
+        finally:
+            if outcome != {'RUNNING_MODAL'}:
+                self.end(context)
+        return outcome
+
+    def cancel(self, context) -> set:
+        self.end(context)
+        self.report({'WARNING'}, "Identification cancelled; nothing was changed")
+        return {'CANCELLED'}
+
+    def _show_progress(self, context, done: int, message: str) -> None:
+        context.window_manager.progress_update(done)
+        if context.workspace is not None:
+            context.workspace.status_text_set(f"Motion LDS: {message} ({done}/{self.job.n_steps}) - Esc to cancel")
+
+    def end(self, context) -> None:
+        """Remove the timer, progress bar and status text; safe to call twice."""
+        if ModalRun.active is self:
+            ModalRun.active = None
+        if self._timer is None:
+            return
+        timer, self._timer = self._timer, None
+        window_manager = context.window_manager
+        try:
+            window_manager.event_timer_remove(timer)
+        finally:
+            window_manager.progress_end()
+            if context.workspace is not None:
+                context.workspace.status_text_set(None)
+
+
+def _finish(job: IdentificationJob, context, report) -> set:
+    job.finish(context)
+    report({'INFO'}, job.summary())
+    return {'FINISHED'}
+
+
 class MOTION_LDS_OT_identify(bpy.types.Operator):
     """Identify one linear dynamical system per clip, input kind and body part, and lay the
     reconstructions out beside the originals"""
@@ -95,13 +165,10 @@ class MOTION_LDS_OT_identify(bpy.types.Operator):
     bl_label = "Identify & Reconstruct"
     bl_options = {'REGISTER', 'UNDO'}
 
-    _timer = None
-    _running = False  # a modal run is in progress (one at a time)
-
     @classmethod
     def poll(cls, context):
         settings = _settings(context)
-        if MOTION_LDS_OT_identify._running:
+        if ModalRun.active is not None:
             cls.poll_message_set("An identification is running; press Esc to cancel it")
             return False
         if not any(member.object is not None for member in settings.members):
@@ -112,89 +179,52 @@ class MOTION_LDS_OT_identify(bpy.types.Operator):
             return False
         return True
 
-    def _start(self, context) -> bool:
+    def _new_job(self, context):
+        """The run's job, or None after reporting why it cannot start."""
         try:
-            self._job = IdentificationJob(context)
-        except ValueError as error:
-            self.report({'ERROR'}, str(error))
-            return False
-        self._steps = self._job.steps()
-        return True
-
-    def _advance(self) -> bool:
-        """One step; True when all are done. ValueError propagates."""
-        try:
-            self._progress = next(self._steps)
-        except StopIteration:
-            return True
-        return False
-
-    def _finish(self, context):
-        try:
-            self._job.finish(context)
-        except ValueError as error:
-            self.report({'ERROR'}, str(error))
-            return {'CANCELLED'}
-        self.report({'INFO'}, self._job.summary())
-        return {'FINISHED'}
+            return IdentificationJob(context)
+        except Exception as error:  # noqa: BLE001  (reported; see report_failure)
+            report_failure(self.report, error)
+            return None
 
     def execute(self, context):
-        if not self._start(context):
+        job = self._new_job(context)
+        if job is None:
             return {'CANCELLED'}
         try:
-            while not self._advance():
+            for _ in job.steps():
                 pass
-        except ValueError as error:
-            self.report({'ERROR'}, str(error))
-            return {'CANCELLED'}
-        return self._finish(context)
+            return _finish(job, context, self.report)
+        except Exception as error:  # noqa: BLE001
+            return report_failure(self.report, error)
 
     def invoke(self, context, event):
         if bpy.app.background:
             return self.execute(context)
-        if not self._start(context):
+        job = self._new_job(context)
+        if job is None:
             return {'CANCELLED'}
-        window_manager = context.window_manager
-        window_manager.progress_begin(0, self._job.n_steps)
-        self._timer = window_manager.event_timer_add(0.01, window=context.window)
-        window_manager.modal_handler_add(self)
-        MOTION_LDS_OT_identify._running = True
-        self._progress = (0, "starting")
+        run = None
+        try:
+            run = ModalRun(context, job, self.report)
+            context.window_manager.modal_handler_add(self)
+        except Exception as error:  # noqa: BLE001
+            if run is not None:
+                run.end(context)
+            return report_failure(self.report, error)
+        self._run = run
         return {'RUNNING_MODAL'}
 
     def modal(self, context, event):
         if event.type == 'ESC':
-            self._end_modal(context)
-            self.report({'WARNING'}, "Identification cancelled; nothing was changed")
-            return {'CANCELLED'}
+            return self._run.cancel(context)
         if event.type != 'TIMER':
             return {'PASS_THROUGH'}
-        try:
-            finished = self._advance()
-        except ValueError as error:
-            self._end_modal(context)
-            self.report({'ERROR'}, str(error))
-            return {'CANCELLED'}
-        done, message = self._progress
-        context.window_manager.progress_update(done)
-        context.workspace.status_text_set(f"Motion LDS: {message} ({done}/{self._job.n_steps}) - Esc to cancel")
-        if not finished:
-            return {'RUNNING_MODAL'}
-        self._end_modal(context)
-        return self._finish(context)
+        return self._run.tick(context)
 
     def cancel(self, context):
         """Blender ends the modal run (e.g. a file is loaded): clean up, write nothing."""
-        self._end_modal(context)
-
-    def _end_modal(self, context):
-        MOTION_LDS_OT_identify._running = False
-        window_manager = context.window_manager
-        if self._timer is not None:
-            window_manager.event_timer_remove(self._timer)
-            self._timer = None
-        window_manager.progress_end()
-        context.workspace.status_text_set(None)
+        self._run.end(context)
 
 
 class MOTION_LDS_OT_clear_results(bpy.types.Operator):

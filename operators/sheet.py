@@ -1,4 +1,5 @@
-"""Contact sheets of result armatures: stick-figure meshes, and a Workbench render of poses over time.
+"""Contact sheets of result armatures: stick-figure meshes, a Workbench render of poses over time,
+and the Render Comparison Sheet operator.
 
 The picture is laid out like the paper's Figs. 3-4: one row per armature (the original, then
 one per input kind), one column per sampled frame (every ``every`` frames), with the row
@@ -6,7 +7,8 @@ labels on the left and the frame numbers on top. Each cell shows its row's figur
 side, centred on them, so a walker that travels stays in its cell; every cell has the same
 scale, so poses of different rows and frames compare at a glance.
 
-Rendering happens in a temporary scene (tagged, removed afterwards) that links the figures,
+The geometry (stick meshes, view, framing, cell layout) is :mod:`core.sheet_layout`; this
+module evaluates the figures and renders. Rendering happens in a temporary scene (tagged, removed afterwards) that links the figures,
 so the user's scene, its frame and its render settings are never changed. Everything that
 stays (stick-figure objects and meshes) is tagged with ``OWNER_KEY`` = the group name.
 """
@@ -23,7 +25,10 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
+from ..core import sheet_layout as geometry
+from ..core.sheet_layout import Framing, Layout, View
 from .action_io import OWNER_PROPERTY as OWNER_KEY
+from .reporting import report_failure
 
 FIGURE_KEY = "motion_lds_stick_figure"  # on a stick-figure object (value: its armature's name when made)
 SHEET_KEY = "motion_lds_sheet"  # on the temporary render data of a sheet (besides OWNER_KEY)
@@ -31,10 +36,6 @@ DEFAULT_CELL = (160, 240)  # [px] width, height of one pose
 DEFAULT_COLOR = (0.18, 0.22, 0.28, 1.0)
 LABEL_COLOR = (0.0, 0.0, 0.0, 1.0)
 RADIUS_FRACTION = 0.018  # default stick radius as a fraction of the armature's rest-pose extent
-JOINT_SCALE = 1.35  # joint spheres are this much thicker than the sticks
-_SIDES = 8  # around a stick and a joint sphere
-_MARGIN = 1.1  # framing slack around the figures
-_UP = np.array((0.0, 0.0, 1.0))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -172,56 +173,13 @@ def _rest_extent(bones) -> float:
 
 
 def _stick_mesh(name: str, bones, radius: float):
-    """A mesh of one stick + two joint spheres per bone, in armature space.
+    """A mesh of one stick + two joint spheres per bone (:func:`core.sheet_layout.stick_mesh`).
 
     Returns the mesh and ``owners`` (n_vertices,): the index in ``bones`` each vertex follows.
     """
-    stick_vertices, stick_faces = _cylinder()
-    sphere_vertices, sphere_faces = _sphere()
-    vertices, faces, owners = [], [], []
-    offset = 0
-    for index, bone in enumerate(bones):
-        matrix = np.array(bone.matrix_local)  # bone space (Y along the bone) -> armature space
-        r = min(radius, 0.35 * bone.length)  # short bones (eyes, fingers) stay thin
-        parts = [stick_vertices * (r, bone.length, r),
-                 sphere_vertices * JOINT_SCALE * r,
-                 sphere_vertices * JOINT_SCALE * r + (0.0, bone.length, 0.0)]
-        for local, part_faces in zip(parts, (stick_faces, sphere_faces, sphere_faces)):
-            vertices.append(local @ matrix[:3, :3].T + matrix[:3, 3])
-            faces.append(part_faces + offset)
-            owners.append(np.full(len(local), index))
-            offset += len(local)
-    return _bulk_mesh(name, np.concatenate(vertices), np.concatenate(faces)), np.concatenate(owners)
-
-
-def _cylinder():
-    """Unit stick: a ring of ``_SIDES`` at y = 0 and at y = 1 (radius 1), side faces as triangles."""
-    angle = 2 * np.pi * np.arange(_SIDES) / _SIDES
-    ring = np.stack([np.cos(angle), np.zeros(_SIDES), np.sin(angle)], axis=1)
-    vertices = np.concatenate([ring, ring + (0.0, 1.0, 0.0)])
-    i = np.arange(_SIDES)
-    j = (i + 1) % _SIDES
-    faces = np.concatenate([np.stack([i, j, j + _SIDES], 1), np.stack([i, j + _SIDES, i + _SIDES], 1)])
-    return vertices, faces
-
-
-def _sphere():
-    """Low-poly unit UV sphere (three rings of ``_SIDES`` and two poles), triangles."""
-    latitudes = np.pi * np.array([0.25, 0.5, 0.75])
-    angle = 2 * np.pi * np.arange(_SIDES) / _SIDES
-    rings = [np.stack([np.sin(lat) * np.cos(angle), np.full(_SIDES, np.cos(lat)), np.sin(lat) * np.sin(angle)], 1)
-             for lat in latitudes]
-    vertices = np.concatenate([[(0.0, 1.0, 0.0)], *rings, [(0.0, -1.0, 0.0)]])
-    south = len(vertices) - 1
-    i = np.arange(_SIDES)
-    j = (i + 1) % _SIDES
-    faces = [np.stack([np.zeros(_SIDES, int), 1 + j, 1 + i], 1)]
-    for ring in range(len(latitudes) - 1):
-        a, b = 1 + ring * _SIDES, 1 + (ring + 1) * _SIDES
-        faces += [np.stack([a + i, a + j, b + j], 1), np.stack([a + i, b + j, b + i], 1)]
-    last = 1 + (len(latitudes) - 1) * _SIDES
-    faces.append(np.stack([np.full(_SIDES, south), last + i, last + j], 1))
-    return vertices, np.concatenate(faces)
+    matrices = np.array([np.array(bone.matrix_local) for bone in bones])
+    vertices, triangles, owners = geometry.stick_mesh(matrices, [bone.length for bone in bones], radius)
+    return _bulk_mesh(name, vertices, triangles), owners
 
 
 def _bulk_mesh(name: str, vertices: np.ndarray, triangles: np.ndarray):
@@ -243,55 +201,11 @@ def _bulk_mesh(name: str, vertices: np.ndarray, triangles: np.ndarray):
 
 
 @dataclass(frozen=True)
-class _View:
-    """Camera axes in world space (unit vectors); the camera looks along ``forward``."""
-
-    right: np.ndarray
-    up: np.ndarray
-    forward: np.ndarray
-
-    def basis(self) -> np.ndarray:
-        """(3, 3) rotation whose columns are the camera's local X, Y, Z in world space."""
-        return np.stack([self.right, self.up, -self.forward], axis=1)
-
-
-@dataclass(frozen=True)
 class _Pose:
     """One row at one frame: the evaluated figures' corners and frozen copies of their meshes."""
 
     corners: np.ndarray  # (8 * n_figures, 3) world bounding-box corners
     snapshots: tuple  # (mesh, (4, 4) world matrix, RGBA colour) per figure
-
-
-@dataclass(frozen=True)
-class _Framing:
-    centres: np.ndarray  # (n_rows, n_columns, 3) world point shown in the middle of each cell
-    height: float  # world extent of a cell's height, the same for every cell
-    depth: float  # the largest extent along the view direction
-
-
-@dataclass(frozen=True)
-class _Layout:
-    """Where cells go in the picture [px, from the top left] and its scale."""
-
-    cell: tuple[int, int]  # (width, height)
-    n_rows: int
-    n_columns: int
-    label_width: int  # 0 without labels
-    strip: int  # height of the frame-number strip, 0 without labels
-    units_per_px: float  # world units per pixel
-
-    @property
-    def size(self) -> tuple[int, int]:
-        return self.label_width + self.n_columns * self.cell[0], self.strip + self.n_rows * self.cell[1]
-
-    def world(self, x: float, y: float, view: _View) -> np.ndarray:
-        """The world point drawn at pixel (x, y); the picture's centre is the world origin."""
-        width, height = self.size
-        return self.units_per_px * ((x - 0.5 * width) * view.right + (0.5 * height - y) * view.up)
-
-    def cell_centre(self, row: int, column: int) -> tuple[float, float]:
-        return (self.label_width + (column + 0.5) * self.cell[0], self.strip + (row + 0.5) * self.cell[1])
 
 
 def render_sheet(context, rows, *, every: int, filepath, group_name: str, resolution=DEFAULT_CELL,
@@ -347,28 +261,29 @@ def render_sheet(context, rows, *, every: int, filepath, group_name: str, resolu
     own frame.) The user's scene, its frame and render settings are not changed.
     """
     cell = _check_sheet_args(rows, every, resolution)
-    given_view = None if view_direction is None else _view_along(view_direction)
+    given_view = None if view_direction is None else geometry.view_along(view_direction)
     armature_rows = [list(objects) for _, objects in rows]
     figure_rows = [[stick_figure(obj, group_name=group_name) or add_stick_figures([obj], group_name=group_name)[0]
                     for obj in objects] for objects in armature_rows]
-    sampled = _sampled_frames([obj for objects in armature_rows for obj in objects], every, frames, context.scene)
+    first, last = _frame_range([obj for objects in armature_rows for obj in objects], frames, context.scene)
+    sampled = geometry.sampled_frames(first, last, every)
     filepath = Path(filepath)
     with tempfile.TemporaryDirectory(prefix="motion_lds_sheet_") as folder, _SheetScene(group_name) as sheet:
         sheet.link_sources([obj for row in (*armature_rows, *figure_rows) for obj in row])
         poses = sheet.sample(figure_rows, sampled)
-        view = given_view or _side_view(poses)
-        framing = _framing(poses, view, cell)
+        corners = [[pose.corners for pose in row] for row in poses]
+        view = given_view or geometry.side_view(corners)
+        framing = geometry.framing(corners, view, cell)
         units_per_px = framing.height / cell[1]
         label_width, strip = 0, 0
         if labels:
             label_width, strip = sheet.add_texts([str(label) for label, _ in rows], [str(f) for f in sampled],
                                                  cell, units_per_px, view)
-        layout = _Layout(cell, len(rows), len(sampled), label_width, strip, units_per_px)
+        layout = Layout(cell, len(rows), len(sampled), label_width, strip, units_per_px)
         sheet.place(poses, framing, layout, view)
         if labels:
             sheet.place_texts(layout, view)
-        picture = sheet.render(layout, view, 2.0 * (framing.height + framing.depth) + 1.0,
-                               os.path.join(folder, "sheet.png"))
+        picture = sheet.render(layout, view, geometry.camera_distance(framing), os.path.join(folder, "sheet.png"))
     _write_png(picture, filepath, group_name)
     return filepath
 
@@ -379,68 +294,19 @@ def _check_sheet_args(rows, every, resolution) -> tuple[int, int]:
     for _, objects in rows:
         for obj in objects:
             _require_armature(obj)
-    if not isinstance(every, (int, np.integer)) or every < 1:
-        raise ValueError(f"every must be a positive whole number of frames, got {every!r}")
-    width, height = (int(v) for v in resolution)
-    if width < 16 or height < 16:
-        raise ValueError(f"a cell must be at least 16 x 16 px, got {width} x {height}")
-    return width, height
+    geometry.check_every(every)
+    return geometry.check_cell(resolution)
 
 
-def _sampled_frames(objects, every: int, frames, scene) -> list[int]:
-    if frames is None:
-        ranges = [obj.animation_data.action.frame_range for obj in objects
-                  if obj.animation_data is not None and obj.animation_data.action is not None]
-        first, last = ((min(r[0] for r in ranges), max(r[1] for r in ranges)) if ranges
-                       else (scene.frame_start, scene.frame_end))
-    else:
-        first, last = frames
-    first, last = int(round(first)), int(round(last))
-    if last < first:
-        raise ValueError(f"the frame range {first}-{last} is empty")
-    return list(range(first, last + 1, every))
-
-
-def _view_along(view_direction) -> _View:
-    """A horizontal view along ``view_direction`` (its vertical part dropped)."""
-    forward = np.asarray(view_direction, dtype=np.float64)
-    forward = forward - (forward @ _UP) * _UP
-    if np.linalg.norm(forward) < 1e-6:
-        raise ValueError(f"view_direction {tuple(view_direction)} is vertical; give a horizontal direction")
-    forward /= np.linalg.norm(forward)
-    return _View(np.cross(forward, _UP), _UP, forward)
-
-
-def _side_view(poses) -> _View:
-    """A horizontal view from the side of the figures' travel, the travel going right.
-
-    Figures that move less than a fifth of their height are seen looking along -X.
-    """
-    travel = np.mean([row[-1].corners.mean(axis=0) - row[0].corners.mean(axis=0) for row in poses], axis=0)
-    travel = travel - (travel @ _UP) * _UP
-    size = max(float(np.ptp(pose.corners[:, 2])) for row in poses for pose in row)
-    moved = np.linalg.norm(travel) > 0.2 * size
-    right = travel / np.linalg.norm(travel) if moved else np.array((0.0, 1.0, 0.0))
-    return _View(right, _UP, np.cross(_UP, right))
-
-
-def _framing(poses, view: _View, cell: tuple[int, int]) -> _Framing:
-    """Cell centres (horizontal per cell, vertical per row) and one scale that fits every cell."""
-    centres = np.empty((len(poses), len(poses[0]), 3))
-    widths, heights, depths = [], [], []
-    for r, row in enumerate(poses):
-        vertical = np.concatenate([pose.corners for pose in row]) @ view.up
-        heights.append(np.ptp(vertical))
-        for c, pose in enumerate(row):
-            across, along = pose.corners @ view.right, pose.corners @ view.forward
-            widths.append(np.ptp(across))
-            depths.append(np.ptp(along))
-            centres[r, c] = (0.5 * (across.min() + across.max()) * view.right
-                             + 0.5 * (vertical.min() + vertical.max()) * view.up
-                             + 0.5 * (along.min() + along.max()) * view.forward)
-    width, height = cell
-    seen = _MARGIN * max(max(heights), max(widths) * height / width, 1e-6)
-    return _Framing(centres, seen, max(depths))
+def _frame_range(objects, frames, scene) -> tuple[float, float]:
+    """The given (first, last), else the union of the armatures' action frame ranges, else the scene's."""
+    if frames is not None:
+        return frames
+    ranges = [obj.animation_data.action.frame_range for obj in objects
+              if obj.animation_data is not None and obj.animation_data.action is not None]
+    if not ranges:
+        return scene.frame_start, scene.frame_end
+    return min(r[0] for r in ranges), max(r[1] for r in ranges)
 
 
 class _SheetScene:
@@ -508,7 +374,7 @@ class _SheetScene:
             snapshots.append((mesh, np.array(evaluated.matrix_world), tuple(figure.color)))
         return _Pose(np.concatenate(corners), tuple(snapshots))
 
-    def place(self, poses, framing: _Framing, layout: _Layout, view: _View) -> None:
+    def place(self, poses, framing: Framing, layout: Layout, view: View) -> None:
         """A frozen copy of every pose, moved so its framing centre is drawn in its cell's centre."""
         for r, row in enumerate(poses):
             for c, pose in enumerate(row):
@@ -518,7 +384,7 @@ class _SheetScene:
                     obj.matrix_world = _matrix(matrix[:3, :3], matrix[:3, 3] + shift)
                     obj.color = color
 
-    def add_texts(self, labels, numbers, cell, units_per_px: float, view: _View) -> tuple[int, int]:
+    def add_texts(self, labels, numbers, cell, units_per_px: float, view: View) -> tuple[int, int]:
         """Text objects for the row labels and frame numbers, sized to fit their cells.
 
         Returns (label column width, frame-number strip height) [px]; :meth:`place_texts`
@@ -533,7 +399,7 @@ class _SheetScene:
             obj.data.size = px_per_unit * units_per_px
         return width, max(12, int(round(2.0 * px_per_unit * tallest)))
 
-    def _text(self, text: str, view: _View):
+    def _text(self, text: str, view: View):
         curve = self._tag(bpy.data.curves.new("Motion LDS sheet text", 'FONT'))
         self.data.append(curve)
         curve.body, curve.align_x, curve.align_y = text, 'CENTER', 'CENTER'
@@ -542,7 +408,7 @@ class _SheetScene:
         obj.color = LABEL_COLOR
         return obj
 
-    def _text_extents(self, view: _View) -> tuple[float, float, float]:
+    def _text_extents(self, view: View) -> tuple[float, float, float]:
         """(widest label, widest frame number, tallest text) at size 1 [world units]."""
         self.scene.view_layers[0].update()
         depsgraph = self.scene.view_layers[0].depsgraph
@@ -554,7 +420,7 @@ class _SheetScene:
         return (max(widths[:len(self.labels)].max(), tiny), max(widths[len(self.labels):].max(), tiny),
                 max(heights.max(), tiny))
 
-    def place_texts(self, layout: _Layout, view: _View) -> None:
+    def place_texts(self, layout: Layout, view: View) -> None:
         """Labels centred in the left column, frame numbers centred in the top strip."""
         targets = [layout.world(0.5 * layout.label_width, layout.cell_centre(r, 0)[1], view)
                    for r in range(len(self.labels))]
@@ -566,7 +432,7 @@ class _SheetScene:
             corners = _world_corners(obj.evaluated_get(depsgraph))
             obj.matrix_world = _matrix(view.basis(), target - 0.5 * (corners.min(axis=0) + corners.max(axis=0)))
 
-    def render(self, layout: _Layout, view: _View, distance: float, path: str) -> np.ndarray:
+    def render(self, layout: Layout, view: View, distance: float, path: str) -> np.ndarray:
         """One render of the whole sheet; the picture over white, (height, width, 3) top-down."""
         width, height = layout.size
         camera = self.scene.camera
@@ -644,3 +510,63 @@ def _write_png(picture: np.ndarray, filepath: Path, group_name: str) -> None:
     finally:
         bpy.data.images.remove(image)
     os.replace(temporary, filepath)
+
+
+# ---------------------------------------------------------------------------------------------
+# Operator
+
+
+def comparison_rows(settings, clip: str) -> list:
+    """[(label, [armature])] of one clip in the results table: its original, then each input."""
+    cells = [row for row in settings.results if row.clip == clip]
+    originals = [row.original for row in cells if row.original is not None]
+    rows = [("original", originals[:1])] if originals else []
+    rows += [(row.kind, [row.object]) for row in cells if row.object is not None]
+    return rows
+
+
+def _sheet_clip(context, settings) -> str:
+    """The clip of the active result object, else the medoid, else the first clip."""
+    active = context.active_object
+    for row in settings.results:
+        if active is not None and active in (row.object, row.original):
+            return row.clip
+    return settings.medoid or settings.results[0].clip
+
+
+class MOTION_LDS_OT_render_sheet(bpy.types.Operator):
+    """Render one clip's original and reconstructions side by side every few frames (the paper's
+    Figs. 3-4) into a PNG: the active result's clip, else the medoid"""
+
+    bl_idname = "motion_lds.render_sheet"
+    bl_label = "Render Comparison Sheet"
+    bl_options = {'REGISTER'}
+
+    @classmethod
+    def poll(cls, context):
+        settings = context.scene.motion_lds
+        if not any(row.object is not None for row in settings.results):
+            cls.poll_message_set("Run Identify & Reconstruct first")
+            return False
+        if not settings.sheet_path:
+            cls.poll_message_set("Choose the sheet's output file")
+            return False
+        return True
+
+    def execute(self, context):
+        settings = context.scene.motion_lds
+        if settings.sheet_path.startswith("//") and not bpy.data.filepath:
+            self.report({'ERROR'}, "Save the .blend file first, or give the sheet an absolute path")
+            return {'CANCELLED'}
+        path = Path(bpy.path.abspath(settings.sheet_path))
+        clip = _sheet_clip(context, settings)
+        try:
+            render_sheet(context, comparison_rows(settings, clip), every=settings.sheet_every, filepath=path,
+                         group_name=settings.results_owner)
+        except Exception as error:  # noqa: BLE001  (reported; see reporting.report_failure)
+            return report_failure(self.report, error)
+        self.report({'INFO'}, f"Wrote the comparison sheet of '{clip}' to {path}")
+        return {'FINISHED'}
+
+
+register, unregister = bpy.utils.register_classes_factory((MOTION_LDS_OT_render_sheet,))

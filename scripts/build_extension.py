@@ -20,6 +20,7 @@ Usage::
 
     python scripts/build_extension.py                       # every platform, both Pythons
     python scripts/build_extension.py --platform linux-x64 --python 3.11 --offline
+    python scripts/build_extension.py --platform linux-x64 --python 3.11 --reuse   # tests: built once per sources
 
 Runs on Python 3.11+ (the builder's requirement); the builder is found in a bpy wheel
 (``.venv/blender-*`` of this checkout or the running interpreter's ``bpy``) unless
@@ -29,12 +30,14 @@ Runs on Python 3.11+ (the builder's requirement); the builder is found in a bpy 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import importlib.util
 import os
 import re
 import shutil
 import subprocess
 import sys
+import tempfile
 import tomllib
 import zipfile
 from dataclasses import dataclass
@@ -43,7 +46,7 @@ from pathlib import Path
 REPO_ROOT = Path(__file__).resolve().parent.parent
 MANIFEST = "blender_manifest.toml"
 EXTENSION_DIRS = ("core", "operators", "ui")
-EXTENSION_FILES = ("__init__.py", "LICENSE", "LICENSE.txt", "README.md")
+EXTENSION_FILES = ("__init__.py", "preferences.py", "LICENSE", "LICENSE.txt", "README.md")
 IGNORED = shutil.ignore_patterns("__pycache__", "*.pyc", ".*")
 
 # pip ``--platform`` tags accepted for each Blender platform, newest first; pip also
@@ -233,6 +236,57 @@ def build(target: Target, platforms: list[str], *, builder: Path, output_dir: Pa
     return zips
 
 
+def source_digest(target: Target, wheels: dict[str, Path]) -> str:
+    """A hash of everything a build of ``target`` is made from: the extension's files, the
+    manifest, this script and the wheels' names (not the builder, so the zip of one Python
+    serves every Blender of that Python)."""
+    files = [REPO_ROOT / MANIFEST, Path(__file__).resolve()]
+    files += [REPO_ROOT / name for name in EXTENSION_FILES if (REPO_ROOT / name).is_file()]
+    for folder in EXTENSION_DIRS:
+        files += sorted(path for path in (REPO_ROOT / folder).rglob("*") if path.is_file()
+                        and "__pycache__" not in path.parts and path.suffix != ".pyc"
+                        and not path.name.startswith("."))
+    digest = hashlib.sha256(repr((target, sorted((p, w.name) for p, w in wheels.items()))).encode())
+    for path in files:
+        digest.update(str(path.relative_to(REPO_ROOT) if path.is_relative_to(REPO_ROOT) else path.name).encode())
+        digest.update(hashlib.sha256(path.read_bytes()).digest())
+    return digest.hexdigest()[:20]
+
+
+def reused_build(target: Target, platforms: list[str], *, builder: Path, zip_cache: Path, cache: Path,
+                 offline: bool) -> list[Path]:
+    """The zips of ``target`` from ``zip_cache/<source digest>/``, built there first when missing.
+
+    A build goes to a temporary folder that is renamed into place when complete, so a
+    cached folder always holds finished, validated zips.
+    """
+    wheels = ensure_wheels(target, platforms, cache, offline=offline)
+    folder = zip_cache / f"{target.tag}-{source_digest(target, wheels)}"
+    if not folder.is_dir():
+        zip_cache.mkdir(parents=True, exist_ok=True)
+        partial = Path(tempfile.mkdtemp(dir=zip_cache, prefix=".partial-"))
+        try:
+            build(target, platforms, builder=builder, output_dir=partial, cache=cache, offline=offline)
+            os.replace(partial, folder)
+        except OSError:  # another run finished the same build first
+            if not folder.is_dir():
+                raise
+        finally:
+            shutil.rmtree(partial, ignore_errors=True)
+        _prune(zip_cache, target, keep=folder)
+    zips = [path for platform in platforms for path in folder.glob(f"*-{platform.replace('-', '_')}.zip")]
+    if len(zips) != len(platforms):
+        raise BuildError(f"{folder}: expected one zip per platform {platforms}, found {[z.name for z in zips]}")
+    return zips
+
+
+def _prune(zip_cache: Path, target: Target, *, keep: Path, n_kept: int = 3) -> None:
+    """Remove all but the ``n_kept`` newest cached builds of ``target`` (``keep`` always stays)."""
+    builds = sorted(zip_cache.glob(f"{target.tag}-*"), key=lambda path: path.stat().st_mtime, reverse=True)
+    for old in [path for path in builds if path != keep][n_kept - 1:]:
+        shutil.rmtree(old, ignore_errors=True)
+
+
 def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
     manifest = tomllib.loads((REPO_ROOT / MANIFEST).read_text(encoding="utf-8"))
     platforms = manifest.get("platforms") or list(PIP_PLATFORMS)
@@ -245,6 +299,10 @@ def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--wheel-cache", type=Path, default=REPO_ROOT / "build" / "wheels")
     parser.add_argument("--offline", action="store_true", help="use only wheels already in the cache")
     parser.add_argument("--blender-ext", type=Path, default=None, help="path of Blender's blender_ext.py")
+    parser.add_argument("--reuse", action="store_true",
+                        help="print the zips of an earlier build of the same sources from --zip-cache instead "
+                             "of building again (and build there when there is none); --output-dir is unused")
+    parser.add_argument("--zip-cache", type=Path, default=REPO_ROOT / "build" / "zips")
     arguments = parser.parse_args(argv)
     arguments.platform = list(dict.fromkeys(arguments.platform or platforms))
     return arguments
@@ -259,8 +317,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         builder = find_builder(arguments.blender_ext)
         for target in targets:
-            for path in build(target, arguments.platform, builder=builder, output_dir=arguments.output_dir,
-                              cache=arguments.wheel_cache, offline=arguments.offline):
+            if arguments.reuse:
+                paths = reused_build(target, arguments.platform, builder=builder, zip_cache=arguments.zip_cache,
+                                     cache=arguments.wheel_cache, offline=arguments.offline)
+            else:
+                paths = build(target, arguments.platform, builder=builder, output_dir=arguments.output_dir,
+                              cache=arguments.wheel_cache, offline=arguments.offline)
+            for path in paths:
                 print(path)
     except BuildError as error:
         print(f"build_extension: {error}", file=sys.stderr)

@@ -30,9 +30,20 @@ from pathlib import Path
 REPO_ROOT = Path(__file__).resolve().parent.parent
 INSIDE_BLENDER = "bpy" in sys.modules  # `blender --python` imports bpy before running this file
 EXTENSION_ID = "motion_lds"
-PAPER_INPUTS = "median,average,pose_distance,sine"
 BLOCK_CHOICES = "auto|none|COLLECTION,..."
 OUTPUTS = ("report.json", "report.csv", "rmse.svg", "inputs.svg", "result.blend")
+
+
+def _load_choices():
+    """core/choices.py of this checkout, read before numpy, scipy or the extension are loaded."""
+    spec = importlib.util.spec_from_file_location("motion_lds_choices", REPO_ROOT / "core" / "choices.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+CHOICES = _load_choices()
+PAPER_INPUTS = ",".join(CHOICES.PAPER_INPUTS)
 
 
 class BatchError(Exception):
@@ -58,13 +69,13 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
                         help="drop the first N frames of every BVH clip (CMU BVH: 1, a reference pose)")
     method = parser.add_argument_group("identification")
     method.add_argument("--inputs", default=PAPER_INPUTS,
-                        help="comma-separated input kinds: median,average,dba,pose_distance,sine,zero "
+                        help=f"comma-separated input kinds: {','.join(CHOICES.INPUT_KINDS)} "
                              f"(default: the paper's four, {PAPER_INPUTS})")
     method.add_argument("--order", default="auto", help="model order per block: auto or a positive integer")
-    method.add_argument("--method", default="moesp", choices=("moesp", "n4sid", "cva"))
+    method.add_argument("--method", default=CHOICES.METHODS[0], choices=CHOICES.METHODS)
     method.add_argument("--blocks", default="auto", metavar=BLOCK_CHOICES,
                         help="body-part blocks: automatic bone collections, none (one model), or named ones")
-    method.add_argument("--normalize", default="none", choices=("none", "max", "standard"))
+    method.add_argument("--normalize", default=CHOICES.NORMALIZATIONS[0], choices=CHOICES.NORMALIZATIONS)
     method.add_argument("--exclude-root", action="store_true", help="leave the root out of multi-channel inputs")
     method.add_argument("--no-feedthrough", action="store_true", help="no direct input-to-output term (D = 0)")
     method.add_argument("--leave-one-out", action="store_true",

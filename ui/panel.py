@@ -2,12 +2,16 @@
 
 import bpy
 
-from ..operators import action_io
 from .properties import INPUT_ITEMS
 
 
 class MOTION_LDS_UL_members(bpy.types.UIList):
-    """One row per clip: armature, its action, frame range and channel count."""
+    """One row per clip: armature, its action, frame range and channel count.
+
+    The frame range and channel count are those stored when the clip was added (or
+    refreshed): drawing reads no F-Curves. When the armature's action changed since, the
+    row asks for a refresh instead of showing stale numbers.
+    """
 
     bl_idname = "MOTION_LDS_UL_members"
 
@@ -22,9 +26,11 @@ class MOTION_LDS_UL_members(bpy.types.UIList):
         if action is None:
             row.label(text="no action", icon='ERROR')
             return
-        start, end = action.frame_range
         row.label(text=action.name, icon='ACTION')
-        row.label(text=f"{int(start)}-{int(end)}  {action_io.channel_count(obj)} ch")
+        if action.name != item.action_name:
+            row.label(text="changed: Refresh", icon='FILE_REFRESH')
+            return
+        row.label(text=f"{item.frame_start}-{item.frame_end}  {item.n_channels} ch")
 
 
 class MOTION_LDS_UL_blocks(bpy.types.UIList):
@@ -146,6 +152,10 @@ class MOTION_LDS_PT_results(MotionLDSPanel, bpy.types.Panel):
                 text = f"{row.rotation_rmse_deg:.2f}" + ("" if row.stable else " !")
                 grid.operator("motion_lds.select_result", text=text,
                               depress=row.object is not None and row.object == context.active_object).index = index
+        sheet = layout.column(align=True)
+        sheet.prop(settings, "sheet_path", text="")
+        sheet.prop(settings, "sheet_every")
+        sheet.operator("motion_lds.render_sheet", icon='RENDER_STILL')
         layout.operator("motion_lds.clear_results", icon='TRASH')
 
 

@@ -4,15 +4,31 @@ import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty,
                        PointerProperty, StringProperty)
 
-INPUT_ITEMS = (
-    ("median", "Median", "The group's DTW medoid, time-warped onto each clip"),
-    ("average", "Average", "Members warped onto the medoid's timeline and averaged, then warped onto each clip"),
-    ("dba", "DBA", "DTW barycenter averaging started from the medoid"),
-    ("pose_distance", "Pose Distance", "One channel: distance of the root-relative pose from the first frame"),
-    ("sine", "Sine", "One channel: a sine with period fitted to the clip (baseline)"),
-    ("zero", "Zero", "No input: the Motion Texture baseline (B = D = 0)"),
-)
-PAPER_INPUTS = {"median", "average", "pose_distance", "sine"}
+from ..core.choices import INPUT_KINDS, METHODS, NORMALIZATIONS, PAPER_INPUTS
+from ..core.sysid import FIT_TOLERANCE
+
+# Labels and tooltips of the choices defined in core.choices, keyed by identifier.
+_INPUT_TEXT = {
+    "median": ("Median", "The group's DTW medoid, time-warped onto each clip"),
+    "average": ("Average", "Members warped onto the medoid's timeline and averaged, then warped onto each clip"),
+    "dba": ("DBA", "DTW barycenter averaging started from the medoid"),
+    "pose_distance": ("Pose Distance", "One channel: distance of the root-relative pose from the first frame"),
+    "sine": ("Sine", "One channel: a sine with period fitted to the clip (baseline)"),
+    "zero": ("Zero", "No input: the Motion Texture baseline (B = D = 0)"),
+}
+_METHOD_TEXT = {
+    "moesp": ("MOESP", "Multivariable output-error state-space (Verhaegen)"),
+    "n4sid": ("N4SID", "Numerical subspace state-space identification (Van Overschee & De Moor)"),
+    "cva": ("CVA", "Canonical variate analysis (Larimore)"),
+}
+_NORMALIZATION_TEXT = {
+    "none": ("None", "Inputs in the clips' own units (the paper)"),
+    "max": ("Max", "Each input channel scaled to max |1|"),
+    "standard": ("Standard", "Each input channel to zero mean and unit variance"),
+}
+INPUT_ITEMS = tuple((kind, *_INPUT_TEXT[kind]) for kind in INPUT_KINDS)
+METHOD_ITEMS = tuple((method, *_METHOD_TEXT[method]) for method in METHODS)
+NORMALIZATION_ITEMS = tuple((name, *_NORMALIZATION_TEXT[name]) for name in NORMALIZATIONS)
 
 
 def _is_armature(_settings, obj):
@@ -24,6 +40,11 @@ class MotionLDSMember(bpy.types.PropertyGroup):
 
     object: PointerProperty(name="Armature", type=bpy.types.Object, poll=_is_armature,
                             description="Armature whose action is a clip of the group")
+    # What the list row shows, stored when the member is added (drawing must not read actions)
+    action_name: StringProperty(name="Action", description="Action of the armature when it was added")
+    frame_start: IntProperty(name="First Frame")
+    frame_end: IntProperty(name="Last Frame")
+    n_channels: IntProperty(name="Channels", description="Channels the clip gives (0: it cannot be read)")
 
 
 class MotionLDSBlock(bpy.types.PropertyGroup):
@@ -42,6 +63,8 @@ class MotionLDSResult(bpy.types.PropertyGroup):
     order: IntProperty(name="Order", description="Total number of states of the recombined model")
     stable: BoolProperty(name="Stable")
     object: PointerProperty(name="Result", type=bpy.types.Object)
+    original: PointerProperty(name="Original", type=bpy.types.Object,
+                              description="The copy of the clip shown above its reconstructions")
 
 
 class MotionLDSSettings(bpy.types.PropertyGroup):
@@ -55,23 +78,19 @@ class MotionLDSSettings(bpy.types.PropertyGroup):
     active_block: IntProperty(name="Active Body Part", default=0)
     use_blocks: BoolProperty(name="Body-Part Blocks", default=True,
                              description="One model per chosen bone collection (off: one model for the whole body)")
-    inputs: EnumProperty(name="Inputs", items=INPUT_ITEMS, options={'ENUM_FLAG'}, default=PAPER_INPUTS,
+    inputs: EnumProperty(name="Inputs", items=INPUT_ITEMS, options={'ENUM_FLAG'}, default=set(PAPER_INPUTS),
                          description="Input kinds to identify and reconstruct with")
     order_auto: BoolProperty(name="Automatic Order", default=True,
-                             description="Choose each block's model order from the singular values")
+                             description="Choose each block's order as the smallest whose simulated fit is "
+                                         f"within {FIT_TOLERANCE:g} percentage points of the best order tried "
+                                         "(up to the Maximum Automatic Order preference)")
     order: IntProperty(name="Order", default=8, min=1, max=64, description="Model order of every block")
-    method: EnumProperty(name="Method", default="moesp", items=(
-        ("moesp", "MOESP", "Multivariable output-error state-space (Verhaegen)"),
-        ("n4sid", "N4SID", "Numerical subspace state-space identification (Van Overschee & De Moor)"),
-        ("cva", "CVA", "Canonical variate analysis (Larimore)")))
+    method: EnumProperty(name="Method", default=METHODS[0], items=METHOD_ITEMS)
     feedthrough: BoolProperty(name="Feedthrough (D)", default=True,
                               description="Estimate a direct input-to-output term D")
     stable: BoolProperty(name="Enforce Stability", default=True,
                          description="Keep every eigenvalue of A inside the unit circle")
-    normalize: EnumProperty(name="Normalisation", default="none", items=(
-        ("none", "None", "Inputs in the clips' own units (the paper)"),
-        ("max", "Max", "Each input channel scaled to max |1|"),
-        ("standard", "Standard", "Each input channel to zero mean and unit variance")))
+    normalize: EnumProperty(name="Normalisation", default=NORMALIZATIONS[0], items=NORMALIZATION_ITEMS)
     exclude_root: BoolProperty(name="Exclude Root", default=False,
                                description="Leave the root bone's channels out of multi-channel inputs")
     leave_one_out: BoolProperty(name="Leave Clip Out", default=False,
@@ -85,28 +104,13 @@ class MotionLDSSettings(bpy.types.PropertyGroup):
     results_owner: StringProperty(name="Results Tag", options={'HIDDEN'},
                                   description="Tag of the datablocks the last run created (scene/group)")
     medoid: StringProperty(name="Medoid", description="Clip chosen as the group's DTW medoid")
+    sheet_path: StringProperty(name="Sheet", subtype='FILE_PATH', default="//motion_lds_sheet.png",
+                               description="PNG file of the comparison sheet (// is the .blend file's folder)")
+    sheet_every: IntProperty(name="Every", default=30, min=1, soft_max=240,
+                             description="Frames between the poses of the comparison sheet [frames]")
 
 
-class MotionLDSPreferences(bpy.types.AddonPreferences):
-    """Extension preferences (Edit > Preferences > Add-ons > Motion LDS)."""
-
-    bl_idname = __name__.rsplit(".", 2)[0]  # the extension's package: "bl_ext.<repo>.motion_lds"
-
-    max_auto_order: IntProperty(name="Maximum Automatic Order", default=24, min=1, max=64,
-                                description="Upper bound of the automatic model order of each body-part block")
-
-    def draw(self, context):
-        self.layout.prop(self, "max_auto_order")
-
-
-def preferences(context):
-    """This extension's preferences (an AddonPreferences) keyed by the package name, or None
-    when the package was registered without the add-on system (a script loading a checkout)."""
-    addon = context.preferences.addons.get(MotionLDSPreferences.bl_idname)
-    return addon.preferences if addon is not None else None
-
-
-classes = (MotionLDSMember, MotionLDSBlock, MotionLDSResult, MotionLDSSettings, MotionLDSPreferences)
+classes = (MotionLDSMember, MotionLDSBlock, MotionLDSResult, MotionLDSSettings)
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
 
 

@@ -4,7 +4,9 @@ Before ``bpy`` is imported, ``BLENDER_USER_RESOURCES`` points Blender's whole us
 profile (config, scripts, extensions) at a temporary folder, so no real profile is read
 or written. The session fixture ``extension`` builds the linux-x64 zip for the running
 Python (3.11: the Blender 4.2-5.0 package, 3.13: the 5.1+ package) with
-scripts/build_extension.py (wheels cached in build/wheels/, so later runs work offline),
+scripts/build_extension.py --reuse (wheels cached in build/wheels/, so later runs work
+offline; zips cached in build/zips/ by a hash of the sources, so 4.2, 4.5 and 5.0 and
+later runs of an unchanged checkout install the same zip without building),
 installs it with ``extensions.package_install_files`` and yields its facts; tests import
 the extension's modules from the installed ``bl_ext`` package, never from the checkout
 (the fixtures ``core`` and ``action_io`` give them).
@@ -72,10 +74,10 @@ def pytest_unconfigure(config):
 
 
 @pytest.fixture(scope="session")
-def extension(tmp_path_factory) -> InstalledExtension:
-    output_dir = tmp_path_factory.mktemp("dist")
+def extension() -> InstalledExtension:
+    # --reuse: one build per state of the sources, shared by every Blender of this Python and every run
     command = [sys.executable, str(REPO_ROOT / "scripts" / "build_extension.py"), "--platform", "linux-x64",
-               "--python", PYTHON, "--output-dir", str(output_dir), "--blender-ext", str(blender_builder())]
+               "--python", PYTHON, "--reuse", "--blender-ext", str(blender_builder())]
     result = subprocess.run(command, capture_output=True, text=True, cwd=REPO_ROOT)
     if result.returncode != 0:
         pytest.fail(f"build failed: {result.stderr.strip()}", pytrace=False)

@@ -97,6 +97,8 @@ def test_identify_writes_rows_of_results_and_leaves_originals_untouched(group, a
             action = result.animation_data.action
             assert action != originals[obj.name]
             assert action.get(bridge.OWNER_KEY) == bridge.owner_tag(bpy.context.scene, GROUP)
+            if bpy.app.version >= (4, 4, 0):  # slotted actions: each slot is named after its own action
+                assert [slot.name_display for slot in action.slots] == [action.name]
             assert tuple(action.frame_range) == tuple(originals[obj.name].frame_range)
             written = action_io.read_motion(result)
             assert written.channels == source.channels and written.n_frames == source.n_frames

@@ -183,3 +183,30 @@ def test_bad_arguments_are_refused(empty_scene, tmp_path, modules, import_walker
         modules.sheet.render_sheet(bpy.context, [("a", [armature])], every=5, filepath=tmp_path / "x.png",
                                    group_name=GROUP, view_direction=(0, 0, -1))
     assert not (tmp_path / "x.png").exists()
+
+
+def test_render_comparison_sheet_operator(identified, tmp_path, modules):
+    settings = bpy.context.scene.motion_lds
+    assert settings.sheet_path.startswith("//")  # next to the .blend file by default
+    with pytest.raises(RuntimeError, match="Save the .blend file first"):
+        bpy.ops.motion_lds.render_sheet()  # an unsaved file has no folder
+    settings.sheet_path = str(tmp_path / "operator" / "sheet.png")
+    settings.sheet_every = EVERY
+    clip = settings.results[-1].clip
+    bpy.context.view_layer.objects.active = settings.results[-1].object  # the active result's clip is drawn
+    assert bpy.ops.motion_lds.render_sheet() == {'FINISHED'}
+    picture = read_png(tmp_path / "operator" / "sheet.png")
+    action = bpy.data.objects[f"{clip} original"].animation_data.action
+    n_columns = len(range(int(action.frame_range[0]), int(action.frame_range[1]) + 1, EVERY))
+    width, height = modules.sheet.DEFAULT_CELL
+    rows = 1 + len(INPUTS)  # original, then each input
+    assert picture.shape[1] == width * (1 + n_columns)
+    assert 12 <= picture.shape[0] - rows * height < height // 2
+
+    settings.sheet_every = 10 ** 6  # one column: the operator passes the setting through
+    settings.sheet_path = str(tmp_path / "one column.png")
+    assert bpy.ops.motion_lds.render_sheet() == {'FINISHED'}
+    assert read_png(tmp_path / "one column.png").shape[1] == 2 * width
+
+    assert bpy.ops.motion_lds.clear_results() == {'FINISHED'}
+    assert bpy.ops.motion_lds.render_sheet.poll() is False

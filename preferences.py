@@ -1,0 +1,30 @@
+"""The extension's preferences (Edit > Preferences > Add-ons > Motion LDS), read by operators and UI alike.
+
+A module of its own at the package root so that neither ``ui`` nor ``operators`` imports
+the other for them.
+"""
+
+import bpy
+from bpy.props import IntProperty
+
+
+class MotionLDSPreferences(bpy.types.AddonPreferences):
+    """Extension preferences; ``bl_idname`` is the extension's package ("bl_ext.<repo>.motion_lds")."""
+
+    bl_idname = __package__
+
+    max_auto_order: IntProperty(name="Maximum Automatic Order", default=24, min=1, max=64,
+                                description="Upper bound of the automatic model order of each body-part block")
+
+    def draw(self, context):
+        self.layout.prop(self, "max_auto_order")
+
+
+def preferences(context):
+    """This extension's preferences (a MotionLDSPreferences), or None when the package was
+    registered without the add-on system (a script loading a checkout)."""
+    addon = context.preferences.addons.get(MotionLDSPreferences.bl_idname)
+    return addon.preferences if addon is not None else None
+
+
+register, unregister = bpy.utils.register_classes_factory((MotionLDSPreferences,))
