@@ -13,8 +13,10 @@ In one run, on an empty file, for every BVH file of FOLDER:
   input (4 inputs, one duplicated armature each, as ``bridge.write_results`` lays them out),
   the read Motion standing in for the reconstruction (only I/O is timed);
 - ``key rmse``: ``action_io.key_custom_property`` of the per-frame RMSE curve of each result;
-- ``key inputs``: the input-signal curves ``bridge`` also keys (median and average: one per
-  channel; pose distance and sine: one).
+- ``key inputs``: the input-signal curves ``bridge`` also keys: of median and average the
+  paper's plotted channels (``core.figures.plotted_input_columns``: three rotation components
+  of the root, left shoulder, elbow, hip and knee, 15 curves on the CMU skeleton); of pose
+  distance and sine their one channel.
 
 Each stage is timed ``--repeat`` times on fresh data and the best time is kept. The goal
 is (read + write + key rmse) <= 0.2 x import. ``--profile`` prints the cProfile of the
@@ -22,7 +24,7 @@ read, write and key stages.
 
 The checkout is imported as the package ``motion_lds`` without running its ``__init__``
 files (they import the operators, whose experiment needs scipy, which the Blender venvs do
-not have); ``operators.action_io`` needs only numpy. Blender's user profile is redirected to
+not have); ``operators.action_io``, ``core.figures`` and ``core.choices`` need only numpy. Blender's user profile is redirected to
 a temporary folder before ``bpy`` is imported.
 """
 
@@ -50,8 +52,6 @@ import numpy as np  # noqa: E402
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_FOLDER = REPO_ROOT.parent / "shared" / "mocap" / "cmu"  # the clips beside the checkout
-INPUTS = ("median", "average", "pose_distance", "sine")
-MULTICHANNEL_INPUTS = {"median", "average"}
 GOAL = 0.2
 
 
@@ -62,6 +62,12 @@ def import_action_io():
                                                       submodule_search_locations=[str(folder)])
         sys.modules[name] = importlib.util.module_from_spec(spec)
     return importlib.import_module("motion_lds.operators.action_io")
+
+
+action_io = import_action_io()  # the checkout's modules, imported once
+figures = importlib.import_module("motion_lds.core.figures")
+choices = importlib.import_module("motion_lds.core.choices")
+INPUTS = choices.PAPER_INPUTS
 
 
 def import_clips(paths) -> tuple[list, float]:
@@ -118,10 +124,15 @@ def run_once(action_io, paths, profiler=None) -> dict:
     started = time.perf_counter()
     for (clip, kind), obj in targets.items():
         motion = motions[clip]
-        # bridge keys the paper's five plotted channels of a multi-channel input, one curve otherwise
-        signal = motion.values[:, :5] if kind in MULTICHANNEL_INPUTS else rmse[clip][:, None]
-        for index in range(signal.shape[1]):
-            action_io.key_custom_property(obj, f"motion_lds_input_{index:03d}", signal[:, index], motion.frame_start)
+        if kind in choices.GROUP_INPUTS:  # as bridge: the paper's plotted channels of a multi-channel input
+            names = [str(channel) for channel in motion.channels]
+            curves = [(label, motion.values[:, column])
+                      for label, column in figures.plotted_input_columns(names, motion.root_bones[0])]
+        else:
+            curves = [(kind, rmse[clip])]
+        for label, values in curves:
+            action_io.key_custom_property(obj, f"motion_lds_input_{label.replace(' ', '_')}", values,
+                                          motion.frame_start)
     times["key inputs"] = time.perf_counter() - started
     if profiler is not None:
         profiler.disable()
@@ -158,7 +169,6 @@ def main(argv=None) -> int:
     paths = sorted(args.folder.glob("*.bvh"))
     if not paths:
         parser.error(f"no .bvh files in {args.folder}")
-    action_io = import_action_io()
     runs = [run_once(action_io, paths) for _ in range(args.repeat)]
     stages = [key for key in runs[0] if key != "facts"]
     best = {key: min(run[key] for run in runs) for key in stages}

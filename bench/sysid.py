@@ -5,13 +5,24 @@ Run from the repository root with the bench environment::
     .venv/bench/bin/python bench/sysid.py            # full run
     .venv/bench/bin/python bench/sysid.py --quick    # smoke run
 
-Every method gets the same data (peers get it centred, their means are added back), the
-same order and the same horizon (SIPPY ``SS_f``, nfoursid ``num_block_rows``); after
-identification (SIPPY with its ``SS_A_stability``, as ours with ``stable=True``) the initial state of every model is fitted by least squares on its own
-A, B, C, D (``LDS.estimate_initial_state``) before simulation. Fit is MATLAB's
-``100 (1 - |y - ŷ| / |y - mean y|)`` averaged over the non-constant channels, on the
-identification data. Time is the identification call only (peers: without our x0 fit).
-Each peer runs in a child process with a timeout (``--timeout``, default 60 s).
+Cases: seeded random stable systems (93 outputs, 2 % output noise), and a real CMU walk
+read as the extension reads it (``core.bvh``, continuous Euler angles in degrees) with the
+inputs the extension makes: the paper's pose distance (forward kinematics,
+``core.signals.pose_distance``) and a sine fitted to the clip (``core.signals.sine``).
+
+Like for like: every method gets the same data, the same order and the same horizon
+(SIPPY ``SS_f``, nfoursid ``num_block_rows``), D is estimated by all, and after
+identification the initial state of every model is fitted by least squares on its own
+A, B, C, D (``LDS.estimate_initial_state``) before it is simulated. Fit is MATLAB's
+``100 (1 - |y - ŷ| / |y - mean y|)`` averaged over the non-constant channels, **in-sample**
+(on the identification data: a reconstruction, not a generation figure).
+
+Not like for like: peers get the data centred (their means are added back), ours centres
+itself; stability is enforced by ours (``stable=True``) and by SIPPY (``SS_A_stability``),
+not by nfoursid, which has no such option; ours also fits B, D and x0 to the simulation
+error inside its call, so its time includes work the peers' times do not (their time is the
+identification call only, without our x0 fit); each peer runs in a child process with a
+timeout (``--timeout``, default 60 s), imports not timed.
 """
 
 from __future__ import annotations
@@ -29,45 +40,42 @@ import numpy as np
 REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT))
 
-from core import sysid  # noqa: E402
+from core import bvh, signals, sysid  # noqa: E402
 from core.lds import LDS  # noqa: E402
+from core.motion import ROTATION  # noqa: E402
 
-MOCAP = Path(__file__).resolve().parents[2] / "shared" / "mocap" / "cmu"  # the clips beside the checkout
+# the clips beside the checkout (or beside the folder of worktrees)
+MOCAP = next((folder / "shared" / "mocap" / "cmu" for folder in (REPO_ROOT.parent, REPO_ROOT.parent.parent)
+              if (folder / "shared" / "mocap" / "cmu").is_dir()), REPO_ROOT.parent / "shared" / "mocap" / "cmu")
 
 
-def read_bvh(path: Path):
-    """(channel names, (n_frames - 1, n_channels) values) of a BVH file, first (reference) frame skipped."""
-    tokens = path.read_text().split()
-    names, joint, k = [], None, 0
-    while tokens[k] != "MOTION":
-        if tokens[k] in ("ROOT", "JOINT"):
-            joint = tokens[k + 1]
-        elif tokens[k] == "CHANNELS":
-            count = int(tokens[k + 1])
-            names += [f"{joint}.{channel}" for channel in tokens[k + 2:k + 2 + count]]
-            k += 1 + count
-        k += 1
-    n_frames = int(tokens[k + 2])
-    values = np.array(tokens[k + 6:], dtype=float).reshape(n_frames, len(names))
-    return names, values[1:]
+def read_clip(path: Path):
+    """A CMU walk as identified by the extension: first (reference) frame skipped, Euler angles
+    made continuous, rotations in degrees, root position in cm, constant channels dropped.
+
+    Returns (clip Motion, channel names (n_kept,), (n_frames, n_kept) values).
+    """
+    clip = bvh.read_bvh(path, skip_frames=1).unwrapped()
+    values = clip.values.copy()
+    rotations = np.array([channel.property == ROTATION for channel in clip.channels])
+    values[:, rotations] = np.degrees(values[:, rotations])
+    keep = np.ptp(values, axis=0) > 1e-9
+    return clip, [str(c) for c, kept in zip(clip.channels, keep) if kept], values[:, keep]
 
 
 def real_cases(quick: bool):
-    """CMU walk 02_01 (rotations in degrees, root position in cm), constant channels dropped."""
+    """CMU walk 02_01 with the paper's pose distance and a fitted sine, and its left leg driven by
+    another performer's (05_01) left leg, linearly time-warped."""
     if not (MOCAP / "02_01.bvh").exists():
         print(f"(no real clips: {MOCAP} missing)")
         return []
-    names, values = read_bvh(MOCAP / "02_01.bvh")
-    keep = np.ptp(values, axis=0) > 1e-9
-    y, names = values[:, keep], [name for name, kept in zip(names, keep) if kept]
-    distance = np.linalg.norm(y - y[0], axis=1)
-    pose_distance = (distance / distance.max())[:, None]
-    t = np.arange(y.shape[0])
-    sine = np.sin(2 * np.pi * t / 120.0)[:, None]
+    clip, names, y = read_clip(MOCAP / "02_01.bvh")
+    pose_distance = signals.pose_distance([clip], 0)  # forward kinematics, max 1 (paper 3.2.3)
+    sine = signals.sine([clip], 0)  # period and phase fitted to the clip (paper 3.2.4)
     leg = [k for k, name in enumerate(names) if name.split(".")[0] in ("lThigh", "lShin", "lFoot")]
-    other_names, other = read_bvh(MOCAP / "05_01.bvh")
+    _, other_names, other = read_clip(MOCAP / "05_01.bvh")
     other = other[:, [other_names.index(names[k]) for k in leg]]
-    grid = np.linspace(0, other.shape[0] - 1, y.shape[0])  # another performer, linearly time-warped
+    grid = np.linspace(0, other.shape[0] - 1, y.shape[0])
     other = np.column_stack([np.interp(grid, np.arange(other.shape[0]), column) for column in other.T])
     cases = [("02_01 all, pose distance", y, pose_distance, 8),
              ("02_01 all, sine", y, sine, 8),
