@@ -517,11 +517,14 @@ def _write_png(picture: np.ndarray, filepath: Path, group_name: str) -> None:
 
 
 def comparison_rows(settings, clip: str) -> list:
-    """[(label, [armature])] of one clip in the results table: its original, then each input."""
+    """[(label, [armature])] of one clip in the results table: its original, then each input
+    (reconstructions, then generations)."""
     cells = [row for row in settings.results if row.clip == clip]
     originals = [row.original for row in cells if row.original is not None]
     rows = [("original", originals[:1])] if originals else []
-    rows += [(row.kind, [row.object]) for row in cells if row.object is not None]
+    # labels as bridge.result_rows gives them: the kind, or "generated KIND"
+    rows += [(row.kind if row.evaluation == "reconstruction" else f"generated {row.kind}", [row.object])
+             for row in cells if row.object is not None]
     return rows
 
 
