@@ -2,9 +2,9 @@
 
 A headless Blender delivers no timer events to a modal operator, so the test drives the
 run object the operator's ``modal`` hands every timer tick to (``identify.ModalRun.tick``),
-in real bpy. The failure is injected into the installed core: ``Experiment._reconstruct``,
-the per-(clip, input) step that does the linear algebra, raises numpy's ``LinAlgError`` on
-its second call (monkeypatch, undone after the test), as an SVD that does not converge would.
+in real bpy. The failure is injected into the installed core: ``Experiment.steps``, the generator whose
+every step identifies and simulates one (clip, input), raises numpy's ``LinAlgError`` at its
+second step (monkeypatch, undone after the test), as an SVD that does not converge would.
 """
 
 import importlib
@@ -40,18 +40,19 @@ def modules(extension):
 
 @pytest.fixture
 def failing_step(modules, monkeypatch):
-    """The second step raises LinAlgError; returns the list of steps attempted."""
-    reconstruct = modules.experiment.Experiment._reconstruct
-    attempted = []
+    """The experiment's second step raises LinAlgError; returns the steps that completed."""
+    steps = modules.experiment.Experiment.steps
+    completed = []
 
-    def fails_second(self, target, kind):
-        attempted.append((target, kind))
-        if len(attempted) == 2:
-            raise np.linalg.LinAlgError("SVD did not converge")
-        return reconstruct(self, target, kind)
+    def fails_second(self):
+        for step in steps(self):
+            if len(completed) == 1:
+                raise np.linalg.LinAlgError("SVD did not converge")
+            completed.append(step)
+            yield step
 
-    monkeypatch.setattr(modules.experiment.Experiment, "_reconstruct", fails_second)
-    return attempted
+    monkeypatch.setattr(modules.experiment.Experiment, "steps", fails_second)
+    return completed
 
 
 def result_collections():
@@ -71,7 +72,7 @@ def test_linalg_error_in_a_modal_step_ends_the_run_and_identify_runs_again(group
     while not outcomes or outcomes[-1] == {'RUNNING_MODAL'}:
         outcomes.append(run.tick(context))
         assert len(outcomes) <= job.n_steps + 1
-    assert outcomes[-1] == {'CANCELLED'} and len(failing_step) == 2
+    assert outcomes == [{'RUNNING_MODAL'}, {'CANCELLED'}] and len(failing_step) == 1
     assert len(reports) == 1
     (kind, message), = reports
     assert kind == {'ERROR'} and "\n" not in message

@@ -118,14 +118,19 @@ def _property_curve(action_io, obj):
     raise AssertionError(f"{obj.name} has no RMSE curve")
 
 
-@pytest.mark.parametrize("use_blocks, blocks", [(True, "auto"), (False, "none")])
-def test_rmse_equals_the_core_run_on_the_same_data(group, action_io, core, use_blocks, blocks):
+# The automatic order (validated per block and input) is the slowest path: it runs once; the
+# whole-body variant uses a fixed order, which also covers the panel's Order field.
+@pytest.mark.parametrize("use_blocks, blocks, order", [(True, "auto", "auto"), (False, "none", 6)])
+def test_rmse_equals_the_core_run_on_the_same_data(group, action_io, core, use_blocks, blocks, order):
     settings = bpy.context.scene.motion_lds
     settings.use_blocks = use_blocks  # no bone collections assigned: automatic blocks from bone names
+    settings.order_auto = order == "auto"
+    if order != "auto":
+        settings.order = order
     assert bpy.ops.motion_lds.identify() == {'FINISHED'}
     motions = [action_io.read_motion(obj, name=obj.name) for obj in group]
     kinds = [k for k in core.experiment.signals.INPUT_KINDS if k in INPUTS]
-    expected = core.experiment.run(motions, inputs=kinds, blocks=blocks)
+    expected = core.experiment.run(motions, inputs=kinds, blocks=blocks, order=order)
     table = {(row.clip, row.kind): row for row in settings.results}
     assert table.keys() == expected.results.keys()
     for key, row in table.items():
