@@ -16,13 +16,16 @@ import numpy as np
 
 from . import baselines
 from . import blocks as body_parts
-from . import metrics, signals, sysid, validation
+from . import metrics, rotations, signals, sysid, validation
 from .choices import GROUP_INPUTS, METHODS, PAPER_INPUTS
 from .lds import LDS, combine_blocks
 from .motion import Motion, check_group
 
 EVALUATIONS = ("reconstruction", "generation")
-MODELS = validation.MODELS
+MODELS = ("auto",) + validation.MODELS
+# "auto": the paper's per-clip models for reconstruction, the group model for generation, where it
+# generalises better (bench/generation.py: about 2x lower held-out error on the shared walks)
+AUTO_MODEL = {"reconstruction": "per-clip", "generation": "group"}
 ORDER_RULES = ("auto", "in-sample", "hankel")  # besides a fixed integer order
 _SYSID_ORDER = {"in-sample": "auto", "hankel": "gap"}  # rules the identification applies itself
 PRIORS = ("none",) + GROUP_INPUTS
@@ -36,7 +39,7 @@ MIN_GENERATION_CLIPS = 3
 PRESETS = {
     "default": {},
     "paper": {"feedthrough": False, "order": "hankel", "max_order": 10, "unwrap": False, "normalize": "none",
-              "exclude_root": False, "model": "per-clip", "prior": "none"},
+              "exclude_root": False, "model": "per-clip", "prior": "none", "representation": "euler"},
 }
 
 
@@ -85,10 +88,11 @@ class Settings:
     warm_frames : int
         Frames [frames] of a generated clip that its initial state is estimated from. They are
         excluded from the generation errors' means.
-    model : {"per-clip", "group"}
+    model : {"auto", "per-clip", "group"}
         ``"per-clip"`` (the paper): one LDS per clip and block. ``"group"``: one LDS per block
         shared by the clips, identified jointly, with an x0 per clip. In generation a per-clip
-        model is the model of the other clip nearest by DTW distance.
+        model is the model of the other clip nearest by DTW distance. ``"auto"``: per-clip for
+        reconstruction (the paper's protocol), group for generation (:data:`AUTO_MODEL`).
     unwrap : bool
         Make Euler angles continuous before identifying (2*pi wraps and branch flips, see
         :meth:`core.motion.Motion.unwrapped`); False identifies the raw channels (the paper).
@@ -97,6 +101,12 @@ class Settings:
         the model's output is taken relative to: the LDS is identified on ``y - prior`` and
         the prior is added back to its simulation, so the reference is a fixed feedthrough
         and the states model the performer's deviation from it. ``"none"``: the paper.
+    representation : str
+        Rotations of the identified output y, the multi-channel inputs and the prior, one of
+        :data:`core.signals.REPRESENTATIONS`: ``"euler"`` (the paper: Euler angles [deg]) or
+        ``"rotation_vector"`` (per bone, the rotation vector [deg] relative to the group's
+        mean orientation, free of Euler branches and gimbal lock; the simulated output goes
+        back to Euler angles frame by frame nearest the clip's own).
     """
 
     inputs: tuple[str, ...] = PAPER_INPUTS
@@ -113,9 +123,10 @@ class Settings:
     max_order: int | None = None
     evaluate: tuple[str, ...] = ("reconstruction",)
     warm_frames: int = DEFAULT_WARM_FRAMES
-    model: str = "per-clip"
+    model: str = "auto"
     prior: str = "none"
     unwrap: bool = True
+    representation: str = "euler"
 
     def __post_init__(self) -> None:
         for name in ("inputs", "evaluate"):
@@ -132,6 +143,9 @@ class Settings:
         if self.normalize not in signals.NORMALIZATIONS:
             raise ValueError(f"settings: unknown normalisation {self.normalize!r}; "
                              f"choose from {signals.NORMALIZATIONS}")
+        if self.representation not in signals.REPRESENTATIONS:
+            raise ValueError(f"settings: unknown representation {self.representation!r}; "
+                             f"choose from {signals.REPRESENTATIONS}")
         if self.order not in ORDER_RULES and not _positive_int(self.order):
             raise ValueError(f"settings: order must be one of {ORDER_RULES} or a positive integer, got {self.order!r}")
         if self.horizon != "auto" and not _positive_int(self.horizon):
@@ -149,6 +163,10 @@ class Settings:
         bound = self.max_order or max(validation.ORDER_CANDIDATES)
         return tuple(n for n in validation.ORDER_CANDIDATES if n <= bound) or (1,)
 
+    def model_for(self, evaluation: str) -> str:
+        """The model kind ("per-clip" or "group") one evaluation uses."""
+        return AUTO_MODEL[evaluation] if self.model == "auto" else self.model
+
     def as_dict(self) -> dict:
         """Plain-data form for reports (JSON-safe)."""
         blocks = self.blocks if isinstance(self.blocks, str) else {k: list(v) for k, v in self.blocks.items()}
@@ -157,7 +175,7 @@ class Settings:
                 "exclude_root": self.exclude_root, "horizon": self.horizon, "band": self.band,
                 "references_exclude_clip": self.references_exclude_clip, "max_order": self.max_order,
                 "evaluate": list(self.evaluate), "warm_frames": self.warm_frames, "model": self.model,
-                "prior": self.prior, "unwrap": self.unwrap}
+                "prior": self.prior, "unwrap": self.unwrap, "representation": self.representation}
 
 
 def _positive_int(value) -> bool:
@@ -186,7 +204,7 @@ class InputResult:
         Simulated output, same channels, frames and units as the clip (radians).
     input : (n_frames, n_inputs) float array
         The input signal fed to the model (all blocks' inputs side by side); rotations of
-        multi-channel inputs in degrees.
+        multi-channel inputs in degrees (Euler angles or rotation vectors, as identified).
     input_names : tuple of str, (n_inputs,)
         The channel each input column copies (e.g. ``"hip.rotation_euler[2]"``), or the kind
         for one-channel inputs.
@@ -194,6 +212,11 @@ class InputResult:
     rotation_rmse_deg : float [deg]
         Mean over the scored frames of the per-frame rotation RMSE: all frames in
         reconstruction, the frames after ``warm_frames`` in generation.
+    per_frame_geodesic_rmse_deg : (n_frames,) float array [deg]
+        Per frame the RMS over bones of the geodesic angle between original and simulated
+        rotations (:func:`core.metrics.geodesic_rmse_per_frame`): branch-independent.
+    geodesic_rmse_deg : float [deg]
+        Mean over the scored frames of the per-frame geodesic RMSE.
     per_frame_root_position_error : (n_frames,) float array [scene units]
     root_position_error : float [scene units]
         Mean over the scored frames.
@@ -220,6 +243,8 @@ class InputResult:
     input_names: tuple
     per_frame_rotation_rmse_deg: np.ndarray
     rotation_rmse_deg: float
+    per_frame_geodesic_rmse_deg: np.ndarray
+    geodesic_rmse_deg: float
     per_frame_root_position_error: np.ndarray
     root_position_error: float
     block_orders: dict
@@ -246,6 +271,8 @@ class BaselineResult:
     prediction: Motion
     per_frame_rotation_rmse_deg: np.ndarray
     rotation_rmse_deg: float
+    per_frame_geodesic_rmse_deg: np.ndarray
+    geodesic_rmse_deg: float
 
 
 @dataclass(eq=False)
@@ -340,7 +367,8 @@ class Experiment:
         self.group = tuple(clip.unwrapped() if self.settings.unwrap else clip for clip in check_group(group))
         self._check_warm_frames()
         self.block_columns = self._block_columns()
-        self._units = [_identification_units(clip) for clip in self.group]
+        self._chart = self._rotation_chart()
+        self._units = [_identification_units(clip, self._chart) for clip in self.group]
         self._alignment = None
         self._training_alignments: dict = {}
         self._orders: dict = {}
@@ -395,15 +423,31 @@ class Experiment:
 
     def _get_alignment(self) -> signals.GroupAlignment:
         if self._alignment is None:
-            self._alignment = signals.GroupAlignment(self.group, band=self.settings.band)
+            self._alignment = signals.GroupAlignment(self.group, band=self.settings.band, orientation=self._orientation)
         return self._alignment
 
     def _training_alignment(self, target: int) -> signals.GroupAlignment:
         """The DTW work of the group without clip ``target`` (generation's training clips)."""
         if target not in self._training_alignments:
             others = [clip for k, clip in enumerate(self.group) if k != target]
-            self._training_alignments[target] = signals.GroupAlignment(others, band=self.settings.band)
+            self._training_alignments[target] = signals.GroupAlignment(others, band=self.settings.band,
+                                                                       orientation=self._orientation)
         return self._training_alignments[target]
+
+    def _rotation_chart(self) -> rotations.RotationVectorChart | None:
+        """The rotation-vector chart of the group's mean orientation (None in the Euler representation).
+
+        One chart for every alignment, so y, the inputs and the prior share one reference.
+        """
+        if self.settings.representation == "euler":
+            return None
+        layout = rotations.EulerLayout.of(self.group[0])
+        layout.require_full(self.group[0])
+        return rotations.RotationVectorChart(layout, signals.group_orientation(self.group, layout))
+
+    @property
+    def _orientation(self) -> np.ndarray | None:
+        return None if self._chart is None else self._chart.reference
 
     def _block_columns(self) -> dict[str, np.ndarray]:
         clip = self.group[0]
@@ -438,6 +482,7 @@ class Experiment:
         options = dict(normalize=self.settings.normalize, exclude_root=self.settings.exclude_root)
         if kind not in GROUP_INPUTS:
             return signals.make_input(kind, self.group, clip, **options)
+        options["representation"] = self.settings.representation
         if scope == "training":
             alignment = self._training_alignment(target)
             local = clip - (clip > target)
@@ -454,9 +499,11 @@ class Experiment:
             return np.zeros_like(self._units[clip])
         if scope == "training":
             alignment = self._training_alignment(target)
-            return alignment.warped(prior, clip - (clip > target), exclude_target=len(alignment.group) >= 3)
+            return alignment.warped(prior, clip - (clip > target), exclude_target=len(alignment.group) >= 3,
+                                    representation=self.settings.representation)
         exclude = scope == "held-out" or self.settings.references_exclude_clip
-        return self._get_alignment().warped(prior, clip, exclude_target=exclude)
+        return self._get_alignment().warped(prior, clip, exclude_target=exclude,
+                                            representation=self.settings.representation)
 
     def _input_channel_names(self, clip: Motion, columns: np.ndarray, n_inputs: int) -> list[str]:
         """Names of a block's multi-channel input columns: its channels, less the root when excluded."""
@@ -499,13 +546,15 @@ class Experiment:
         # the whole matrix can move ill-conditioned ones by more than the stability margin
         stable = all(system.is_stable for system in systems)
         start = self.settings.warm_frames if generation else 0
-        reconstruction = clip.with_values(_from_identification_units(clip, estimate + prior))
+        reconstruction = clip.with_values(_from_identification_units(clip, estimate + prior, self._chart))
         per_frame_rmse = metrics.rotation_rmse_per_frame(clip, reconstruction)
+        per_frame_geodesic = metrics.geodesic_rmse_per_frame(clip, reconstruction)
         per_frame_root = metrics.root_position_error(clip, reconstruction)
         return InputResult(
             clip=clip.name, kind=kind, reconstruction=reconstruction, input=full_input,
             input_names=tuple(input_names), per_frame_rotation_rmse_deg=per_frame_rmse,
-            rotation_rmse_deg=float(per_frame_rmse[start:].mean()), per_frame_root_position_error=per_frame_root,
+            rotation_rmse_deg=float(per_frame_rmse[start:].mean()), per_frame_geodesic_rmse_deg=per_frame_geodesic,
+            geodesic_rmse_deg=float(per_frame_geodesic[start:].mean()), per_frame_root_position_error=per_frame_root,
             root_position_error=float(per_frame_root[start:].mean()), block_orders=block_orders, stable=stable,
             seconds=time.perf_counter() - started, model=combined, evaluation=evaluation,
             order_validation=validations, warm_frames=start, trained_on=trained_on)
@@ -530,7 +579,7 @@ class Experiment:
         scope = "training" if generation else "paper"
         choice = self._order_choice(evaluation, target if generation else None, kind, block, columns, pool, scope)
         order = choice.order if choice is not None else self.settings.order
-        if self.settings.model == "group":
+        if self.settings.model_for(evaluation) == "group":
             key = (evaluation, target if generation else None, kind, block)
             if key not in self._group_models:
                 self._group_models[key] = self._identify(pool, kind, block, columns, scope, target, order)
@@ -576,7 +625,7 @@ class Experiment:
             options = dict(method=s.method, feedthrough=s.feedthrough, stable=s.stable, horizon=s.horizon)
             try:
                 self._orders[key] = validation.choose_order(
-                    ys, us, model=s.model, warm_frames=s.warm_frames, rotation_columns=rotations,
+                    ys, us, model=s.model_for(evaluation), warm_frames=s.warm_frames, rotation_columns=rotations,
                     candidates=s.candidate_orders, identify_options=options)
             except ValueError as error:
                 names = ", ".join(f"'{self.group[k].name}'" for k in pool)
@@ -591,27 +640,37 @@ class Experiment:
             values = baselines.predict(name, self._get_alignment(), target)
             prediction = clip.with_values(_from_identification_units(clip, values), name=f"{clip.name} {name}")
             per_frame = metrics.rotation_rmse_per_frame(clip, prediction)
-            out[name] = BaselineResult(clip.name, name, prediction, per_frame, float(per_frame[start:].mean()))
+            geodesic = metrics.geodesic_rmse_per_frame(clip, prediction)
+            out[name] = BaselineResult(clip.name, name, prediction, per_frame, float(per_frame[start:].mean()),
+                                       geodesic, float(geodesic[start:].mean()))
         return out
 
 
-def _identification_units(clip: Motion) -> np.ndarray:
+def _identification_units(clip: Motion, chart: rotations.RotationVectorChart | None = None) -> np.ndarray:
     """(n_frames, n_channels) values with rotations in degrees, as the paper identifies them.
 
     Degrees and centimetre-like locations keep both kinds of channel on comparable
-    scales, which the weighted SVD of subspace identification is sensitive to.
+    scales, which the weighted SVD of subspace identification is sensitive to. With a
+    ``chart`` the rotation columns hold rotation vectors [deg] instead of Euler angles.
     """
-    values = clip.values.copy()
-    rotations = clip.rotation_mask
-    values[:, rotations] = np.rad2deg(values[:, rotations])
-    return values
-
-
-def _from_identification_units(clip: Motion, values: np.ndarray) -> np.ndarray:
+    values = clip.values if chart is None else chart.to_rotation_vectors(clip.values)
     values = values.copy()
-    rotations = clip.rotation_mask
-    values[:, rotations] = np.deg2rad(values[:, rotations])
+    mask = clip.rotation_mask
+    values[:, mask] = np.rad2deg(values[:, mask])
     return values
+
+
+def _from_identification_units(clip: Motion, values: np.ndarray,
+                               chart: rotations.RotationVectorChart | None = None) -> np.ndarray:
+    """Inverse of :func:`_identification_units`: Euler angles [rad], with a chart frame by frame nearest
+    ``clip``'s own angles when the frame counts agree, else continuous over frames."""
+    values = values.copy()
+    mask = clip.rotation_mask
+    values[:, mask] = np.deg2rad(values[:, mask])
+    if chart is None:
+        return values
+    branch = clip.values if clip.n_frames == values.shape[0] else None
+    return chart.to_euler(values, branch)
 
 
 def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks="auto", order="auto",
@@ -619,7 +678,8 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
         exclude_root: bool = False, horizon="auto", band: int | None = None,
         references_exclude_clip: bool = False, max_order: int | None = None,
         evaluate: Sequence[str] = ("reconstruction",), warm_frames: int = DEFAULT_WARM_FRAMES,
-        model: str = "per-clip", prior: str = "none", progress: Callable[[int, int, str], None] | None = None,
+        model: str = "auto", prior: str = "none", representation: str = "euler",
+        progress: Callable[[int, int, str], None] | None = None,
         should_cancel: Callable[[], bool] | None = None) -> ExperimentResult:
     """Reconstruct and/or generate every clip of ``group`` with every input kind.
 
@@ -630,7 +690,7 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
     inputs : sequence of str
         Input kinds (default: the paper's four).
     blocks, order, method, feedthrough, stable, normalize, exclude_root, horizon, band, \
-references_exclude_clip, max_order, evaluate, warm_frames, model, prior
+references_exclude_clip, max_order, evaluate, warm_frames, model, prior, representation
         As in :class:`Settings`.
     progress : callable(done, total, message), optional
         Called after every step.
@@ -650,7 +710,8 @@ references_exclude_clip, max_order, evaluate, warm_frames, model, prior
                         feedthrough=feedthrough, stable=stable, normalize=normalize,
                         exclude_root=exclude_root, horizon=horizon, band=band,
                         references_exclude_clip=references_exclude_clip, max_order=max_order,
-                        evaluate=tuple(evaluate), warm_frames=warm_frames, model=model, prior=prior)
+                        evaluate=tuple(evaluate), warm_frames=warm_frames, model=model, prior=prior,
+                        representation=representation)
     return run_settings(group, settings, progress=progress, should_cancel=should_cancel)
 
 

@@ -16,6 +16,7 @@ from .action_io import OWNER_PROPERTY as OWNER_KEY
 from .action_io import key_custom_property, read_motion, skeleton_from_armature, write_action
 
 RMSE_PROPERTY = "motion_lds_rmse_deg"
+GEODESIC_PROPERTY = "motion_lds_geodesic_rmse_deg"
 INPUT_PROPERTY_PREFIX = "motion_lds_input"
 
 
@@ -90,7 +91,8 @@ def _core_settings(settings, first_object, max_order) -> experiment.Settings:
         feedthrough=settings.feedthrough, stable=settings.stable, normalize=settings.normalize,
         exclude_root=settings.exclude_root, references_exclude_clip=settings.references_exclude_clip,
         max_order=max_order, evaluate=tuple(e for e in experiment.EVALUATIONS if e in settings.evaluate),
-        warm_frames=settings.warm_frames, model=settings.model)
+        warm_frames=settings.warm_frames, model=settings.model,
+        representation=settings.representation)
     return experiment.preset_settings(settings.preset, **{**chosen, **experiment.PRESETS[settings.preset]})
 
 
@@ -254,6 +256,7 @@ def _key_diagnostics(obj, item, motion):
     extra curves.
     """
     key_custom_property(obj, RMSE_PROPERTY, item.per_frame_rotation_rmse_deg, motion.frame_start)
+    key_custom_property(obj, GEODESIC_PROPERTY, item.per_frame_geodesic_rmse_deg, motion.frame_start)
     for label, column in figures.plotted_inputs(item):
         name = f"{INPUT_PROPERTY_PREFIX}_{label.replace(' ', '_')}"
         key_custom_property(obj, name, item.input[:, column], motion.frame_start)

@@ -27,7 +27,7 @@ def _owner(context) -> str:
 
 
 def store_result_table(settings, result, created) -> None:
-    """Fill the panel's results table (clip x input x evaluation mean RMSE, with the result object)."""
+    """Fill the panel's results table (clip x input x evaluation mean Euler and geodesic RMSE, with the result object)."""
     settings.results.clear()
     settings.medoid = result.medoid or ""
     settings.baselines = "  ".join(f"{name.replace('_', ' ')} {value:.2f}"
@@ -37,6 +37,7 @@ def store_result_table(settings, result, created) -> None:
             row = settings.results.add()
             row.clip, row.kind, row.evaluation = clip, item.kind, item.evaluation
             row.rotation_rmse_deg = item.rotation_rmse_deg
+            row.geodesic_rmse_deg = item.geodesic_rmse_deg
             row.order = item.order
             row.stable = item.stable
             row.object = created[(clip, label)]

@@ -92,8 +92,12 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
                         help="paper: the paper's protocol as MATLAB n4sid runs it (D = 0, order from the Hankel "
                              "singular values in 1..10, raw Euler, unnormalised inputs, root included, per-clip); "
                              "it overrides those options")
-    method.add_argument("--model", default="per-clip", choices=("per-clip", "group"),
-                        help="per-clip (the paper) or group (one model per body part for all clips)")
+    method.add_argument("--model", default="auto", choices=("auto", "per-clip", "group"),
+                        help="per-clip (the paper), group (one model per body part for all clips), or auto: "
+                             "per-clip for reconstruction, group for generation (default)")
+    method.add_argument("--representation", default="euler", metavar="euler|rotation_vector",
+                        help="rotations of the identified output and multi-channel inputs: euler (the paper) "
+                             "or rotation_vector (per bone, relative to the group's mean orientation)")
     method.add_argument("--max-order", type=int, metavar="N", help="upper bound of the automatic order per block")
     output = parser.add_argument_group("output")
     output.add_argument("--out", required=True, metavar="DIR", help="folder for the reports, figures and .blend")
@@ -307,6 +311,10 @@ def configure(ext, args, objects, group_name) -> None:
     settings.method, settings.normalize = args.method, args.normalize
     settings.exclude_root, settings.feedthrough = args.exclude_root, not args.no_feedthrough
     settings.references_exclude_clip = args.references_exclude_clip
+    if args.representation not in ext.core.signals.REPRESENTATIONS:
+        raise BatchError(f"motion_lds_batch: unknown representation {args.representation!r}; "
+                         f"choose from {','.join(ext.core.signals.REPRESENTATIONS)}")
+    settings.representation = args.representation
     settings.use_blocks = args.blocks != "none"
     if args.blocks == "none":
         return

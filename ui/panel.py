@@ -123,6 +123,7 @@ class MOTION_LDS_PT_options(MotionLDSPanel, bpy.types.Panel):
         for identifier in ("reconstruction", "generation"):
             row.prop_enum(settings, "evaluate", identifier)
         layout.prop(settings, "model")
+        layout.prop(settings, "representation")
         if "generation" in settings.evaluate:
             layout.prop(settings, "warm_frames")
         _auto_or_value(layout, settings, "Spacing", "auto_spacing", "spacing")
@@ -162,7 +163,7 @@ def _result_grid(layout, context, settings, evaluation):
     clips = list(dict.fromkeys(row.clip for _, row in rows))
     cell = {(row.clip, row.kind): index for index, row in rows}
     title = "Reconstruction (in-sample)" if evaluation == "reconstruction" else "Generation (held-out performer)"
-    layout.label(text=f"{title}: mean rotation RMSE [deg], model order n; click to select")
+    layout.label(text=f"{title}: mean RMSE [deg] Euler / geodesic, model order n; click to select")
     grid = layout.grid_flow(row_major=True, columns=len(kinds) + 1, even_columns=False, align=True)
     grid.label(text="Clip")
     for kind in kinds:
@@ -175,7 +176,7 @@ def _result_grid(layout, context, settings, evaluation):
                 grid.label(text="-")
                 continue
             row = settings.results[index]
-            text = f"{row.rotation_rmse_deg:.2f} n{row.order}" + ("" if row.stable else " !")
+            text = f"{row.rotation_rmse_deg:.2f} / {row.geodesic_rmse_deg:.2f} n{row.order}" + ("" if row.stable else " !")
             grid.operator("motion_lds.select_result", text=text,
                           depress=row.object is not None and row.object == context.active_object).index = index
 

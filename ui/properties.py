@@ -60,6 +60,10 @@ class MotionLDSResult(bpy.types.PropertyGroup):
     evaluation: StringProperty(name="Evaluation", description="reconstruction (in-sample) or generation (held out)")
     rotation_rmse_deg: FloatProperty(name="Rotation RMSE", unit='NONE', precision=3,
                                      description="Mean over frames of the per-frame rotation RMSE [deg]")
+    geodesic_rmse_deg: FloatProperty(name="Geodesic RMSE", unit='NONE', precision=3,
+                                     description="Mean over frames of the RMS over bones of the angle between "
+                                                 "original and reconstructed rotations [deg]; the same for "
+                                                 "every Euler branch")
     order: IntProperty(name="Order", description="Total number of states of the recombined model")
     stable: BoolProperty(name="Stable")
     object: PointerProperty(name="Result", type=bpy.types.Object)
@@ -111,10 +115,16 @@ class MotionLDSSettings(bpy.types.PropertyGroup):
     warm_frames: IntProperty(name="Warm Frames", default=10, min=1, max=1000,
                              description="Generation: frames of the held-out clip its initial state is estimated "
                                          "from (not scored)")
-    model: EnumProperty(name="Model", default="per-clip", items=(
+    model: EnumProperty(name="Model", default="auto", items=(
+        ("auto", "Auto", "Per clip for reconstruction (the paper), group for generation (it generalises better)"),
         ("per-clip", "Per Clip", "One model per clip and body part (the paper); in generation, the model of the "
                                  "nearest other clip"),
         ("group", "Group", "One model per body part shared by the clips, an initial state per clip")))
+    representation: EnumProperty(name="Rotations", default="euler", items=(
+        ("euler", "Euler", "Identify Euler angles, as the paper does"),
+        ("rotation_vector", "Rotation Vectors",
+         "Identify per-bone rotation vectors relative to the group's mean orientation: "
+         "no Euler branches or gimbal lock")))
     auto_spacing: BoolProperty(name="Automatic Spacing", default=True,
                                description="Space the result rows and columns by the armatures' size")
     spacing: FloatProperty(name="Spacing", default=2.0, min=0.0, subtype='DISTANCE',

@@ -469,7 +469,7 @@ def test_empty_group(draw):
         "reconstruction", "generation"]
     assert [c.params["property"] for c in calls_of(options, "prop")] == [
         "preset", "method", "order_auto", "order", "feedthrough", "stable", "normalize", "exclude_root",
-        "references_exclude_clip", "model", "auto_spacing", "spacing"]
+        "references_exclude_clip", "model", "representation", "auto_spacing", "spacing"]
     assert options.attributes == {"use_property_split": True, "use_property_decorate": False}
     order_row = calls_of(options, "row")[0]
     assert order_row.params["heading"] == "Order" and order_row.layout.calls[1].layout.attributes == {"active": False}
@@ -562,7 +562,8 @@ def test_results_table(draw, group):
     assert len(buttons) == N_CLIPS * len(INPUTS)
     for index, (button, row) in enumerate(zip(buttons, settings.results)):
         assert button.properties == {"index": index}
-        assert button.text == f"{row.rotation_rmse_deg:.2f} n{row.order}" + ("" if row.stable else " !")
+        assert button.text == (f"{row.rotation_rmse_deg:.2f} / {row.geodesic_rmse_deg:.2f} n{row.order}"
+                               + ("" if row.stable else " !"))
         assert button.params["depress"] is (index == 1)
     assert labels(results)[0] == f"Medoid: {settings.medoid}"
     assert operators(results)[-1] == "motion_lds.clear_results"
