@@ -17,12 +17,10 @@ import numpy as np
 from . import baselines
 from . import blocks as body_parts
 from . import limits, metrics, rotations, signals, sysid, validation
+from .choices import GROUP_INPUTS, METHODS, PAPER_INPUTS
 from .lds import LDS, combine_blocks
 from .motion import Motion, check_group
 
-PAPER_INPUTS = ("median", "average", "pose_distance", "sine")
-GROUP_INPUTS = signals.GROUP_KINDS  # kinds that need at least two clips
-METHODS = sysid.METHODS
 EVALUATIONS = ("reconstruction", "generation")
 MODELS = ("auto",) + validation.MODELS
 # "auto": the paper's per-clip models for reconstruction, the group model for generation, where it
@@ -468,8 +466,7 @@ class Experiment:
         if self.settings.blocks == "auto":
             skeleton = clip.skeleton
             if skeleton is not None:
-                partition = body_parts.assign_blocks(skeleton.bone_names, skeleton.parents,
-                                                     heads=skeleton.rest_matrices[:, :3, 3])
+                partition = body_parts.assign_blocks_for(skeleton)
             else:
                 names = tuple(dict.fromkeys(c.bone for c in clip.channels))
                 partition = body_parts.assign_blocks(names, np.array([-1] + [0] * (len(names) - 1)))

@@ -18,11 +18,10 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from . import dtw, kinematics, rotations
+from .choices import GROUP_INPUTS as GROUP_KINDS  # noqa: F401  (defined once in core.choices)
+from .choices import INPUT_KINDS, NORMALIZATIONS  # noqa: F401
 from .motion import Motion, check_group
 
-INPUT_KINDS = ("median", "average", "dba", "pose_distance", "sine", "zero")
-GROUP_KINDS = ("median", "average", "dba")
-NORMALIZATIONS = ("none", "max", "standard")
 FEATURES = ("rotation_vector", "standard", "degrees")
 REPRESENTATIONS = ("euler", "rotation_vector")
 

@@ -25,10 +25,10 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from .choices import METHODS
 from .lds import LDS, _state_sequence
 from .limits import check_magnitude
 
-METHODS = ("moesp", "n4sid", "cva")
 ORDER_RULES = ("auto", "gap")  # simulation fit on the data / largest Hankel singular-value gap (MATLAB-like)
 DEFAULT_MAX_ORDER = 24
 MAX_HORIZON = 30

@@ -97,6 +97,8 @@ def test_identify_writes_rows_of_results_and_leaves_originals_untouched(group, a
             action = result.animation_data.action
             assert action != originals[obj.name]
             assert action.get(bridge.OWNER_KEY) == bridge.owner_tag(bpy.context.scene, GROUP)
+            if bpy.app.version >= (4, 4, 0):  # slotted actions: each slot is named after its own action
+                assert [slot.name_display for slot in action.slots] == [action.name]
             assert tuple(action.frame_range) == tuple(originals[obj.name].frame_range)
             written = action_io.read_motion(result)
             assert written.channels == source.channels and written.n_frames == source.n_frames
@@ -116,16 +118,22 @@ def _property_curve(action_io, obj):
     raise AssertionError(f"{obj.name} has no RMSE curve")
 
 
-# one whole-body block: a 60-channel median input would need 125 frames (core.sysid.minimum_frames)
-@pytest.mark.parametrize("use_blocks, blocks, inputs", [(True, "auto", INPUTS), (False, "none", {"pose_distance"})])
-def test_rmse_equals_the_core_run_on_the_same_data(group, action_io, core, use_blocks, blocks, inputs):
+# The automatic order (validated per block and input) is the slowest path: it runs once; the
+# whole-body variant uses a fixed order, which also covers the panel's Order field, and only the
+# pose distance: a 60-channel median input would need 125 frames (core.sysid.minimum_frames).
+@pytest.mark.parametrize("use_blocks, blocks, order, inputs", [(True, "auto", "auto", INPUTS),
+                                                               (False, "none", 6, {"pose_distance"})])
+def test_rmse_equals_the_core_run_on_the_same_data(group, action_io, core, use_blocks, blocks, order, inputs):
     settings = bpy.context.scene.motion_lds
     settings.use_blocks = use_blocks  # no bone collections assigned: automatic blocks from bone names
     settings.inputs = inputs
+    settings.order_auto = order == "auto"
+    if order != "auto":
+        settings.order = order
     assert bpy.ops.motion_lds.identify() == {'FINISHED'}
     motions = [action_io.read_motion(obj, name=obj.name) for obj in group]
     kinds = [k for k in core.experiment.signals.INPUT_KINDS if k in inputs]
-    expected = core.experiment.run(motions, inputs=kinds, blocks=blocks)
+    expected = core.experiment.run(motions, inputs=kinds, blocks=blocks, order=order)
     table = {(row.clip, row.kind): row for row in settings.results}
     assert table.keys() == expected.results.keys()
     for key, row in table.items():
