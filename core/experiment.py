@@ -23,9 +23,11 @@ from .motion import Motion, check_group
 
 EVALUATIONS = ("reconstruction", "generation")
 MODELS = ("auto",) + validation.MODELS
-# "auto": the paper's per-clip models for reconstruction, the group model for generation, where it
-# generalises better (bench/generation.py: about 2x lower held-out error on the shared walks)
-AUTO_MODEL = {"reconstruction": "per-clip", "generation": "group"}
+# "auto": the paper's per-clip models for reconstruction; in generation the group model when at least
+# GROUP_MODEL_MIN_TRAINING clips train it (its order is then validated by leaving one out), else the
+# nearest clip's model. bench/generation.py: the group model halves the held-out error on the four
+# CMU walks (3 training clips) and loses on the three-performer HDM05 actions (2 training clips).
+GROUP_MODEL_MIN_TRAINING = 3
 ORDER_RULES = ("auto", "in-sample", "hankel")  # besides a fixed integer order
 _SYSID_ORDER = {"in-sample": "auto", "hankel": "gap"}  # rules the identification applies itself
 PRIORS = ("none",) + GROUP_INPUTS
@@ -94,7 +96,8 @@ class Settings:
         ``"per-clip"`` (the paper): one LDS per clip and block. ``"group"``: one LDS per block
         shared by the clips, identified jointly, with an x0 per clip. In generation a per-clip
         model is the model of the other clip nearest by DTW distance. ``"auto"``: per-clip for
-        reconstruction (the paper's protocol), group for generation (:data:`AUTO_MODEL`).
+        reconstruction (the paper's protocol); in generation group when at least
+        :data:`GROUP_MODEL_MIN_TRAINING` clips train it, else per-clip.
     unwrap : bool
         Make Euler angles continuous before identifying (2*pi wraps and branch flips, see
         :meth:`core.motion.Motion.unwrapped`); False identifies the raw channels (the paper).
@@ -167,9 +170,13 @@ class Settings:
         bound = self.max_order or max(validation.ORDER_CANDIDATES)
         return tuple(n for n in validation.ORDER_CANDIDATES if n <= bound) or (1,)
 
-    def model_for(self, evaluation: str) -> str:
-        """The model kind ("per-clip" or "group") one evaluation uses."""
-        return AUTO_MODEL[evaluation] if self.model == "auto" else self.model
+    def model_for(self, evaluation: str, n_clips: int) -> str:
+        """The model kind ("per-clip" or "group") one evaluation of a group of ``n_clips`` uses."""
+        if self.model != "auto":
+            return self.model
+        if evaluation == "generation" and n_clips - 1 >= GROUP_MODEL_MIN_TRAINING:
+            return "group"
+        return "per-clip"
 
     def as_dict(self) -> dict:
         """Plain-data form for reports (JSON-safe)."""
@@ -589,7 +596,7 @@ class Experiment:
         scope = "training" if generation else "paper"
         choice = self._order_choice(evaluation, target if generation else None, kind, block, columns, pool, scope)
         order = choice.order if choice is not None else self.settings.order
-        if self.settings.model_for(evaluation) == "group":
+        if self.settings.model_for(evaluation, len(self.group)) == "group":
             key = (evaluation, target if generation else None, kind, block)
             if key not in self._group_models:
                 self._group_models[key] = self._identify(pool, kind, block, columns, scope, target, order)
@@ -635,7 +642,7 @@ class Experiment:
             options = dict(method=s.method, feedthrough=s.feedthrough, stable=s.stable, horizon=s.horizon)
             try:
                 self._orders[key] = validation.choose_order(
-                    ys, us, model=s.model_for(evaluation), warm_frames=s.warm_frames, rotation_columns=rotations,
+                    ys, us, model=s.model_for(evaluation, len(self.group)), warm_frames=s.warm_frames, rotation_columns=rotations,
                     candidates=s.candidate_orders, identify_options=options)
             except ValueError as error:
                 names = ", ".join(f"'{self.group[k].name}'" for k in pool)

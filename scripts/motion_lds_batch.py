@@ -96,11 +96,13 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
                              "singular values in 1..10, raw Euler, unnormalised inputs, root included, per-clip); "
                              "it overrides those options")
     method.add_argument("--model", default="auto", choices=("auto", "per-clip", "group"),
-                        help="per-clip (the paper), group (one model per body part for all clips), or auto: "
-                             "per-clip for reconstruction, group for generation (default)")
+                        help="per-clip (the paper), group (one model per body part for all clips), or auto "
+                             "(default): per-clip for reconstruction; in generation group when 3 or more clips "
+                             "train it, else per-clip")
     method.add_argument("--representation", default="euler", metavar="euler|rotation_vector",
-                        help="rotations of the identified output and multi-channel inputs: euler (the paper) "
-                             "or rotation_vector (per bone, relative to the group's mean orientation)")
+                        help="rotations of the identified output and multi-channel inputs: euler (the paper, "
+                             "default) or rotation_vector (per bone, relative to the group's mean orientation; "
+                             "lower held-out error on the HDM05 actions)")
     method.add_argument("--max-order", type=int, metavar="N", help="upper bound of the automatic order per block")
     method.add_argument("--horizon", default="auto", help="block-Hankel horizon [frames]: auto or an integer >= 2")
     method.add_argument("--band", default="auto",

@@ -116,7 +116,8 @@ class MotionLDSSettings(bpy.types.PropertyGroup):
                              description="Generation: frames of the held-out clip its initial state is estimated "
                                          "from (not scored)")
     model: EnumProperty(name="Model", default="auto", items=(
-        ("auto", "Auto", "Per clip for reconstruction (the paper), group for generation (it generalises better)"),
+        ("auto", "Auto", "Per clip for reconstruction (the paper); in generation group when 3 or more clips "
+                         "train it, else per clip (chosen by held-out error)"),
         ("per-clip", "Per Clip", "One model per clip and body part (the paper); in generation, the model of the "
                                  "nearest other clip"),
         ("group", "Group", "One model per body part shared by the clips, an initial state per clip")))

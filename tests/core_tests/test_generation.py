@@ -88,6 +88,14 @@ def test_auto_model_is_per_clip_for_reconstruction_and_group_for_generation(grou
     assert result.get(group[0].name, "sine", "generation").trained_on == tuple(c.name for c in group[1:])
 
 
+def test_auto_model_generates_three_clip_groups_with_the_nearest_clips_model(group):
+    result = experiment.run(group[:3], inputs=("sine",), order=2, evaluate=("generation",), warm_frames=WARM)
+    assert all(len(result.get(c.name, "sine", "generation").trained_on) == 1 for c in group[:3])
+    assert experiment.Settings().model_for("generation", 4) == "group"
+    assert experiment.Settings().model_for("generation", 3) == "per-clip"
+    assert experiment.Settings(model="group").model_for("reconstruction", 3) == "group"
+
+
 def test_group_model_reconstruction_gives_each_clip_its_own_x0(group):
     result = experiment.run(group, inputs=("sine",), order=2, model="group")
     first, second = (result.get(c.name, "sine") for c in group[:2])
