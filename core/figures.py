@@ -177,6 +177,11 @@ def plotted_inputs(item) -> list[tuple[str, int]]:
     return plotted_input_columns(item.input_names, item.reconstruction.root_bones[0])
 
 
+def has_input_channels(result) -> bool:
+    """Whether any clip x input kind of ``result`` has an input channel (else there is no inputs figure)."""
+    return any(result.get(clip, kind).input.shape[1] for clip in result.clips for kind in result.settings.inputs)
+
+
 def inputs_figure(result) -> str:
     """The input signal of every clip and input kind (the paper's Figs. A.3-A.6).
 

@@ -101,7 +101,8 @@ def script_arguments() -> list[str]:
 # Finding the extension
 
 
-SUBMODULES = ("core.bvh", "core.acclaim", "core.signals", "core.report", "core.figures", "operators.action_io",
+SUBMODULES = ("core.bvh", "core.acclaim", "core.group_files", "core.signals", "core.report", "core.figures",
+              "operators.action_io",
               "operators.bridge", "operators.identify", "operators.import_acclaim", "operators.sheet")
 
 
@@ -179,28 +180,9 @@ def read_clips(ext, args) -> list:
     """Parse every file with the core readers first: their errors name the file and line."""
     from_bvh = [ext.core.bvh.read_bvh(path, skip_frames=args.skip_frames) for path in args.bvh]
     skeletons = {path: ext.core.acclaim.parse_asf(Path(path)) for path in args.asf}
-    from_amc = [ext.core.acclaim.parse_amc(Path(path), skeletons[skeleton_of(args, path)]) for path in args.amc]
+    asf_for = ext.core.group_files.asf_for
+    from_amc = [ext.core.acclaim.parse_amc(Path(path), skeletons[asf_for(path, args.asf)]) for path in args.amc]
     return from_bvh, from_amc
-
-
-def skeleton_of(args, amc_path: str) -> str:
-    """The --asf file of an AMC motion: the only one, or the one whose name prefixes the motion's most."""
-    if len(args.asf) == 1:
-        return args.asf[0]
-    stem = Path(amc_path).stem
-    matches = [asf for asf in args.asf if stem.startswith(Path(asf).stem)]
-    if not matches:
-        raise BatchError(f"motion_lds_batch: '{amc_path}': no --asf file's name is a prefix of the motion's "
-                         f"({', '.join(Path(a).name for a in args.asf)})")
-    return max(matches, key=lambda asf: len(Path(asf).stem))
-
-
-def check_same_rate(files, rates) -> None:
-    """Clips are compared frame by frame: one frame rate [fps] for the whole group."""
-    for path, rate in zip(files[1:], rates[1:]):
-        if abs(rate - rates[0]) > 1e-6 * rates[0]:
-            raise BatchError(f"motion_lds_batch: '{path}' runs at {rate:g} fps and '{files[0]}' at "
-                             f"{rates[0]:g} fps: resample the clips to one frame rate first")
 
 
 def check_files(args) -> None:
@@ -209,16 +191,6 @@ def check_files(args) -> None:
             raise BatchError(f"motion_lds_batch: '{path}': no such file")
         if not os.access(path, os.R_OK):
             raise BatchError(f"motion_lds_batch: '{path}': not readable")
-
-
-def check_same_skeleton(names_per_clip) -> None:
-    (first_file, first), *rest = names_per_clip
-    for path, names in rest:
-        missing, extra = sorted(set(first) - set(names)), sorted(set(names) - set(first))
-        if missing or extra:
-            what = f"lacks joints {', '.join(missing[:6])}" if missing else f"has extra joints {', '.join(extra[:6])}"
-            raise BatchError(f"motion_lds_batch: '{path}' {what} compared with '{first_file}': "
-                             "all clips of a group must share one skeleton")
 
 
 def import_clips(ext, args, motions_bvh, frame_total, scratch: Path) -> list:
@@ -242,7 +214,8 @@ def import_clips(ext, args, motions_bvh, frame_total, scratch: Path) -> list:
         objects.append(obj)
     for path in args.amc:
         context.scene.render.fps, context.scene.render.fps_base = round(args.amc_fps), 1.0
-        obj = ext.operators.import_acclaim.load(context, str(Path(skeleton_of(args, path)).resolve()),
+        skeleton = Path(ext.core.group_files.asf_for(path, args.asf)).resolve()
+        obj = ext.operators.import_acclaim.load(context, str(skeleton),
                                                 [str(Path(path).resolve())], amc_fps=args.amc_fps,
                                                 report=lambda *_: None)
         obj.name = Path(path).stem
@@ -309,7 +282,7 @@ def write_outputs(ext, args, job, files, staging: Path, say) -> list[Path]:
         "report.json": ext.core.report.report_json(report),
         "report.csv": ext.core.report.report_csv(report),
         "rmse.svg": ext.core.figures.rmse_figure(result),
-        "inputs.svg": ext.core.figures.inputs_figure(result) if _has_inputs(result) else None,
+        "inputs.svg": ext.core.figures.inputs_figure(result) if ext.core.figures.has_input_channels(result) else None,
     }
     paths = []
     for name, text in written.items():
@@ -324,10 +297,6 @@ def write_outputs(ext, args, job, files, staging: Path, say) -> list[Path]:
         bpy.ops.wm.save_as_mainfile(filepath=str(staging / "result.blend"), copy=True, check_existing=False)
     paths.append(staging / "result.blend")
     return paths
-
-
-def _has_inputs(result) -> bool:
-    return any(result.get(clip, kind).input.shape[1] for clip in result.clips for kind in result.settings.inputs)
 
 
 def render_sheet(ext, args, job, path: Path) -> Path:
@@ -399,11 +368,12 @@ def run(args, say) -> int:
 
     ext = load_extension(say)
     motions_bvh, motions_amc = read_clips(ext, args)
+    files = ext.core.group_files
     if len(motions_bvh) > 1:  # Acclaim clips share their one ASF; mixed groups are checked on the armatures
-        check_same_skeleton([(p, m.skeleton.bone_names) for p, m in zip(args.bvh, motions_bvh)])
-    check_same_rate([*args.bvh, *args.amc], [m.fps for m in motions_bvh] + [args.amc_fps] * len(motions_amc))
+        files.check_same_skeleton([(p, m.skeleton.bone_names) for p, m in zip(args.bvh, motions_bvh)])
+    files.check_same_rate([*args.bvh, *args.amc], [m.fps for m in motions_bvh] + [args.amc_fps] * len(motions_amc))
     frames = [m.n_frames for m in [*motions_bvh, *motions_amc]]
-    group_name = args.name or _group_name([*args.bvh, *args.amc])
+    group_name = args.name or files.group_name([*args.bvh, *args.amc])
     staging = Path(tempfile.mkdtemp(prefix=".motion_lds-", dir=writable))  # same file system: atomic moves
     try:
         with silenced():  # the importers' own parse/progress chatter
@@ -423,12 +393,6 @@ def run(args, say) -> int:
     print(f"\n{group_name}: mean rotation RMSE per clip and input (medoid {job.experiment.result.medoid})")
     print(job.experiment.result.format_table())
     return 0
-
-
-def _group_name(files) -> str:
-    stems = [Path(f).stem for f in files]
-    prefix = os.path.commonprefix(stems).rstrip("_- ")
-    return prefix or "Motion Group"
 
 
 def main() -> int:

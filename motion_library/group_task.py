@@ -1,0 +1,155 @@
+"""One library group on a Dask worker: read its files, run the experiment, publish its folder atomically.
+
+A task receives only file paths and settings (never clip arrays): the worker reads the
+clips itself, so the library must be visible at the same paths on every worker.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from core import experiment, figures, group_files, report
+
+from .atomic import publish_folder
+from .layout import SKELETON_SUFFIX, Group
+
+LIBRARY_FORMAT = 1  # bump when a group's outputs change for the same inputs and settings
+ENTRY_FILE = "group.json"  # the group's line of the index, inside its atomically published folder
+BLENDER_NONE = "none (core only)"
+REPORT_FILES = ("report.json", "report.csv", "rmse.svg")
+
+
+@dataclass(frozen=True)
+class GroupOptions:
+    """Everything besides the files that decides a group's outputs.
+
+    Attributes
+    ----------
+    settings : core.experiment.Settings
+    skip_frames : int
+        Frames dropped from the start of every BVH clip [frames].
+    amc_fps : float
+        Frame rate of AMC files [Hz].
+    """
+
+    settings: experiment.Settings
+    skip_frames: int = 0
+    amc_fps: float = group_files.DEFAULT_AMC_FPS
+
+    def as_dict(self) -> dict:
+        return {"experiment": self.settings.as_dict(), "skip_frames": self.skip_frames, "amc_fps": self.amc_fps}
+
+    @property
+    def evaluations(self) -> tuple[str, ...]:
+        return tuple(getattr(self.settings, "evaluate", ("reconstruction",)))
+
+
+def file_sha256(path) -> str:
+    """Hex SHA-256 of a file's bytes, or ``"missing"`` when it cannot be read (its group then fails)."""
+    digest = hashlib.sha256()
+    try:
+        with open(path, "rb") as stream:
+            for block in iter(lambda: stream.read(1 << 20), b""):
+                digest.update(block)
+    except OSError:
+        return "missing"
+    return digest.hexdigest()
+
+
+def group_key(hashes: dict[str, str], options: GroupOptions) -> str:
+    """The resumability key: file names and bytes, settings, report schema and library format."""
+    content = {"library_format": LIBRARY_FORMAT, "report_schema": report.SCHEMA_VERSION,
+               "options": options.as_dict(), "files": sorted((Path(p).name, h) for p, h in hashes.items())}
+    return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()
+
+
+@dataclass(frozen=True)
+class GroupJob:
+    """What one task needs: the group, its options and the library's output folder."""
+
+    group: Group
+    options: GroupOptions
+    out: str
+
+
+def run_group(job: GroupJob) -> dict:
+    """Run one group and publish ``OUT/<group>/``; returns its index entry (never raises for bad input).
+
+    A bad file or a failed identification gives ``status "failed"`` with a one-line ``error``;
+    nothing is written for that group.
+    """
+    started = time.perf_counter()
+    hashes = {path: file_sha256(path) for path in job.group.files}
+    key = group_key(hashes, job.options)
+    try:
+        entry = _identify_and_publish(job, hashes, key, started)
+    except (ValueError, OSError) as error:
+        return failed_entry(job.group.name, _one_line(error), key, time.perf_counter() - started)
+    except Exception as error:  # a bug or an exhausted resource, not bad input: still one line
+        return failed_entry(job.group.name, f"internal error: {type(error).__name__}: {_one_line(error)}", key,
+                            time.perf_counter() - started)
+    return entry
+
+
+def failed_entry(name: str, error: str, key: str | None, seconds: float) -> dict:
+    return {"name": name, "status": "failed", "clips": None, "frames": None, "seconds": round(seconds, 3),
+            "error": error, "mean_rotation_rmse_deg": {}, "key": key}
+
+
+def _one_line(error: BaseException) -> str:
+    text = " ".join(str(error).split())
+    return text or type(error).__name__
+
+
+def _identify_and_publish(job: GroupJob, hashes: dict[str, str], key: str, started: float) -> dict:
+    group, options = job.group, job.options
+    clips = [*group.files_with_suffix(".bvh"), *group.files_with_suffix(".amc")]
+    motions = group_files.read_group(group.files_with_suffix(".bvh"), group.files_with_suffix(SKELETON_SUFFIX),
+                                     group.files_with_suffix(".amc"), amc_fps=options.amc_fps,
+                                     skip_frames=options.skip_frames)
+    run = experiment.Experiment(motions, options.settings)
+    for _ in run.steps():
+        pass
+    result = run.result
+    document = report.build_report(result, run.group, blender=BLENDER_NONE, files=clips)
+    document["source"] = {"key": key, "files": [{"path": p, "sha256": h} for p, h in sorted(hashes.items())]}
+    entry = {"name": group.name, "status": "ok", "clips": len(run.group),
+             "frames": int(sum(m.n_frames for m in run.group)), "seconds": round(time.perf_counter() - started, 3),
+             "error": None, "mean_rotation_rmse_deg": mean_rotation_rmse(result, options.evaluations), "key": key}
+    texts = {"report.json": report.report_json(document), "report.csv": report.report_csv(document),
+             "rmse.svg": figures.rmse_figure(result)}
+    if figures.has_input_channels(result):
+        texts["inputs.svg"] = figures.inputs_figure(result)
+    texts[ENTRY_FILE] = json.dumps(entry, indent=1, allow_nan=False) + "\n"  # last: its presence means complete
+    publish_folder(Path(job.out), group.name, texts)
+    return entry
+
+
+def mean_rotation_rmse(result, evaluations) -> dict:
+    """``{evaluation: {kind: mean over clips of the clip's mean rotation RMSE [deg]}}``."""
+    if hasattr(result, "mean_rotation_rmse"):
+        return {evaluation: {kind: float(value) for kind, value in result.mean_rotation_rmse(evaluation).items()}
+                for evaluation in evaluations}
+    # a core without the held-out evaluation: reconstruction only (the CLI refuses anything else)
+    return {"reconstruction": {kind: float(np.mean([result.get(clip, kind).rotation_rmse_deg for clip in result.clips]))
+                               for kind in result.settings.inputs}}
+
+
+def read_entry(out: Path, name: str) -> dict | None:
+    """The entry of a published group folder, or None when it is missing, incomplete or unreadable."""
+    folder = out / name
+    try:
+        entry = json.loads((folder / ENTRY_FILE).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(entry, dict) or entry.get("status") != "ok":
+        return None
+    if not all((folder / file_name).is_file() for file_name in REPORT_FILES):
+        return None
+    return entry

@@ -1,0 +1,178 @@
+"""Running a library on Dask distributed: the cluster, which groups to (re)compute, and the faults.
+
+One task per group (:func:`motion_library.group_task.run_group`); a task gets paths and
+settings, returns its small index entry, and publishes its folder itself. The client writes
+the index after every finished group, so an interrupted run leaves an index of what is done.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import json
+import logging
+import os
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import index
+from .atomic import remove_leftovers
+from .group_task import GroupJob, GroupOptions, failed_entry, file_sha256, group_key, read_entry, run_group
+from .layout import Group
+from .progress import ProgressBar
+
+CONNECT_TIMEOUT = 30  # [s] to reach an existing scheduler
+WORKER_WAIT = 120  # [s] for the first worker to join
+
+
+class LibraryError(Exception):
+    """Bad arguments or an unusable cluster; the message is the one line the user sees."""
+
+
+def default_workers() -> int:
+    """One worker process per core this process may use."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+@contextlib.contextmanager
+def connect(scheduler: str | None = None, workers: int | None = None):
+    """A Dask client: of an existing cluster at ``scheduler`` (tcp://HOST:PORT), or of an embedded LocalCluster.
+
+    The embedded cluster has ``workers`` single-threaded worker processes (default: one per core)
+    and is closed on exit.
+    """
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT)
+        except (OSError, TimeoutError) as error:
+            raise LibraryError(f"scheduler {scheduler}: cannot connect ({error})") from None
+        with contextlib.closing(client):
+            check_workers(client, scheduler)
+            yield client
+        return
+    cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=logging.ERROR)
+    with contextlib.closing(cluster), contextlib.closing(Client(cluster)) as client:
+        yield client
+
+
+def check_workers(client, scheduler: str) -> None:
+    """Workers exist and can import this project (they need the checkout on their PYTHONPATH)."""
+    try:
+        client.wait_for_workers(1, timeout=WORKER_WAIT)
+    except TimeoutError:
+        raise LibraryError(f"scheduler {scheduler}: no worker joined within {WORKER_WAIT} s") from None
+    # a lambda is shipped by value, so this runs even where this package cannot be imported
+    found = client.run(lambda: all(importlib.util.find_spec(name) is not None for name in ("core", "motion_library")))
+    lacking = sorted(address for address, ok in found.items() if not ok)
+    if lacking:
+        raise LibraryError(f"worker {lacking[0]} cannot import the Motion LDS core: start every worker with "
+                           "PYTHONPATH set to the checkout")
+
+
+@dataclass
+class LibraryRun:
+    """The outcome: the final index document and whether Ctrl-C stopped the run."""
+
+    document: dict
+    interrupted: bool
+
+    @property
+    def failed(self) -> list[dict]:
+        return [g for g in self.document["groups"] if g["status"] == "failed"]
+
+
+def plan(groups: list[Group], options: GroupOptions, out: Path, *,
+         retry_failed: bool = False) -> tuple[list[GroupJob], list[dict]]:
+    """(groups to compute, entries kept from earlier runs).
+
+    A group is kept as "skipped" when its published folder's key equals the key of its files'
+    current bytes and these options, and kept as "failed" (with its earlier error) when the
+    previous index recorded a failure under that same key, unless ``retry_failed``.
+    """
+    earlier_failures = {} if retry_failed else _earlier_failures(out)
+    jobs, kept = [], []
+    for group in groups:
+        key = group_key({path: file_sha256(path) for path in group.files}, options)
+        entry = read_entry(out, group.name)
+        failure = earlier_failures.get(group.name)
+        if entry is not None and entry.get("key") == key:
+            kept.append({**entry, "status": "skipped"})
+        elif failure is not None and failure.get("key") == key:
+            kept.append(failure)
+        else:
+            jobs.append(GroupJob(group, options, str(out)))
+    return jobs, kept
+
+
+def _earlier_failures(out: Path) -> dict[str, dict]:
+    """{group: entry} of the failures in ``out/library.json``; a task that died has no key and is retried."""
+    try:
+        document = json.loads((out / "library.json").read_text(encoding="utf-8"))
+        groups = document["groups"]
+        return {g["name"]: g for g in groups if g.get("status") == "failed" and g.get("key")}
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+
+
+def prepare(groups: list[Group], options: GroupOptions, out: Path, *,
+            retry_failed: bool = False) -> tuple[list[GroupJob], list[dict]]:
+    """Create ``out``, remove leftovers of interrupted writers, and :func:`plan` the run."""
+    out.mkdir(parents=True, exist_ok=True)
+    remove_leftovers(out)
+    return plan(groups, options, out, retry_failed=retry_failed)
+
+
+def run_library(client, jobs: list[GroupJob], kept: list[dict], options: GroupOptions, out: Path, *,
+                progress: bool = True) -> LibraryRun:
+    """Compute ``jobs`` on ``client`` (None when there is none), keep the ``kept`` entries, and write the index.
+
+    Ctrl-C (KeyboardInterrupt) cancels the remaining tasks and returns ``interrupted=True``;
+    the index then lists the finished groups and names the remaining ones.
+    """
+    entries = {entry["name"]: entry for entry in kept}
+    remaining = {job.group.name for job in jobs}
+    described = options.as_dict()
+    index.write_index(out, entries.values(), described, remaining)
+    bar = ProgressBar(len(jobs) + len(kept), sum(e["status"] == "skipped" for e in kept),
+                      sum(e["status"] == "failed" for e in kept), enabled=progress)
+    bar.draw()
+    futures = {client.submit(run_group, job, key=f"motion-lds-group-{job.group.name}-{uuid.uuid4().hex}"): job
+               for job in jobs}
+    interrupted = False
+    try:
+        for future in _as_completed(futures):
+            entry = _entry_of(future, futures[future])
+            entries[entry["name"]] = entry
+            remaining.discard(entry["name"])
+            index.write_index(out, entries.values(), described, remaining)
+            bar.advance(entry["status"])
+    except KeyboardInterrupt:
+        interrupted = True
+        client.cancel(list(futures))
+    finally:
+        bar.close()
+    document = index.write_index(out, entries.values(), described, remaining)
+    if not interrupted:
+        remove_leftovers(out)
+    return LibraryRun(document, interrupted)
+
+
+def _as_completed(futures):
+    if not futures:  # distributed.as_completed needs a client even for no futures
+        return iter(())
+    from distributed import as_completed
+
+    return as_completed(futures)
+
+
+def _entry_of(future, job: GroupJob) -> dict:
+    """The task's entry, or a failed entry when the task itself died (e.g. its workers kept being killed)."""
+    if future.status == "finished":
+        return future.result()
+    error = future.exception()
+    message = " ".join(str(error).split()) or type(error).__name__
+    return failed_entry(job.group.name, f"task failed: {type(error).__name__}: {message}", None, 0.0)

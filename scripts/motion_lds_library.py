@@ -1,0 +1,167 @@
+"""Motion LDS on a whole mocap library: one group per task on Dask distributed, resumable, no Blender.
+
+    python scripts/motion_lds_library.py LIBRARY --out results           # one subfolder per group
+    python scripts/motion_lds_library.py --manifest groups.csv --out results --skip-frames 1
+    python scripts/motion_lds_library.py LIBRARY --out results --scheduler tcp://HOST:8786
+
+Each group gets report.json, report.csv and the SVG figures in OUT/<group>/ (published
+atomically); OUT/library.json, library.csv and library.svg index the library. A re-run
+skips every group whose files and settings are unchanged. Exit status: 0 every group ok,
+3 some groups failed (listed in the index), 2 bad arguments, 130 interrupted (Ctrl-C).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+if str(REPO_ROOT) not in sys.path:  # the core and motion_library packages of this checkout
+    sys.path.insert(0, str(REPO_ROOT))
+
+from core import experiment, group_files, signals  # noqa: E402
+from motion_library import atomic, layout, runner  # noqa: E402
+from motion_library.group_task import GroupOptions  # noqa: E402
+
+PROGRAM = "motion_lds_library"
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_FAILED_GROUPS, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+EVALUATIONS = getattr(experiment, "EVALUATIONS", ("reconstruction",))
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line and exit status 2, as for every other bad argument
+        raise runner.LibraryError(f"{self.prog}: {message}")
+
+
+def parse_arguments(argv: list[str]) -> argparse.Namespace:
+    parser = _Parser(prog=PROGRAM, description=__doc__.splitlines()[0])
+    source = parser.add_argument_group("library")
+    source.add_argument("library", nargs="?", help="folder with one subfolder per group (BVH, or ASF + AMC files)")
+    source.add_argument("--manifest", metavar="CSV", help="CSV with columns group,file (files relative to it)")
+    source.add_argument("--skip-frames", type=int, default=0, metavar="N",
+                        help="drop the first N frames of every BVH clip (CMU BVH: 1, a reference pose)")
+    source.add_argument("--amc-fps", type=float, default=group_files.DEFAULT_AMC_FPS, help="AMC frame rate [Hz]")
+    method = parser.add_argument_group("identification (as in motion_lds_batch)")
+    method.add_argument("--inputs", default=",".join(experiment.PAPER_INPUTS),
+                        help=f"comma-separated input kinds from {','.join(signals.INPUT_KINDS)}")
+    method.add_argument("--order", default="auto", help="model order per block: auto or a positive integer")
+    method.add_argument("--method", default="moesp", choices=experiment.METHODS)
+    method.add_argument("--blocks", default="auto", choices=("auto", "none"),
+                        help="body-part blocks from the bone names, or one model for the whole body")
+    method.add_argument("--normalize", default="none", choices=signals.NORMALIZATIONS)
+    method.add_argument("--exclude-root", action="store_true", help="leave the root out of multi-channel inputs")
+    method.add_argument("--no-feedthrough", action="store_true", help="no direct input-to-output term (D = 0)")
+    method.add_argument("--leave-one-out", action="store_true",
+                        help="median/average/dba inputs from the other clips only (needs 3 clips)")
+    method.add_argument("--max-order", type=int, metavar="N", help="upper bound of the automatic order per block")
+    method.add_argument("--evaluate", default="reconstruction",
+                        help="comma-separated evaluations: reconstruction (in-sample), generation (held-out)")
+    method.add_argument("--warm-frames", type=int, metavar="N",
+                        help="generation: frames of the held-out clip that estimate its initial state")
+    cluster = parser.add_argument_group("cluster and output")
+    cluster.add_argument("--out", required=True, metavar="DIR", help="output folder (OUT/<group>/ and the index)")
+    cluster.add_argument("--workers", type=int, metavar="N",
+                         help=f"worker processes of the embedded LocalCluster (default {runner.default_workers()})")
+    cluster.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="use this existing Dask cluster instead")
+    cluster.add_argument("--retry-failed", action="store_true",
+                         help="recompute failed groups even when their files and settings are unchanged")
+    cluster.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    args = parser.parse_args(argv)
+    if bool(args.library) == bool(args.manifest):
+        raise runner.LibraryError(f"{PROGRAM}: give either a LIBRARY folder or --manifest CSV")
+    if args.workers is not None and (args.workers < 1 or args.scheduler):
+        raise runner.LibraryError(f"{PROGRAM}: --workers must be at least 1 and does not go with --scheduler")
+    if args.skip_frames < 0 or not args.amc_fps > 0:
+        raise runner.LibraryError(f"{PROGRAM}: --skip-frames must be at least 0 and --amc-fps positive")
+    return args
+
+
+def group_options(args) -> GroupOptions:
+    """The experiment settings of the arguments; ValueError names the bad option."""
+    kinds = tuple(kind.strip() for kind in args.inputs.split(",") if kind.strip())
+    if args.order != "auto" and not (args.order.isdigit() and int(args.order) >= 1):
+        raise ValueError(f"--order must be 'auto' or a positive integer, not {args.order!r}")
+    settings = dict(inputs=kinds, blocks=args.blocks, order=args.order if args.order == "auto" else int(args.order),
+                    method=args.method, feedthrough=not args.no_feedthrough, normalize=args.normalize,
+                    exclude_root=args.exclude_root, leave_one_out=args.leave_one_out, max_order=args.max_order)
+    settings.update(_evaluation_settings(args))
+    return GroupOptions(experiment.Settings(**settings), skip_frames=args.skip_frames, amc_fps=args.amc_fps)
+
+
+def _evaluation_settings(args) -> dict:
+    evaluations = tuple(e.strip() for e in args.evaluate.split(",") if e.strip())
+    unknown = [e for e in evaluations if e not in ("reconstruction", "generation")]
+    if unknown or not evaluations:
+        raise ValueError(f"--evaluate: unknown evaluation {unknown[0] if unknown else '(none)'!r}; "
+                         "choose from reconstruction,generation")
+    if not hasattr(experiment, "EVALUATIONS"):  # a core from before the held-out evaluation
+        if evaluations != ("reconstruction",) or args.warm_frames is not None:
+            raise ValueError("--evaluate generation and --warm-frames need the held-out evaluation of "
+                             "core.experiment (EVALUATIONS), which this checkout does not have")
+        return {}
+    settings = {"evaluate": evaluations}
+    if args.warm_frames is not None:
+        settings["warm_frames"] = args.warm_frames
+    return settings
+
+
+def find_groups(args) -> list[layout.Group]:
+    return layout.groups_from_manifest(args.manifest) if args.manifest else layout.groups_from_folder(args.library)
+
+
+def output_folder(path: str) -> Path:
+    out = Path(path).resolve()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise runner.LibraryError(f"{PROGRAM}: output folder '{out}' cannot be created ({error.strerror})") from None
+    if not out.is_dir():
+        raise runner.LibraryError(f"{PROGRAM}: output '{out}' is not a folder")
+    return out
+
+
+def run(args) -> int:
+    try:
+        options, groups = group_options(args), find_groups(args)
+    except ValueError as error:
+        raise runner.LibraryError(f"{PROGRAM}: {error}") from None
+    out = output_folder(args.out)
+    jobs, kept = runner.prepare(groups, options, out, retry_failed=args.retry_failed)
+    # nothing to compute: no cluster to start
+    cluster = runner.connect(args.scheduler, args.workers) if jobs else contextlib.nullcontext()
+    with cluster as client:
+        outcome = runner.run_library(client, jobs, kept, options, out, progress=not args.quiet)
+    if outcome.interrupted:
+        if not args.scheduler:  # the embedded workers are gone: nothing can still be writing
+            atomic.remove_leftovers(out)
+        done = len(outcome.document["groups"])
+        print(f"{PROGRAM}: interrupted; {done} of {len(groups)} groups complete in {out}; "
+              "run the same command again to resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    for entry in outcome.failed:
+        print(f"{PROGRAM}: group '{entry['name']}' failed: {entry['error']}", file=sys.stderr)
+    if not args.quiet:
+        totals = outcome.document["totals"]
+        print(f"{len(groups)} groups: {totals['ok']} computed, {totals['skipped']} skipped (up to date), "
+              f"{totals['failed']} failed ({len(jobs)} tasks run); index {out / 'library.json'}")
+    return EXIT_FAILED_GROUPS if outcome.failed else EXIT_OK
+
+
+def main(argv: list[str]) -> int:
+    try:
+        return run(parse_arguments(argv))
+    except runner.LibraryError as error:
+        print(error, file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:  # outside the run loop (e.g. while the cluster was starting)
+        print(f"{PROGRAM}: interrupted; run the same command again to resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception as error:  # a bug or a broken cluster, not bad input: still one line, another status
+        print(f"{PROGRAM}: internal error: {type(error).__name__}: {' '.join(str(error).split())}", file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
