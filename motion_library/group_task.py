@@ -88,7 +88,7 @@ def run_group(job: GroupJob) -> dict:
     hashes = {path: file_sha256(path) for path in job.group.files}
     key = group_key(hashes, job.options)
     try:
-        entry = _identify_and_publish(job, hashes, key, started)
+        entry = _identify_and_publish(job, hashes, key, started, time.process_time())
     except (ValueError, OSError) as error:
         return failed_entry(job.group.name, _one_line(error), key, time.perf_counter() - started)
     except Exception as error:  # a bug or an exhausted resource, not bad input: still one line
@@ -107,7 +107,7 @@ def _one_line(error: BaseException) -> str:
     return text or type(error).__name__
 
 
-def _identify_and_publish(job: GroupJob, hashes: dict[str, str], key: str, started: float) -> dict:
+def _identify_and_publish(job: GroupJob, hashes: dict[str, str], key: str, started: float, cpu_started: float) -> dict:
     group, options = job.group, job.options
     clips = [*group.files_with_suffix(".bvh"), *group.files_with_suffix(".amc")]
     motions = group_files.read_group(group.files_with_suffix(".bvh"), group.files_with_suffix(SKELETON_SUFFIX),
@@ -121,7 +121,8 @@ def _identify_and_publish(job: GroupJob, hashes: dict[str, str], key: str, start
     document["source"] = {"key": key, "files": [{"path": p, "sha256": h} for p, h in sorted(hashes.items())]}
     entry = {"name": group.name, "status": "ok", "clips": len(run.group),
              "frames": int(sum(m.n_frames for m in run.group)), "seconds": round(time.perf_counter() - started, 3),
-             "error": None, "mean_rotation_rmse_deg": mean_rotation_rmse(result, options.evaluations), "key": key}
+             "error": None, "mean_rotation_rmse_deg": mean_rotation_rmse(result, options.evaluations), "key": key,
+             "cpu_seconds": round(time.process_time() - cpu_started, 3)}
     texts = {"report.json": report.report_json(document), "report.csv": report.report_csv(document),
              "rmse.svg": figures.rmse_figure(result)}
     if figures.has_input_channels(result):

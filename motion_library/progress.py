@@ -47,7 +47,8 @@ class ProgressBar:
         elapsed = time.perf_counter() - self.started
         eta = "?" if not self.computed else format_duration(elapsed / self.computed * remaining)
         return (f"[{'#' * filled}{'.' * (_BAR_WIDTH - filled)}] {done} done ({self.skipped} skipped), "
-                f"{self.failed + self.kept_failed} failed, {remaining} remaining, elapsed {format_duration(elapsed)}, ETA {eta}")
+                f"{self.failed + self.kept_failed} failed, {remaining} remaining, "
+                f"elapsed {format_duration(elapsed)}, ETA {eta}")
 
     def draw(self) -> None:
         if not self.enabled:

@@ -161,6 +161,30 @@ def run_library(client, jobs: list[GroupJob], kept: list[dict], options: GroupOp
     return LibraryRun(document, interrupted)
 
 
+def record_published(out: Path, jobs: list[GroupJob], outcome: LibraryRun) -> LibraryRun:
+    """After an interruption (and once the cluster is closed): add the groups whose tasks published their
+    folder before they stopped, though the client never saw their results, to the index."""
+    document = outcome.document
+    waiting = [job for job in jobs if job.group.name in set(document["remaining"])]
+    found = _published_meanwhile(out, waiting)
+    if not found:
+        return outcome
+    entries = [*document["groups"], *found.values()]
+    remaining = set(document["remaining"]) - set(found)
+    return LibraryRun(index.write_index(out, entries, document["options"], remaining), outcome.interrupted)
+
+
+def _published_meanwhile(out: Path, jobs: list[GroupJob]) -> dict[str, dict]:
+    """Entries of groups whose tasks published their folder but whose results the client has not seen."""
+    found = {}
+    for job in jobs:
+        entry = read_entry(out, job.group.name)
+        key = group_key({path: file_sha256(path) for path in job.group.files}, job.options)
+        if entry is not None and entry.get("key") == key:
+            found[job.group.name] = entry
+    return found
+
+
 def _as_completed(futures):
     if not futures:  # distributed.as_completed needs a client even for no futures
         return iter(())

@@ -136,6 +136,7 @@ def run(args) -> int:
     if outcome.interrupted:
         if not args.scheduler:  # the embedded workers are gone: nothing can still be writing
             atomic.remove_leftovers(out)
+        outcome = runner.record_published(out, jobs, outcome)
         done = len(outcome.document["groups"])
         print(f"{PROGRAM}: interrupted; {done} of {len(groups)} groups complete in {out}; "
               "run the same command again to resume", file=sys.stderr)

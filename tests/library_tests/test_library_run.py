@@ -153,3 +153,19 @@ def test_an_unreachable_scheduler_and_bad_arguments_exit_2_with_one_line(library
         assert len(message.splitlines()) == 1 and expected in message, (arguments, message)
     completed = helpers.run_cli(["--help"])
     assert completed.returncode == 0 and "--scheduler" in completed.stdout and "--evaluate" in completed.stdout
+
+
+def test_generation_evaluation_runs_or_is_refused_with_the_missing_support_named(library, helpers, tmp_path):
+    from core import experiment
+
+    arguments = [library, "--out", tmp_path / "out", "--workers", 2, *helpers.FAST,
+                 "--evaluate", "reconstruction,generation", "--warm-frames", 5]
+    completed = helpers.run_cli(arguments)
+    if not hasattr(experiment, "EVALUATIONS"):
+        assert completed.returncode == 2 and "EVALUATIONS" in completed.stderr, completed.stderr
+        assert not (tmp_path / "out").exists()
+        return
+    assert completed.returncode == 3, completed.stderr
+    walk = helpers.by_name(helpers.read_index(tmp_path / "out"))["walk_0"]
+    assert set(walk["mean_rotation_rmse_deg"]) == {"reconstruction", "generation"}
+    assert set(walk["mean_rotation_rmse_deg"]["generation"]) >= {"median", "average", "pose_distance", "sine"}
