@@ -117,12 +117,14 @@ def print_table(runs: list[dict]) -> None:
               f"{run['cpu_seconds'] / run['groups']:>12.2f} {share:>9.0%} {run['load']:>8.1f} {peaks:>22}")
 
 
-def projection(seconds_per_clip: float, efficiency: float, source: str) -> str:
-    hours = CMU_CLIPS * seconds_per_clip / (CLUSTER_CORES * efficiency) / 3600
-    one_core = CMU_CLIPS * seconds_per_clip / 3600
-    return (f"projection: {CMU_CLIPS} CMU clips x {seconds_per_clip:.1f} s per clip ({source}) = {one_core:.1f} h "
-            f"on one core; on {CLUSTER_CORES} cores at the measured efficiency {efficiency:.0%}: {hours:.2f} h "
-            f"(plus start-up; the largest group bounds the last minutes)")
+def projection(cpu_per_clip: float, efficiency: float, source: str) -> str:
+    """The full CMU library on a cluster, from CPU seconds per clip (contention on this machine inflates wall time)."""
+    one_core = CMU_CLIPS * cpu_per_clip / 3600
+    ideal = one_core / CLUSTER_CORES
+    return (f"projection: {CMU_CLIPS} CMU clips x {cpu_per_clip:.1f} CPU s per clip ({source}) = {one_core:.1f} h of "
+            f"one core; {CLUSTER_CORES} single-threaded workers: {60 * ideal:.0f} min evenly spread, "
+            f"{60 * ideal / efficiency:.0f} min at the parallel efficiency measured here ({efficiency:.0%}), "
+            "plus the cluster start-up and the largest group's time at the end")
 
 
 def main(argv=None) -> int:
@@ -150,19 +152,19 @@ def main(argv=None) -> int:
         print(f"scheduler overhead: {1e3 * runs[1]['empty_task_overhead']:.2f} ms per empty task "
               f"({EMPTY_TASKS} tasks, 2 workers); in the library run {runs[1]['in_run_overhead']:.2f} s per group "
               "(worker time not spent in a group's task)")
-        seconds_per_clip, source = runs[0]["task_seconds"] / runs[0]["clips"], "synthetic, 30 fps"
+        cpu_per_clip, source = runs[0]["cpu_seconds"] / runs[0]["clips"], "synthetic clips at 30 fps"
         if args.mocap:
             measured = mocap_runs(args.mocap.resolve(), scratch)
             if measured is not None:
-                seconds_per_clip, source = measured, "measured on the CMU walks, 120 fps"
-        print(projection(seconds_per_clip, speed_up / 2, source))
+                cpu_per_clip, source = measured, "the 4 CMU walks, 120 fps, default settings"
+        print(projection(cpu_per_clip, min(1.0, speed_up / 2), source))
     return 0
 
 
 def mocap_runs(mocap: Path, scratch: Path) -> float | None:
     """The shared clips as two libraries (CMU BVH: --skip-frames 1; HDM05: none), default settings,
-    2 workers; returns the CMU walks' seconds per clip."""
-    seconds_per_clip = None
+    2 workers; returns the CMU walks' CPU seconds per clip."""
+    cpu_per_clip = None
     for name, rows, skip in (("cmu", cmu_rows(mocap), 1), ("hdm05", hdm05_rows(mocap), 0)):
         if not rows:
             continue
@@ -174,10 +176,10 @@ def mocap_runs(mocap: Path, scratch: Path) -> float | None:
               f"peak RSS per worker {', '.join(f'{p:.0f}' for p in run['peaks'])} MiB")
         for entry in json.loads((out / "library.json").read_text())["groups"]:
             print(f"  {entry['name']:<36} {entry['status']:>6} {entry['clips'] or 0:>3} clips "
-                  f"{entry['seconds']:>7.1f} s  {entry['error'] or ''}")
+                  f"{entry['seconds']:>7.1f} s wall {entry.get('cpu_seconds', 0):>7.1f} s CPU  {entry['error'] or ''}")
             if entry["name"] == "cmu_walk" and entry["status"] == "ok":
-                seconds_per_clip = entry["seconds"] / entry["clips"]
-    return seconds_per_clip
+                cpu_per_clip = entry["cpu_seconds"] / entry["clips"]
+    return cpu_per_clip
 
 
 if __name__ == "__main__":

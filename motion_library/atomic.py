@@ -52,7 +52,12 @@ def publish_folder(out: Path, name: str, texts: dict[str, str]) -> Path:
         target = out / name
         if target.exists():
             os.replace(target, aside)
-        os.replace(staging, target)
+        try:
+            os.replace(staging, target)
+        except OSError:
+            if aside.exists() and not target.exists():  # put the old complete folder back
+                os.replace(aside, target)
+            raise
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     shutil.rmtree(aside, ignore_errors=True)

@@ -22,7 +22,7 @@ from .group_task import GroupJob, GroupOptions, failed_entry, file_sha256, group
 from .layout import Group
 from .progress import ProgressBar
 
-CONNECT_TIMEOUT = 30  # [s] to reach an existing scheduler
+CONNECT_TIMEOUT = 10  # [s] to reach an existing scheduler
 WORKER_WAIT = 120  # [s] for the first worker to join
 
 
