@@ -39,6 +39,7 @@ from motion_library.group_task import GroupOptions  # noqa: E402
 CMU_CLIPS = 2500  # the CMU database's clip count, as the library issue states it
 CLUSTER_CORES = 64
 EMPTY_TASKS = 2000
+MOCAP_MAX_ORDER = 12  # as in the README command; the automatic order is chosen by held-out error up to it
 HDM05_NAME = re.compile(r"HDM_(?P<actor>[a-z]+)_(?P<action>.+)_(?P<take>\d+)_\d+$")
 
 
@@ -156,22 +157,23 @@ def main(argv=None) -> int:
         if args.mocap:
             measured = mocap_runs(args.mocap.resolve(), scratch)
             if measured is not None:
-                cpu_per_clip, source = measured, "the 4 CMU walks, 120 fps, default settings"
+                cpu_per_clip, source = measured, f"the 4 CMU walks, 120 fps, --max-order {MOCAP_MAX_ORDER}"
         print(projection(cpu_per_clip, min(1.0, speed_up / 2), source))
     return 0
 
 
 def mocap_runs(mocap: Path, scratch: Path) -> float | None:
-    """The shared clips as two libraries (CMU BVH: --skip-frames 1; HDM05: none), default settings,
-    2 workers; returns the CMU walks' CPU seconds per clip."""
+    """The shared clips as two libraries (CMU BVH: --skip-frames 1; HDM05: none), default settings up to
+    :data:`MOCAP_MAX_ORDER`, 2 workers; returns the CMU walks' CPU seconds per clip."""
     cpu_per_clip = None
     for name, rows, skip in (("cmu", cmu_rows(mocap), 1), ("hdm05", hdm05_rows(mocap), 0)):
         if not rows:
             continue
         groups = layout.groups_from_manifest(write_manifest(rows, scratch / f"{name}.csv"))
         out = scratch / f"out-{name}"
-        run = timed_run(groups, GroupOptions(Settings(), skip_frames=skip), out, 2)
-        print(f"\nshared mocap, {name} (default settings, --skip-frames {skip}, 2 workers): {run['groups']} groups, "
+        run = timed_run(groups, GroupOptions(Settings(max_order=MOCAP_MAX_ORDER), skip_frames=skip), out, 2)
+        print(f"\nshared mocap, {name} (default settings, --max-order {MOCAP_MAX_ORDER}, --skip-frames {skip}, "
+              f"2 workers): {run['groups']} groups, "
               f"{run['clips']} clips, {run['failed']} failed, wall {run['wall']:.1f} s, "
               f"peak RSS per worker {', '.join(f'{p:.0f}' for p in run['peaks'])} MiB")
         for entry in json.loads((out / "library.json").read_text())["groups"]:

@@ -12,8 +12,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from core import experiment, figures, group_files, report
 
 from .atomic import publish_folder
@@ -44,10 +42,6 @@ class GroupOptions:
 
     def as_dict(self) -> dict:
         return {"experiment": self.settings.as_dict(), "skip_frames": self.skip_frames, "amc_fps": self.amc_fps}
-
-    @property
-    def evaluations(self) -> tuple[str, ...]:
-        return tuple(getattr(self.settings, "evaluate", ("reconstruction",)))
 
 
 def file_sha256(path) -> str:
@@ -121,7 +115,8 @@ def _identify_and_publish(job: GroupJob, hashes: dict[str, str], key: str, start
     document["source"] = {"key": key, "files": [{"path": p, "sha256": h} for p, h in sorted(hashes.items())]}
     entry = {"name": group.name, "status": "ok", "clips": len(run.group),
              "frames": int(sum(m.n_frames for m in run.group)), "seconds": round(time.perf_counter() - started, 3),
-             "error": None, "mean_rotation_rmse_deg": mean_rotation_rmse(result, options.evaluations), "key": key,
+             "error": None, "mean_rotation_rmse_deg": mean_rotation_rmse(result), "key": key,
+             "generation_baselines_deg": result.mean_baselines(),
              "cpu_seconds": round(time.process_time() - cpu_started, 3)}
     texts = {"report.json": report.report_json(document), "report.csv": report.report_csv(document),
              "rmse.svg": figures.rmse_figure(result)}
@@ -132,14 +127,9 @@ def _identify_and_publish(job: GroupJob, hashes: dict[str, str], key: str, start
     return entry
 
 
-def mean_rotation_rmse(result, evaluations) -> dict:
+def mean_rotation_rmse(result) -> dict:
     """``{evaluation: {kind: mean over clips of the clip's mean rotation RMSE [deg]}}``."""
-    if hasattr(result, "mean_rotation_rmse"):
-        return {evaluation: {kind: float(value) for kind, value in result.mean_rotation_rmse(evaluation).items()}
-                for evaluation in evaluations}
-    # a core without the held-out evaluation: reconstruction only (the CLI refuses anything else)
-    return {"reconstruction": {kind: float(np.mean([result.get(clip, kind).rotation_rmse_deg for clip in result.clips]))
-                               for kind in result.settings.inputs}}
+    return {evaluation: result.mean_rotation_rmse(evaluation) for evaluation in result.settings.evaluate}
 
 
 def read_entry(out: Path, name: str) -> dict | None:

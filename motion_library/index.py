@@ -17,11 +17,23 @@ ENTRY_FIELDS = ("name", "status", "clips", "frames", "seconds", "error")
 INDEX_FILES = ("library.json", "library.csv", "library.svg")
 
 
+BASELINE_MARK = " [baseline]"
+
+
+def figures_of(entry: dict) -> dict:
+    """``{evaluation: {column: deg}}``: the inputs' figures, and in generation also the no-model baselines
+    (columns ``"<name> [baseline]"``), which every generation figure is to be read against."""
+    figures = {evaluation: dict(kinds) for evaluation, kinds in entry["mean_rotation_rmse_deg"].items()}
+    for name, value in (entry.get("generation_baselines_deg") or {}).items():
+        figures.setdefault("generation", {})[name + BASELINE_MARK] = value
+    return figures
+
+
 def columns_of(entries) -> list[tuple[str, str]]:
-    """[(evaluation, kind)] present in any entry, in first-seen order."""
+    """[(evaluation, column)] present in any entry, in first-seen order."""
     seen = {}
     for entry in entries:
-        for evaluation, kinds in entry["mean_rotation_rmse_deg"].items():
+        for evaluation, kinds in figures_of(entry).items():
             for kind in kinds:
                 seen.setdefault((evaluation, kind), None)
     return list(seen)
@@ -36,13 +48,13 @@ def library_document(entries, options: dict, remaining) -> dict:
 
 
 def library_csv(document: dict) -> str:
-    """One row per group: the entry's fields, then one ``rmse_deg.<evaluation>.<kind>`` column per figure."""
+    """One row per group: the entry's fields, then one ``rmse_deg.<evaluation>.<column>`` column per figure."""
     columns = columns_of(document["groups"])
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow([*ENTRY_FIELDS, *(f"rmse_deg.{evaluation}.{kind}" for evaluation, kind in columns)])
     for entry in document["groups"]:
-        figures = entry["mean_rotation_rmse_deg"]
+        figures = figures_of(entry)
         cells = [_cell(entry[field]) for field in ENTRY_FIELDS]
         cells += [_cell(figures.get(evaluation, {}).get(kind)) for evaluation, kind in columns]
         writer.writerow(cells)
@@ -58,7 +70,7 @@ def _cell(value) -> str:
 
 
 # Heat map: per row and evaluation the best (lowest) RMSE is green, the worst red.
-_ROW_HEIGHT, _CELL_WIDTH, _NAME_WIDTH, _HEADER = 22, 92, 220, 58
+_ROW_HEIGHT, _CELL_WIDTH, _NAME_WIDTH, _HEADER = 22, 120, 220, 58
 _GOOD, _BAD = (0x2c, 0xa0, 0x2c), (0xd6, 0x27, 0x28)
 
 
@@ -92,7 +104,7 @@ def _row_svg(entry: dict, columns, y: float) -> list[str]:
         message = escape(f'failed: {entry["error"]}'[:120])
         parts.append(f'<text x="{_NAME_WIDTH}" y="{y + 15}" fill="{_hex(_BAD)}">{message}</text>')
         return parts + ["</g>"]
-    figures = entry["mean_rotation_rmse_deg"]
+    figures = figures_of(entry)
     for index, (evaluation, kind) in enumerate(columns):
         value = figures.get(evaluation, {}).get(kind)
         if value is None:

@@ -27,7 +27,6 @@ from motion_library.group_task import GroupOptions  # noqa: E402
 
 PROGRAM = "motion_lds_library"
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_FAILED_GROUPS, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
-EVALUATIONS = getattr(experiment, "EVALUATIONS", ("reconstruction",))
 
 
 class _Parser(argparse.ArgumentParser):
@@ -46,20 +45,28 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     method = parser.add_argument_group("identification (as in motion_lds_batch)")
     method.add_argument("--inputs", default=",".join(experiment.PAPER_INPUTS),
                         help=f"comma-separated input kinds from {','.join(signals.INPUT_KINDS)}")
-    method.add_argument("--order", default="auto", help="model order per block: auto or a positive integer")
+    method.add_argument("--order", default="auto",
+                        help="model order per block: auto (chosen by held-out generation error), in-sample, "
+                             "hankel, or a positive integer")
     method.add_argument("--method", default="moesp", choices=experiment.METHODS)
     method.add_argument("--blocks", default="auto", choices=("auto", "none"),
                         help="body-part blocks from the bone names, or one model for the whole body")
     method.add_argument("--normalize", default="none", choices=signals.NORMALIZATIONS)
     method.add_argument("--exclude-root", action="store_true", help="leave the root out of multi-channel inputs")
     method.add_argument("--no-feedthrough", action="store_true", help="no direct input-to-output term (D = 0)")
-    method.add_argument("--leave-one-out", action="store_true",
-                        help="median/average/dba inputs from the other clips only (needs 3 clips)")
+    method.add_argument("--references-exclude-clip", action="store_true",
+                        help="reconstruction: median/average/dba inputs from the other clips only (needs 3 clips)")
+    method.add_argument("--evaluate", default="reconstruction", metavar="reconstruction|generation|both",
+                        help="comma-separated evaluations: reconstruction (in-sample) and/or generation "
+                             "(leave one performer out, held-out; needs 3 clips)")
+    method.add_argument("--warm-frames", type=int, default=experiment.DEFAULT_WARM_FRAMES, metavar="W",
+                        help="generation: frames of the held-out clip its initial state comes from "
+                             f"({experiment.DEFAULT_WARM_FRAMES})")
+    method.add_argument("--preset", default="default", choices=tuple(experiment.PRESETS),
+                        help="paper: the paper's protocol as MATLAB n4sid runs it; it overrides those options")
+    method.add_argument("--model", default="per-clip", choices=experiment.MODELS,
+                        help="per-clip (the paper) or group (one model per body part for all clips)")
     method.add_argument("--max-order", type=int, metavar="N", help="upper bound of the automatic order per block")
-    method.add_argument("--evaluate", default="reconstruction",
-                        help="comma-separated evaluations: reconstruction (in-sample), generation (held-out)")
-    method.add_argument("--warm-frames", type=int, metavar="N",
-                        help="generation: frames of the held-out clip that estimate its initial state")
     cluster = parser.add_argument_group("cluster and output")
     cluster.add_argument("--out", required=True, metavar="DIR", help="output folder (OUT/<group>/ and the index)")
     cluster.add_argument("--workers", type=int, metavar="N",
@@ -79,32 +86,17 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
 
 
 def group_options(args) -> GroupOptions:
-    """The experiment settings of the arguments; ValueError names the bad option."""
+    """The experiment settings of the arguments (as the batch maps them); ValueError names the bad option."""
     kinds = tuple(kind.strip() for kind in args.inputs.split(",") if kind.strip())
-    if args.order != "auto" and not (args.order.isdigit() and int(args.order) >= 1):
-        raise ValueError(f"--order must be 'auto' or a positive integer, not {args.order!r}")
-    settings = dict(inputs=kinds, blocks=args.blocks, order=args.order if args.order == "auto" else int(args.order),
-                    method=args.method, feedthrough=not args.no_feedthrough, normalize=args.normalize,
-                    exclude_root=args.exclude_root, leave_one_out=args.leave_one_out, max_order=args.max_order)
-    settings.update(_evaluation_settings(args))
-    return GroupOptions(experiment.Settings(**settings), skip_frames=args.skip_frames, amc_fps=args.amc_fps)
-
-
-def _evaluation_settings(args) -> dict:
-    evaluations = tuple(e.strip() for e in args.evaluate.split(",") if e.strip())
-    unknown = [e for e in evaluations if e not in ("reconstruction", "generation")]
-    if unknown or not evaluations:
-        raise ValueError(f"--evaluate: unknown evaluation {unknown[0] if unknown else '(none)'!r}; "
-                         "choose from reconstruction,generation")
-    if not hasattr(experiment, "EVALUATIONS"):  # a core from before the held-out evaluation
-        if evaluations != ("reconstruction",) or args.warm_frames is not None:
-            raise ValueError("--evaluate generation and --warm-frames need the held-out evaluation of "
-                             "core.experiment (EVALUATIONS), which this checkout does not have")
-        return {}
-    settings = {"evaluate": evaluations}
-    if args.warm_frames is not None:
-        settings["warm_frames"] = args.warm_frames
-    return settings
+    order = int(args.order) if args.order.isdigit() else args.order
+    evaluations = tuple(e.strip() for e in args.evaluate.replace("both", "reconstruction,generation").split(",")
+                        if e.strip())
+    chosen = dict(inputs=kinds, blocks=args.blocks, order=order, method=args.method,
+                  feedthrough=not args.no_feedthrough, normalize=args.normalize, exclude_root=args.exclude_root,
+                  references_exclude_clip=args.references_exclude_clip, max_order=args.max_order,
+                  evaluate=evaluations, warm_frames=args.warm_frames, model=args.model)
+    settings = experiment.preset_settings(args.preset, **{**chosen, **experiment.PRESETS[args.preset]})
+    return GroupOptions(settings, skip_frames=args.skip_frames, amc_fps=args.amc_fps)
 
 
 def find_groups(args) -> list[layout.Group]:

@@ -137,7 +137,7 @@ def test_an_unreachable_scheduler_and_bad_arguments_exit_2_with_one_line(library
     cases = [
         ([library, "--out", tmp_path / "a", "--scheduler", f"tcp://127.0.0.1:{_free_port()}"], "cannot connect"),
         ([library, "--out", tmp_path / "a", "--inputs", "median,bogus"], "bogus"),
-        ([library, "--out", tmp_path / "a", "--order", "x"], "--order"),
+        ([library, "--out", tmp_path / "a", "--order", "x"], "order"),
         ([library, "--out", tmp_path / "a", "--evaluate", "guess"], "guess"),
         (["--out", tmp_path / "a"], "LIBRARY"),
         ([tmp_path / "nowhere", "--out", tmp_path / "a"], "nowhere"),
@@ -155,17 +155,16 @@ def test_an_unreachable_scheduler_and_bad_arguments_exit_2_with_one_line(library
     assert completed.returncode == 0 and "--scheduler" in completed.stdout and "--evaluate" in completed.stdout
 
 
-def test_generation_evaluation_runs_or_is_refused_with_the_missing_support_named(library, helpers, tmp_path):
-    from core import experiment
-
-    arguments = [library, "--out", tmp_path / "out", "--workers", 2, *helpers.FAST,
-                 "--evaluate", "reconstruction,generation", "--warm-frames", 5]
-    completed = helpers.run_cli(arguments)
-    if not hasattr(experiment, "EVALUATIONS"):
-        assert completed.returncode == 2 and "EVALUATIONS" in completed.stderr, completed.stderr
-        assert not (tmp_path / "out").exists()
-        return
+def test_generation_figures_sit_beside_the_no_model_baselines(library, helpers, tmp_path):
+    out = tmp_path / "out"
+    completed = helpers.run_cli([library, "--out", out, "--workers", 2, *helpers.FAST,
+                                 "--evaluate", "both", "--warm-frames", 5])
     assert completed.returncode == 3, completed.stderr
-    walk = helpers.by_name(helpers.read_index(tmp_path / "out"))["walk_0"]
+    walk = helpers.by_name(helpers.read_index(out))["walk_0"]
     assert set(walk["mean_rotation_rmse_deg"]) == {"reconstruction", "generation"}
-    assert set(walk["mean_rotation_rmse_deg"]["generation"]) >= {"median", "average", "pose_distance", "sine"}
+    assert set(walk["mean_rotation_rmse_deg"]["generation"]) == {"median", "average", "pose_distance", "sine"}
+    assert set(walk["generation_baselines_deg"]) == {"mean_pose", "warped_median", "warped_average"}
+    report = json.loads((out / "walk_0" / "report.json").read_text())
+    assert report["evaluations"] == {"reconstruction": {"in_sample": True}, "generation": {"in_sample": False}}
+    header = (out / "library.csv").read_text().splitlines()[0].split(",")
+    assert "rmse_deg.generation.sine" in header and "rmse_deg.generation.mean_pose [baseline]" in header
