@@ -83,7 +83,7 @@ def _noop(index: int) -> int:
 def timed_run(groups, options: GroupOptions, out: Path, workers: int) -> dict:
     """One library run on a fresh LocalCluster; figures of that run."""
     started = time.perf_counter()
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
                       silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
         start_up = time.perf_counter() - started
         jobs, kept = runner.prepare(groups, options, out)

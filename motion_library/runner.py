@@ -54,7 +54,7 @@ def connect(scheduler: str | None = None, workers: int | None = None):
             yield client
         return
     cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           dashboard_address=":0", silence_logs=logging.ERROR)
     with contextlib.closing(cluster), contextlib.closing(Client(cluster)) as client:
         yield client
 

@@ -46,7 +46,7 @@ def test_a_killed_worker_process_is_replaced_and_the_library_ends_complete(helpe
     library = helpers.write_library(tmp_path / "library", 8, corrupt=False, n_frames=(60, 70))
     out = tmp_path / "out"
     groups = layout.groups_from_folder(library)
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                       silence_logs=logging.CRITICAL) as cluster, Client(cluster) as client:
         before = set(client.run(os.getpid).values())
         jobs, kept = runner.prepare(groups, OPTIONS, out)
