@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from core import dtw as dtw_module
-from core.dtw import (Barycenter, average_on_medoid, barycenter, distance_matrix, dtw, dtw_distance,
+from core.dtw import (Barycenter, average_on_medoid, barycenter, distance_matrix, dtw, dtw_distance, dtw_pairs,
                       medoid, warp)
 
 
@@ -317,6 +317,85 @@ def test_bad_groups_raise_value_error():
 
 
 def test_module_exports_the_contract():
-    for name in ("dtw", "dtw_distance", "warp", "distance_matrix", "medoid", "barycenter",
+    for name in ("dtw", "dtw_distance", "dtw_pairs", "warp", "distance_matrix", "medoid", "barycenter",
                  "average_on_medoid", "Barycenter"):
         assert name in dtw_module.__all__
+
+
+def random_group(seed, k, d, shortest, longest):
+    rng = np.random.default_rng(seed)
+    return [rng.standard_normal((int(rng.integers(shortest, longest + 1)), d)) for _ in range(k)]
+
+
+@pytest.mark.parametrize("seed, k, d, shortest, longest", [(40, 5, 3, 1, 40), (41, 6, 9, 20, 90), (42, 3, 93, 30, 60)])
+@pytest.mark.parametrize("chunk_rows", [None, 4])
+def test_stacked_pairs_equal_one_by_one(monkeypatch, seed, k, d, shortest, longest, chunk_rows):
+    """All ordered pairs of a group with unequal lengths (1 frame included), stacked in lock-step:
+    paths and distances exactly those of the single-pair kernel, also with a stack spanning many
+    chunks of rows (``chunk_rows`` 4)."""
+    monkeypatch.setattr(dtw_module, "_STACK_MAX_CHANNELS", 100)  # stack the 93-channel case too
+    if chunk_rows is not None:
+        monkeypatch.setattr(dtw_module, "_STACK_MIN_ROWS", chunk_rows)
+        monkeypatch.setattr(dtw_module, "_STACK_CHUNK_CELLS", 1)
+    group = random_group(seed, k, d, shortest, longest)
+    pairs = [(a, b) for a in group for b in group]
+    assert dtw_module._stack_batches(pairs, None) == [list(range(len(pairs)))]  # one stack
+    stacked_paths = dtw_module._many(pairs, None, True)
+    stacked_distances = dtw_module._many(pairs, None, False)
+    for (x, y), (distance, path), dp_distance in zip(pairs, stacked_paths, stacked_distances):
+        expected_distance, expected_path = dtw(x, y)
+        np.testing.assert_array_equal(path, expected_path)
+        assert distance == expected_distance
+        assert dp_distance == pytest.approx(dtw_distance(x, y), rel=1e-12, abs=1e-5)  # 0 comes out ~1e-6
+
+
+def test_stacked_pairs_match_the_reference_dp():
+    group = random_group(43, 4, 2, 3, 25)
+    pairs = [(a, b) for a in group for b in group if a is not b]
+    for (x, y), (distance, path) in zip(pairs, dtw_module._many(pairs, None, True)):
+        expected_distance, expected_path = reference_dtw(x, y)
+        np.testing.assert_array_equal(path, expected_path)
+        assert distance == pytest.approx(expected_distance, rel=1e-9)
+
+
+@pytest.mark.parametrize("band", [None, 0, 3, 100])
+def test_group_functions_equal_their_pairwise_definitions(band):
+    """distance_matrix, barycenter's alignments and average_on_medoid (stacked) against the
+    single-pair functions, on a group with unequal lengths, with and without a band."""
+    group = random_group(44 if band is None else 45 + band, 6, 4, 18, 60)
+    distances = distance_matrix(group, band=band)
+    for a, x in enumerate(group):
+        for b, y in enumerate(group):
+            expected = 0.0 if a == b else dtw_distance(x, y, band=band)
+            assert distances[a, b] == pytest.approx(expected, rel=1e-12, abs=1e-9)
+    centre = medoid(group, band=band)
+    assert centre == int(np.argmin([sum(dtw_distance(x, y, band=band) for y in group) for x in group]))
+    expected = np.mean([warp(member, group[centre], band=band) for member in group], axis=0)
+    np.testing.assert_array_equal(average_on_medoid(group, band=band), expected)
+    result = barycenter(group, iterations=2, band=band)
+    assert result.costs[-1] == pytest.approx(sum(dtw(result.average, y, band=band)[0] ** 2 for y in group), rel=1e-12)
+
+
+def test_large_pairs_and_bands_leave_the_stack():
+    short, long = np.zeros((10, 1)), np.zeros((1000, 1))
+    pairs = [(short, short), (long, long), (short, short)]
+    assert dtw_module._stack_batches(pairs, None) == [[1], [0, 2]]  # 10^6 cells: the row kernel
+    assert dtw_module._stack_batches([(short, short)] * 2, 2) == [[0], [1]]  # a band binds: one by one
+    assert dtw_module._stack_batches([(short, short)] * 2, 9) == [[0, 1]]  # a band that holds every cell
+    wide = np.zeros((10, dtw_module._STACK_MAX_CHANNELS + 1))
+    assert dtw_module._stack_batches([(wide, wide)] * 2, None) == [[0], [1]]  # the GEMM dominates
+
+
+def test_dtw_pairs_is_dtw_of_each_pair():
+    group = random_group(50, 4, 3, 5, 30)
+    pairs = [(group[0], group[1]), (group[2][:, 0], group[3][:, 0]), (group[1], group[1])]
+    for band in (None, 2):
+        for (x, y), (distance, path) in zip(pairs, dtw_pairs(pairs, band=band)):
+            expected_distance, expected_path = dtw(x, y, band=band)
+            assert distance == expected_distance
+            np.testing.assert_array_equal(path, expected_path)
+    assert dtw_pairs([]) == []
+    with pytest.raises(ValueError, match="pair 1 x has 1 channels but pair 1 y has 2"):
+        dtw_pairs([(np.zeros((3, 2)), np.zeros((4, 2))), (np.zeros((3, 1)), np.zeros((4, 2)))])
+    with pytest.raises(ValueError, match="pair 0 x is nan at frame 1"):
+        dtw_pairs([(np.array([0.0, np.nan]), np.zeros(3))])
