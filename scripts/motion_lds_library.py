@@ -64,8 +64,9 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
                              f"({experiment.DEFAULT_WARM_FRAMES})")
     method.add_argument("--preset", default="default", choices=tuple(experiment.PRESETS),
                         help="paper: the paper's protocol as MATLAB n4sid runs it; it overrides those options")
-    method.add_argument("--model", default="per-clip", choices=experiment.MODELS,
-                        help="per-clip (the paper) or group (one model per body part for all clips)")
+    method.add_argument("--model", default="auto", choices=experiment.MODELS,
+                        help="per-clip (the paper), group (one model per body part for all clips), or auto: "
+                             "per-clip for reconstruction, group for generation (default)")
     method.add_argument("--max-order", type=int, metavar="N", help="upper bound of the automatic order per block")
     cluster = parser.add_argument_group("cluster and output")
     cluster.add_argument("--out", required=True, metavar="DIR", help="output folder (OUT/<group>/ and the index)")
