@@ -16,7 +16,7 @@ import numpy as np
 
 from . import baselines
 from . import blocks as body_parts
-from . import metrics, signals, sysid, validation
+from . import limits, metrics, rotations, signals, sysid, validation
 from .lds import LDS, combine_blocks
 from .motion import Motion, check_group
 
@@ -41,7 +41,7 @@ MIN_GENERATION_CLIPS = 3
 PRESETS = {
     "default": {},
     "paper": {"feedthrough": False, "order": "hankel", "max_order": 10, "unwrap": False, "normalize": "none",
-              "exclude_root": False, "model": "per-clip", "prior": "none"},
+              "exclude_root": False, "model": "per-clip", "prior": "none", "representation": "euler"},
 }
 
 
@@ -73,8 +73,10 @@ class Settings:
     exclude_root : bool
         Drop the root bone's channels from multi-channel inputs (the paper's future work).
         The output always keeps every channel, so errors stay comparable.
-    band : int or None
-        Sakoe-Chiba radius [frames] of every DTW; None for unconstrained.
+    band : "auto", int or None
+        Sakoe-Chiba radius [frames] of every DTW; None for unconstrained; "auto" (default):
+        unconstrained up to ``core.limits.AUTO_BAND_FRAMES`` frames, then
+        :func:`core.limits.auto_band` of the longest clip, so long groups stay sub-quadratic.
     references_exclude_clip : bool
         Reconstruction only: build a clip's median/average/DBA input from the *other* clips
         (at least 3). The paper includes the clip, so the medoid's median input is the clip
@@ -103,6 +105,12 @@ class Settings:
         the model's output is taken relative to: the LDS is identified on ``y - prior`` and
         the prior is added back to its simulation, so the reference is a fixed feedthrough
         and the states model the performer's deviation from it. ``"none"``: the paper.
+    representation : str
+        Rotations of the identified output y, the multi-channel inputs and the prior, one of
+        :data:`core.signals.REPRESENTATIONS`: ``"euler"`` (the paper: Euler angles [deg]) or
+        ``"rotation_vector"`` (per bone, the rotation vector [deg] relative to the group's
+        mean orientation, free of Euler branches and gimbal lock; the simulated output goes
+        back to Euler angles frame by frame nearest the clip's own).
     """
 
     inputs: tuple[str, ...] = PAPER_INPUTS
@@ -114,7 +122,7 @@ class Settings:
     normalize: str = "none"
     exclude_root: bool = False
     horizon: object = "auto"
-    band: int | None = None
+    band: object = "auto"
     references_exclude_clip: bool = False
     max_order: int | None = None
     evaluate: tuple[str, ...] = ("reconstruction",)
@@ -122,6 +130,7 @@ class Settings:
     model: str = "auto"
     prior: str = "none"
     unwrap: bool = True
+    representation: str = "euler"
 
     def __post_init__(self) -> None:
         for name in ("inputs", "evaluate"):
@@ -138,6 +147,9 @@ class Settings:
         if self.normalize not in signals.NORMALIZATIONS:
             raise ValueError(f"settings: unknown normalisation {self.normalize!r}; "
                              f"choose from {signals.NORMALIZATIONS}")
+        if self.representation not in signals.REPRESENTATIONS:
+            raise ValueError(f"settings: unknown representation {self.representation!r}; "
+                             f"choose from {signals.REPRESENTATIONS}")
         if self.order not in ORDER_RULES and not _positive_int(self.order):
             raise ValueError(f"settings: order must be one of {ORDER_RULES} or a positive integer, got {self.order!r}")
         if self.horizon != "auto" and not _positive_int(self.horizon):
@@ -146,6 +158,8 @@ class Settings:
             value = getattr(self, name)
             if not (value is None and name == "max_order") and not _positive_int(value):
                 raise ValueError(f"settings: {name} must be a positive integer, got {value!r}")
+        if not (self.band in ("auto", None) or isinstance(self.band, (int, np.integer)) and self.band >= 0):
+            raise ValueError(f"settings: band must be 'auto', None or a non-negative integer, got {self.band!r}")
         if not (self.blocks in ("auto", "none") or isinstance(self.blocks, Mapping)):
             raise ValueError(f"settings: blocks must be 'auto', 'none' or a mapping, got {self.blocks!r}")
 
@@ -167,7 +181,7 @@ class Settings:
                 "exclude_root": self.exclude_root, "horizon": self.horizon, "band": self.band,
                 "references_exclude_clip": self.references_exclude_clip, "max_order": self.max_order,
                 "evaluate": list(self.evaluate), "warm_frames": self.warm_frames, "model": self.model,
-                "prior": self.prior, "unwrap": self.unwrap}
+                "prior": self.prior, "unwrap": self.unwrap, "representation": self.representation}
 
 
 def _positive_int(value) -> bool:
@@ -196,7 +210,7 @@ class InputResult:
         Simulated output, same channels, frames and units as the clip (radians).
     input : (n_frames, n_inputs) float array
         The input signal fed to the model (all blocks' inputs side by side); rotations of
-        multi-channel inputs in degrees.
+        multi-channel inputs in degrees (Euler angles or rotation vectors, as identified).
     input_names : tuple of str, (n_inputs,)
         The channel each input column copies (e.g. ``"hip.rotation_euler[2]"``), or the kind
         for one-channel inputs.
@@ -204,6 +218,11 @@ class InputResult:
     rotation_rmse_deg : float [deg]
         Mean over the scored frames of the per-frame rotation RMSE: all frames in
         reconstruction, the frames after ``warm_frames`` in generation.
+    per_frame_geodesic_rmse_deg : (n_frames,) float array [deg]
+        Per frame the RMS over bones of the geodesic angle between original and simulated
+        rotations (:func:`core.metrics.geodesic_rmse_per_frame`): branch-independent.
+    geodesic_rmse_deg : float [deg]
+        Mean over the scored frames of the per-frame geodesic RMSE.
     per_frame_root_position_error : (n_frames,) float array [scene units]
     root_position_error : float [scene units]
         Mean over the scored frames.
@@ -230,6 +249,8 @@ class InputResult:
     input_names: tuple
     per_frame_rotation_rmse_deg: np.ndarray
     rotation_rmse_deg: float
+    per_frame_geodesic_rmse_deg: np.ndarray
+    geodesic_rmse_deg: float
     per_frame_root_position_error: np.ndarray
     root_position_error: float
     block_orders: dict
@@ -256,6 +277,8 @@ class BaselineResult:
     prediction: Motion
     per_frame_rotation_rmse_deg: np.ndarray
     rotation_rmse_deg: float
+    per_frame_geodesic_rmse_deg: np.ndarray
+    geodesic_rmse_deg: float
 
 
 @dataclass(eq=False)
@@ -348,9 +371,12 @@ class Experiment:
         group = tuple(group)
         self._check_group_size(group)
         self.group = tuple(clip.unwrapped() if self.settings.unwrap else clip for clip in check_group(group))
+        sysid.check_frames([c.n_frames for c in self.group], self.group[0].n_channels, 0, self.settings.order,
+                           self.settings.horizon, names=[c.name for c in self.group])  # each block checks its own
         self._check_warm_frames()
         self.block_columns = self._block_columns()
-        self._units = [_identification_units(clip) for clip in self.group]
+        self._chart = self._rotation_chart()
+        self._units = [_identification_units(clip, self._chart) for clip in self.group]
         self._alignment = None
         self._training_alignments: dict = {}
         self._orders: dict = {}
@@ -405,15 +431,35 @@ class Experiment:
 
     def _get_alignment(self) -> signals.GroupAlignment:
         if self._alignment is None:
-            self._alignment = signals.GroupAlignment(self.group, band=self.settings.band)
+            self._alignment = signals.GroupAlignment(self.group, band=self._band(), orientation=self._orientation)
         return self._alignment
+
+    def _band(self) -> int | None:
+        """The DTW band of every alignment: ``settings.band`` with "auto" resolved for the longest clip."""
+        return limits.resolve_band(self.settings.band, max(clip.n_frames for clip in self.group))
 
     def _training_alignment(self, target: int) -> signals.GroupAlignment:
         """The DTW work of the group without clip ``target`` (generation's training clips)."""
         if target not in self._training_alignments:
             others = [clip for k, clip in enumerate(self.group) if k != target]
-            self._training_alignments[target] = signals.GroupAlignment(others, band=self.settings.band)
+            self._training_alignments[target] = signals.GroupAlignment(others, band=self._band(),
+                                                                       orientation=self._orientation)
         return self._training_alignments[target]
+
+    def _rotation_chart(self) -> rotations.RotationVectorChart | None:
+        """The rotation-vector chart of the group's mean orientation (None in the Euler representation).
+
+        One chart for every alignment, so y, the inputs and the prior share one reference.
+        """
+        if self.settings.representation == "euler":
+            return None
+        layout = rotations.EulerLayout.of(self.group[0])
+        layout.require_full(self.group[0])
+        return rotations.RotationVectorChart(layout, signals.group_orientation(self.group, layout))
+
+    @property
+    def _orientation(self) -> np.ndarray | None:
+        return None if self._chart is None else self._chart.reference
 
     def _block_columns(self) -> dict[str, np.ndarray]:
         clip = self.group[0]
@@ -449,6 +495,7 @@ class Experiment:
         options = dict(normalize=self.settings.normalize, exclude_root=self.settings.exclude_root)
         if kind not in GROUP_INPUTS:
             return signals.make_input(kind, self.group, clip, **options)
+        options["representation"] = self.settings.representation
         if scope == "training":
             alignment = self._training_alignment(target)
             local = clip - (clip > target)
@@ -465,9 +512,11 @@ class Experiment:
             return np.zeros_like(self._units[clip])
         if scope == "training":
             alignment = self._training_alignment(target)
-            return alignment.warped(prior, clip - (clip > target), exclude_target=len(alignment.group) >= 3)
+            return alignment.warped(prior, clip - (clip > target), exclude_target=len(alignment.group) >= 3,
+                                    representation=self.settings.representation)
         exclude = scope == "held-out" or self.settings.references_exclude_clip
-        return self._get_alignment().warped(prior, clip, exclude_target=exclude)
+        return self._get_alignment().warped(prior, clip, exclude_target=exclude,
+                                            representation=self.settings.representation)
 
     def _input_channel_names(self, clip: Motion, columns: np.ndarray, n_inputs: int) -> list[str]:
         """Names of a block's multi-channel input columns: its channels, less the root when excluded."""
@@ -510,13 +559,15 @@ class Experiment:
         # the whole matrix can move ill-conditioned ones by more than the stability margin
         stable = all(system.is_stable for system in systems)
         start = self.settings.warm_frames if generation else 0
-        reconstruction = clip.with_values(_from_identification_units(clip, estimate + prior))
+        reconstruction = clip.with_values(_from_identification_units(clip, estimate + prior, self._chart))
         per_frame_rmse = metrics.rotation_rmse_per_frame(clip, reconstruction)
+        per_frame_geodesic = metrics.geodesic_rmse_per_frame(clip, reconstruction)
         per_frame_root = metrics.root_position_error(clip, reconstruction)
         return InputResult(
             clip=clip.name, kind=kind, reconstruction=reconstruction, input=full_input,
             input_names=tuple(input_names), per_frame_rotation_rmse_deg=per_frame_rmse,
-            rotation_rmse_deg=float(per_frame_rmse[start:].mean()), per_frame_root_position_error=per_frame_root,
+            rotation_rmse_deg=float(per_frame_rmse[start:].mean()), per_frame_geodesic_rmse_deg=per_frame_geodesic,
+            geodesic_rmse_deg=float(per_frame_geodesic[start:].mean()), per_frame_root_position_error=per_frame_root,
             root_position_error=float(per_frame_root[start:].mean()), block_orders=block_orders, stable=stable,
             seconds=time.perf_counter() - started, model=combined, evaluation=evaluation,
             order_validation=validations, warm_frames=start, trained_on=trained_on)
@@ -602,35 +653,46 @@ class Experiment:
             values = baselines.predict(name, self._get_alignment(), target)
             prediction = clip.with_values(_from_identification_units(clip, values), name=f"{clip.name} {name}")
             per_frame = metrics.rotation_rmse_per_frame(clip, prediction)
-            out[name] = BaselineResult(clip.name, name, prediction, per_frame, float(per_frame[start:].mean()))
+            geodesic = metrics.geodesic_rmse_per_frame(clip, prediction)
+            out[name] = BaselineResult(clip.name, name, prediction, per_frame, float(per_frame[start:].mean()),
+                                       geodesic, float(geodesic[start:].mean()))
         return out
 
 
-def _identification_units(clip: Motion) -> np.ndarray:
+def _identification_units(clip: Motion, chart: rotations.RotationVectorChart | None = None) -> np.ndarray:
     """(n_frames, n_channels) values with rotations in degrees, as the paper identifies them.
 
     Degrees and centimetre-like locations keep both kinds of channel on comparable
-    scales, which the weighted SVD of subspace identification is sensitive to.
+    scales, which the weighted SVD of subspace identification is sensitive to. With a
+    ``chart`` the rotation columns hold rotation vectors [deg] instead of Euler angles.
     """
-    values = clip.values.copy()
-    rotations = clip.rotation_mask
-    values[:, rotations] = np.rad2deg(values[:, rotations])
-    return values
-
-
-def _from_identification_units(clip: Motion, values: np.ndarray) -> np.ndarray:
+    values = clip.values if chart is None else chart.to_rotation_vectors(clip.values)
     values = values.copy()
-    rotations = clip.rotation_mask
-    values[:, rotations] = np.deg2rad(values[:, rotations])
+    mask = clip.rotation_mask
+    values[:, mask] = np.rad2deg(values[:, mask])
     return values
+
+
+def _from_identification_units(clip: Motion, values: np.ndarray,
+                               chart: rotations.RotationVectorChart | None = None) -> np.ndarray:
+    """Inverse of :func:`_identification_units`: Euler angles [rad], with a chart frame by frame nearest
+    ``clip``'s own angles when the frame counts agree, else continuous over frames."""
+    values = values.copy()
+    mask = clip.rotation_mask
+    values[:, mask] = np.deg2rad(values[:, mask])
+    if chart is None:
+        return values
+    branch = clip.values if clip.n_frames == values.shape[0] else None
+    return chart.to_euler(values, branch)
 
 
 def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks="auto", order="auto",
         method: str = "moesp", feedthrough: bool = True, stable: bool = True, normalize: str = "none",
-        exclude_root: bool = False, horizon="auto", band: int | None = None,
+        exclude_root: bool = False, horizon="auto", band="auto",
         references_exclude_clip: bool = False, max_order: int | None = None,
         evaluate: Sequence[str] = ("reconstruction",), warm_frames: int = DEFAULT_WARM_FRAMES,
-        model: str = "auto", prior: str = "none", progress: Callable[[int, int, str], None] | None = None,
+        model: str = "auto", prior: str = "none", representation: str = "euler",
+        progress: Callable[[int, int, str], None] | None = None,
         should_cancel: Callable[[], bool] | None = None) -> ExperimentResult:
     """Reconstruct and/or generate every clip of ``group`` with every input kind.
 
@@ -641,7 +703,7 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
     inputs : sequence of str
         Input kinds (default: the paper's four).
     blocks, order, method, feedthrough, stable, normalize, exclude_root, horizon, band, \
-references_exclude_clip, max_order, evaluate, warm_frames, model, prior
+references_exclude_clip, max_order, evaluate, warm_frames, model, prior, representation
         As in :class:`Settings`.
     progress : callable(done, total, message), optional
         Called after every step.
@@ -661,7 +723,8 @@ references_exclude_clip, max_order, evaluate, warm_frames, model, prior
                         feedthrough=feedthrough, stable=stable, normalize=normalize,
                         exclude_root=exclude_root, horizon=horizon, band=band,
                         references_exclude_clip=references_exclude_clip, max_order=max_order,
-                        evaluate=tuple(evaluate), warm_frames=warm_frames, model=model, prior=prior)
+                        evaluate=tuple(evaluate), warm_frames=warm_frames, model=model, prior=prior,
+                        representation=representation)
     return run_settings(group, settings, progress=progress, should_cancel=should_cancel)
 
 

@@ -14,8 +14,8 @@ import math
 import numpy as np
 
 SCHEMA_VERSION = 2
-CSV_COLUMNS = ("clip", "evaluation", "input", "frames", "fps", "rotation_rmse_deg", "root_position_error", "order",
-               "stable", "seconds")
+CSV_COLUMNS = ("clip", "evaluation", "input", "frames", "fps", "rotation_rmse_deg", "geodesic_rmse_deg",
+               "root_position_error", "order", "stable", "seconds")
 IN_SAMPLE = {"reconstruction": True, "generation": False}
 
 
@@ -63,6 +63,9 @@ def build_report(result, group, *, blender: str, files=None) -> dict:
             clip["generation_baselines"] = {
                 name: {"rotation_rmse_deg": _finite(item.rotation_rmse_deg, f"clip '{motion.name}', {name}"),
                        "per_frame_rotation_rmse_deg": _finite_list(item.per_frame_rotation_rmse_deg,
+                                                                   f"clip '{motion.name}', {name}"),
+                       "geodesic_rmse_deg": _finite(item.geodesic_rmse_deg, f"clip '{motion.name}', {name}"),
+                       "per_frame_geodesic_rmse_deg": _finite_list(item.per_frame_geodesic_rmse_deg,
                                                                    f"clip '{motion.name}', {name}")}
                 for name, item in result.baselines[motion.name].items()}
         if files is not None:
@@ -79,12 +82,16 @@ def _scores(item, where: str) -> dict:
     scores = {
         "rotation_rmse_deg": _finite(item.rotation_rmse_deg, f"{where}: rotation RMSE"),
         "per_frame_rotation_rmse_deg": _finite_list(item.per_frame_rotation_rmse_deg, f"{where}: per-frame RMSE"),
+        "geodesic_rmse_deg": _finite(item.geodesic_rmse_deg, f"{where}: geodesic RMSE"),
+        "per_frame_geodesic_rmse_deg": _finite_list(item.per_frame_geodesic_rmse_deg,
+                                                    f"{where}: per-frame geodesic RMSE"),
         "root_position_error": _finite(item.root_position_error, f"{where}: root position error"),
         "order": int(item.order),
         "block_orders": {name: int(n) for name, n in item.block_orders.items()},
         "stable": bool(item.stable),
         "seconds": _finite(item.seconds, f"{where}: seconds"),
         "trained_on": list(item.trained_on),
+        "warnings": model_warnings(item),
     }
     if item.order_validation:
         scores["order_validation"] = item.order_validation
@@ -95,7 +102,8 @@ def _scores(item, where: str) -> dict:
 
 def _summary(result) -> dict:
     """Means over clips per evaluation and kind, the baselines, and whether a model beats them."""
-    summary = {evaluation: {"mean_rotation_rmse_deg": result.mean_rotation_rmse(evaluation)}
+    summary = {evaluation: {"mean_rotation_rmse_deg": result.mean_rotation_rmse(evaluation),
+                            "mean_geodesic_rmse_deg": _mean_geodesic(result, evaluation)}
                for evaluation in result.settings.evaluate}
     if "generation" in result.settings.evaluate:
         baseline_means = result.mean_baselines()
@@ -108,8 +116,23 @@ def _summary(result) -> dict:
     return summary
 
 
+def _mean_geodesic(result, evaluation: str) -> dict:
+    """{kind: mean over clips of the geodesic RMSE [deg]} of one evaluation."""
+    return {kind: float(np.mean([result.get(clip, kind, evaluation).geodesic_rmse_deg for clip in result.clips]))
+            for kind in result.settings.inputs}
+
+
 def _finite_list(values, what: str) -> list:
     return [_finite(v, what) for v in np.asarray(values).tolist()]
+
+
+def model_warnings(item) -> list[str]:
+    """The identification warnings of an InputResult's model, each prefixed with its block's name."""
+    diagnostics = item.model.diagnostics
+    if "blocks" not in diagnostics:  # one model, not recombined blocks
+        return list(diagnostics.get("warnings", []))
+    return [f"{block}: {text}" for block, block_diagnostics in zip(item.block_orders, diagnostics["blocks"])
+            for text in block_diagnostics.get("warnings", [])]
 
 
 def report_json(report: dict) -> str:
@@ -132,10 +155,12 @@ def report_csv(report: dict) -> str:
             for kind, values in clip["inputs"].items():
                 scores = values if evaluation == "reconstruction" else values["generation"]
                 writer.writerow(head + [evaluation, kind, clip["frames"], clip["fps"],
-                                        f"{scores['rotation_rmse_deg']:.6f}", f"{scores['root_position_error']:.6f}",
+                                        f"{scores['rotation_rmse_deg']:.6f}", f"{scores['geodesic_rmse_deg']:.6f}",
+                                        f"{scores['root_position_error']:.6f}",
                                         scores["order"], scores["stable"], f"{scores['seconds']:.3f}"])
             if evaluation == "generation":
                 for name, scores in clip["generation_baselines"].items():
                     writer.writerow(head + [evaluation, f"baseline:{name}", clip["frames"], clip["fps"],
-                                            f"{scores['rotation_rmse_deg']:.6f}", "", "", "", ""])
+                                            f"{scores['rotation_rmse_deg']:.6f}", f"{scores['geodesic_rmse_deg']:.6f}",
+                                            "", "", "", ""])
     return buffer.getvalue()

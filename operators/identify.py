@@ -6,13 +6,14 @@ the same steps run blocking. Results are written only once every step has finish
 so a cancelled or failed run leaves the scene as it was.
 """
 
+import dataclasses
 import time
 
 import bpy
 
 from ..core import experiment
 from ..ui.properties import preferences
-from . import bridge
+from . import bridge, models_io
 
 
 def _settings(context):
@@ -26,7 +27,7 @@ def _owner(context) -> str:
 
 
 def store_result_table(settings, result, created) -> None:
-    """Fill the panel's results table (clip x input x evaluation mean RMSE, with the result object)."""
+    """Fill the panel's results table (clip x input x evaluation mean Euler and geodesic RMSE, with the result object)."""
     settings.results.clear()
     settings.medoid = result.medoid or ""
     settings.baselines = "  ".join(f"{name.replace('_', ' ')} {value:.2f}"
@@ -36,6 +37,7 @@ def store_result_table(settings, result, created) -> None:
             row = settings.results.add()
             row.clip, row.kind, row.evaluation = clip, item.kind, item.evaluation
             row.rotation_rmse_deg = item.rotation_rmse_deg
+            row.geodesic_rmse_deg = item.geodesic_rmse_deg
             row.order = item.order
             row.stable = item.stable
             row.object = created[(clip, label)]
@@ -58,6 +60,15 @@ class IdentificationJob:
         self.experiment = experiment.Experiment(self.gathered.motions, self.gathered.settings)
         self.started = time.perf_counter()
 
+    def replan(self, settings, *, frame_range=None) -> None:
+        """Run with other core settings (``experiment.Settings``, e.g. band, horizon) and, if given,
+        only the scene frames ``frame_range = (first, last)`` of every clip. Before :meth:`steps`."""
+        motions = self.gathered.motions
+        if frame_range is not None:
+            motions = tuple(motion.frames(*frame_range) for motion in motions)
+        self.gathered = dataclasses.replace(self.gathered, motions=motions, settings=settings)
+        self.experiment = experiment.Experiment(motions, settings)
+
     @property
     def n_steps(self) -> int:
         return self.experiment.n_steps
@@ -79,6 +90,7 @@ class IdentificationJob:
         self.created = bridge.write_results(context, self.gathered, self.experiment.result, owner=owner,
                                             group_name=self.settings.group_name, spacing=spacing)
         self.settings.results_owner = owner
+        models_io.remember(owner, self.experiment.result)
         store_result_table(self.settings, self.experiment.result, self.created)
         return self.created
 

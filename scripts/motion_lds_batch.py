@@ -16,14 +16,17 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import importlib
 import importlib.util
 import os
 import platform
+import re
 import shutil
 import sys
 import tempfile
 import time
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -84,7 +87,30 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     method.add_argument("--model", default="auto", choices=("auto", "per-clip", "group"),
                         help="per-clip (the paper), group (one model per body part for all clips), or auto: "
                              "per-clip for reconstruction, group for generation (default)")
+    method.add_argument("--representation", default="euler", metavar="euler|rotation_vector",
+                        help="rotations of the identified output and multi-channel inputs: euler (the paper) "
+                             "or rotation_vector (per bone, relative to the group's mean orientation)")
     method.add_argument("--max-order", type=int, metavar="N", help="upper bound of the automatic order per block")
+    method.add_argument("--horizon", default="auto", help="block-Hankel horizon [frames]: auto or an integer >= 2")
+    method.add_argument("--band", default="auto",
+                        help="DTW Sakoe-Chiba radius [frames]: auto (unconstrained up to 2000 frames, then growing "
+                             "like the square root of the length), none, or an integer >= 0")
+    method.add_argument("--frame-range", nargs=2, type=int, metavar=("START", "END"),
+                        help="use only scene frames START..END (inclusive) of every clip (frames start at 1)")
+    generate = parser.add_argument_group("generation from a model (generated_*.bvh, also in the .blend)")
+    generate.add_argument("--generate", action="append", default=[], metavar="MODE[:ARGS]",
+                          help="drive a model with a new input (repeatable): extend:CYCLES, time:FACTOR, "
+                               "scale:FACTOR, transfer:CLIP, reference:median|average|dba:FRAMES, "
+                               "sine:period=P,cycles=N[,amplitude=A], pose_distance:period=P,cycles=N[,amplitude=A]")
+    generate.add_argument("--generate-clip", metavar="NAME", help="whose model generates (default: the medoid)")
+    generate.add_argument("--generate-input", metavar="KIND",
+                          help="the model's input kind (default: the first of --inputs)")
+    generate.add_argument("--generate-evaluation", choices=("reconstruction", "generation"),
+                          help="the clip's own model or the one from the other clips (default: the first evaluated)")
+    generate.add_argument("--save-models", metavar="DIR", help="write every model as a JSON model file into DIR")
+    generate.add_argument("--load-models", metavar="DIR",
+                          help="generate from the model files in DIR (checked against the clips) instead of "
+                               "this run's models")
     output = parser.add_argument_group("output")
     output.add_argument("--out", required=True, metavar="DIR", help="folder for the reports, figures and .blend")
     output.add_argument("--name", help="group name (default: from the file names)")
@@ -108,6 +134,12 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         raise BatchError("motion_lds_batch: --warm-frames must be at least 1")
     if args.max_order is not None and not 1 <= args.max_order <= 64:
         raise BatchError("motion_lds_batch: --max-order must be between 1 and 64")
+    if args.horizon != "auto" and not (args.horizon.isdigit() and int(args.horizon) >= 2):
+        raise BatchError(f"motion_lds_batch: --horizon must be 'auto' or an integer >= 2, not {args.horizon!r}")
+    if args.band not in ("auto", "none") and not args.band.isdigit():
+        raise BatchError(f"motion_lds_batch: --band must be 'auto', 'none' or an integer >= 0, not {args.band!r}")
+    if args.frame_range is not None and not 1 <= args.frame_range[0] <= args.frame_range[1]:
+        raise BatchError(f"motion_lds_batch: --frame-range needs 1 <= START <= END, not {args.frame_range}")
     if args.every < 1 or args.skip_frames < 0:
         raise BatchError("motion_lds_batch: --every must be at least 1 and --skip-frames at least 0")
     return args
@@ -125,8 +157,8 @@ def script_arguments() -> list[str]:
 
 
 SUBMODULES = ("core.bvh", "core.acclaim", "core.group_files", "core.signals", "core.report", "core.figures",
-              "operators.action_io",
-              "operators.bridge", "operators.identify", "operators.import_acclaim", "operators.sheet")
+              "core.generate", "core.model_file", "operators.action_io", "operators.bridge", "operators.identify",
+              "operators.import_acclaim", "operators.sheet", "operators.generate")
 
 
 def load_extension(say):
@@ -270,6 +302,10 @@ def configure(ext, args, objects, group_name) -> None:
     settings.method, settings.normalize = args.method, args.normalize
     settings.exclude_root, settings.feedthrough = args.exclude_root, not args.no_feedthrough
     settings.references_exclude_clip = args.references_exclude_clip
+    if args.representation not in ext.core.signals.REPRESENTATIONS:
+        raise BatchError(f"motion_lds_batch: unknown representation {args.representation!r}; "
+                         f"choose from {','.join(ext.core.signals.REPRESENTATIONS)}")
+    settings.representation = args.representation
     settings.use_blocks = args.blocks != "none"
     if args.blocks == "none":
         return
@@ -289,6 +325,10 @@ def identify(ext, args, say):
     import bpy
 
     job = ext.operators.identify.IdentificationJob(bpy.context, max_order=args.max_order)
+    band = {"auto": "auto", "none": None}.get(args.band) if not args.band.isdigit() else int(args.band)
+    horizon = "auto" if args.horizon == "auto" else int(args.horizon)
+    settings = dataclasses.replace(job.gathered.settings, band=band, horizon=horizon)
+    job.replan(settings, frame_range=None if args.frame_range is None else tuple(args.frame_range))
     for done, message in job.steps():
         say(f"[{done:>3}/{job.n_steps}] {message}")
     job.finish(bpy.context)
@@ -338,6 +378,74 @@ def render_sheet(ext, args, job, path: Path) -> Path:
                                             group_name=settings.results_owner)
 
 
+def load_models(ext, args) -> dict:
+    """{(clip, kind, evaluation): (SourceModel, None)} from --load-models (empty without it)."""
+    if not args.load_models:
+        return {}
+    return {(s.clip, s.kind, s.evaluation): (s, None) for s in ext.core.model_file.load_all(args.load_models)}
+
+
+def model_sources(ext, job) -> list:
+    """Every model of the run as a :class:`core.generate.SourceModel`."""
+    result = job.experiment.result
+    return [ext.core.generate.source_model(result, clip, kind, evaluation) for evaluation in result.settings.evaluate
+            for clip in result.clips for kind in result.settings.inputs]
+
+
+def generate_clips(ext, args, job, loaded: dict, staging: Path, say) -> list[Path]:
+    """Each --generate mode applied to the chosen model: generated_*.bvh in ``staging``, armatures in the scene.
+
+    Every clip is generated before the first file or armature is written.
+    """
+    import bpy
+
+    result, motions = job.experiment.result, job.gathered.motions
+    for source, _ in loaded.values():  # a model file for another skeleton is refused even when unused
+        try:
+            source.check_clip(motions[0])
+        except ValueError as error:
+            raise BatchError(f"motion_lds_batch: the {source.kind} model of clip '{source.clip}' in "
+                             f"'{args.load_models}' does not fit these clips: {error}") from None
+    if not args.generate:
+        return []
+    generate = ext.core.generate
+    clip = args.generate_clip or result.medoid or _medoid(ext, motions)
+    kind = args.generate_input or result.settings.inputs[0]
+    evaluation = args.generate_evaluation or result.settings.evaluate[0]
+    models = loaded or {key: (generate.source_model(result, *key), result.get(*key).input)
+                        for key in ((c, k, e) for e in result.settings.evaluate for c in result.clips
+                                    for k in result.settings.inputs)}
+    if (clip, kind, evaluation) not in models:
+        offered = ", ".join(f"{c}/{k}/{e}" for c, k, e in models)
+        raise BatchError(f"motion_lds_batch: no {evaluation} model of clip '{clip}' with the {kind} input "
+                         f"(models: {offered})")
+    source, own_input = models[(clip, kind, evaluation)]
+    clips = [generate.generate(source, generate.build_input(text, source, motions, own_input=own_input), motions)
+             for text in args.generate]
+    paths = []
+    for motion in clips:
+        path = staging / ("generated_" + re.sub(r"[^A-Za-z0-9._-]+", "_", f"{kind} {motion.name}") + ".bvh")
+        ext.core.bvh.write_bvh(ext.core.bvh.with_identity_rest(motion, axes=_file_axes()), path)
+        ext.operators.generate.write_generated(bpy.context, job.gathered, motion,
+                                               owner=bpy.context.scene.motion_lds.results_owner)
+        say(f"generated {motion.name} ({motion.n_frames} frames) with the {kind} model ({evaluation})")
+        paths.append(path)
+    return paths
+
+
+def _file_axes():
+    """Armature space -> BVH axes: the inverse of the importers' axis conversion (-Z forward, Y up)."""
+    from bpy_extras.io_utils import axis_conversion
+
+    return [list(row) for row in axis_conversion(from_forward='-Z', from_up='Y').to_3x3().transposed()]
+
+
+def _medoid(ext, motions) -> str:
+    if len(motions) < 2:
+        return motions[0].name
+    return motions[ext.core.signals.GroupAlignment(motions).medoid].name
+
+
 def publish(paths: list[Path], out: Path) -> list[Path]:
     """Move finished files into ``out`` (each os.replace is atomic on one file system)."""
     out.mkdir(parents=True, exist_ok=True)
@@ -358,6 +466,16 @@ def check_output_folder(out: Path) -> tuple[Path, Path]:
     if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
         raise BatchError(f"motion_lds_batch: output folder '{out}' cannot be written")
     return out, existing
+
+
+@contextlib.contextmanager
+def writing_into(out: Path):
+    """An OSError while writing the outputs names the output folder, not the staged file inside it."""
+    try:
+        yield
+    except OSError as error:
+        raise BatchError(f"motion_lds_batch: output folder '{out}' cannot be written: "
+                         f"{error.strerror or error}") from None
 
 
 @contextlib.contextmanager
@@ -389,10 +507,14 @@ def silenced(enabled: bool = True, *, stderr: bool = False):
 
 def run(args, say) -> int:
     out, writable = check_output_folder(Path(args.out))
+    if args.save_models:
+        check_output_folder(Path(args.save_models))
     check_files(args)
     import bpy  # noqa: F401  (after argument checks, so --help and bad arguments are fast)
 
     ext = load_extension(say)
+    for text in args.generate:  # mode texts are checked before any work
+        ext.core.generate.parse_mode(text)
     motions_bvh, motions_amc = read_clips(ext, args)
     files = ext.core.group_files
     if len(motions_bvh) > 1:  # Acclaim clips share their one ASF; mixed groups are checked on the armatures
@@ -400,7 +522,8 @@ def run(args, say) -> int:
     files.check_same_rate([*args.bvh, *args.amc], [m.fps for m in motions_bvh] + [args.amc_fps] * len(motions_amc))
     frames = [m.n_frames for m in [*motions_bvh, *motions_amc]]
     group_name = args.name or files.group_name([*args.bvh, *args.amc])
-    staging = Path(tempfile.mkdtemp(prefix=".motion_lds-", dir=writable))  # same file system: atomic moves
+    with writing_into(out):
+        staging = Path(tempfile.mkdtemp(prefix=".motion_lds-", dir=writable))  # same file system: atomic moves
     try:
         with silenced():  # the importers' own parse/progress chatter
             objects = import_clips(ext, args, motions_bvh, max(frames), staging)
@@ -409,10 +532,16 @@ def run(args, say) -> int:
             scratch_file.unlink()
         with silenced():
             configure(ext, args, objects, group_name)
+        loaded = load_models(ext, args)
         job = identify(ext, args, say)
-        with silenced(args.quiet):
+        generated = generate_clips(ext, args, job, loaded, staging, say)
+        models = model_sources(ext, job) if args.save_models else []
+        with writing_into(out), silenced(args.quiet):
             paths = write_outputs(ext, args, job, [*args.bvh, *args.amc], staging, say)
-        published = publish(paths, out)
+        with writing_into(out):
+            published = publish(generated + paths, out)
+        if models:
+            published += ext.core.model_file.save_all(models, Path(args.save_models))
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     say("wrote " + ", ".join(str(p) for p in published))
@@ -422,8 +551,14 @@ def run(args, say) -> int:
     return 0
 
 
+def _warning_line(message, category, *_) -> str:
+    """Warnings (e.g. identification warnings, also in report.json) as one line each, no source."""
+    return f"motion_lds_batch: {category.__name__}: {message}\n"
+
+
 def main() -> int:
     started = time.perf_counter()
+    warnings.formatwarning = _warning_line
     try:
         args = parse_arguments(script_arguments())
         say = (lambda message: None) if args.quiet else (lambda message: print(message, flush=True))

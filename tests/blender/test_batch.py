@@ -80,6 +80,9 @@ def test_report_validates_and_agrees_with_the_core(batch_run, samples, core, act
             assert entry["rotation_rmse_deg"] == pytest.approx(item.rotation_rmse_deg, rel=1e-6)
             np.testing.assert_allclose(entry["per_frame_rotation_rmse_deg"], item.per_frame_rotation_rmse_deg,
                                        rtol=1e-6, atol=1e-9)
+            assert entry["geodesic_rmse_deg"] == pytest.approx(item.geodesic_rmse_deg, rel=1e-6)
+            np.testing.assert_allclose(entry["per_frame_geodesic_rmse_deg"], item.per_frame_geodesic_rmse_deg,
+                                       rtol=1e-6, atol=1e-9)
             assert entry["order"] == item.order and entry["stable"] == item.stable
     rows = (out / "report.csv").read_text().splitlines()
     assert rows[0].startswith("clip,evaluation,input,") and len(rows) == 1 + len(samples) * len(INPUTS)
@@ -235,11 +238,34 @@ def test_unwritable_output_and_bad_arguments_exit_2(samples, extension, tmp_path
     for out in (blocker, blocker / "sub"):
         completed = run_batch(["--bvh", *samples[:2], "--out", out], extension.profile)
         assert completed.returncode == 2 and "a-file" in completed.stderr, completed.stderr
+    taken = tmp_path / "taken"
+    (taken / "report.json").mkdir(parents=True)  # an output name already used by a folder
+    completed = run_batch(["--bvh", *samples[:2], "--out", taken, "--inputs", "pose_distance"], extension.profile)
+    assert completed.returncode == 2 and f"output folder '{taken}' cannot be written" in completed.stderr
+    assert ".motion_lds-" not in completed.stderr, completed.stderr
+    assert completed.stderr.strip().splitlines()[-1].startswith("motion_lds_batch: output folder")
     completed = run_batch(["--bvh", *samples[:2], "--out", tmp_path / "c", "--inputs", "median,bogus"],
                           extension.profile)
     assert completed.returncode == 2 and "bogus" in completed.stderr
+    completed = run_batch(["--bvh", *samples[:2], "--out", tmp_path / "d", "--representation", "quaternion"],
+                          extension.profile)
+    assert completed.returncode == 2 and "quaternion" in completed.stderr and len(completed.stderr.splitlines()) == 1
     completed = run_batch(["--help"], extension.profile)
-    assert completed.returncode == 0 and "--exclude-root" in completed.stdout
+    assert completed.returncode == 0 and "--exclude-root" in completed.stdout and "--representation" in completed.stdout
+
+
+def test_rotation_vector_representation_reaches_the_report(samples, extension, tmp_path):
+    out = tmp_path / "rv"
+    completed = run_batch(["--bvh", *samples[:2], "--out", out, "--inputs", "median,pose_distance",
+                           "--representation", "rotation_vector"], extension.profile)
+    assert completed.returncode == 0, completed.stderr
+    report = json.loads((out / "report.json").read_text())
+    jsonschema.validate(report, SCHEMA)
+    assert report["settings"]["representation"] == "rotation_vector"
+    median = report["clips"][0]["inputs"]["median"]
+    assert median["geodesic_rmse_deg"] >= 0 and len(median["per_frame_geodesic_rmse_deg"]) == report["clips"][0]["frames"]
+    header = (out / "report.csv").read_text().splitlines()[0].split(",")
+    assert header[header.index("rotation_rmse_deg") + 1] == "geodesic_rmse_deg"
 
 
 def _acclaim_test_data():
@@ -282,3 +308,20 @@ def test_clips_at_different_frame_rates_exit_2(samples, extension, tmp_path):
     completed = run_batch(["--bvh", samples[1], faster, "--out", tmp_path / "out"], extension.profile)
     assert completed.returncode == 2 and "faster.bvh" in completed.stderr and "fps" in completed.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_band_horizon_and_frame_range_reach_the_core(samples, extension, tmp_path):
+    out = tmp_path / "out"
+    completed = run_batch(["--bvh", *samples[:2], "--out", out, "--inputs", "median,pose_distance", "--quiet",
+                           "--band", "3", "--horizon", "2", "--frame-range", "5", "54"], extension.profile)
+    assert completed.returncode == 0, completed.stderr
+    report = json.loads((out / "report.json").read_text())
+    jsonschema.validate(report, SCHEMA)
+    assert (report["settings"]["band"], report["settings"]["horizon"]) == (3, 2)
+    assert [clip["frames"] for clip in report["clips"]] == [50, 50]
+    assert all(len(entry["per_frame_rotation_rmse_deg"]) == 50 for clip in report["clips"]
+               for entry in clip["inputs"].values())
+    completed = run_batch(["--bvh", samples[0], "--out", tmp_path / "x", "--inputs", "sine",
+                           "--frame-range", "5", "5000"], extension.profile)
+    assert completed.returncode == 2 and "frame range 5..5000 is not within" in completed.stderr, completed.stderr
+    assert samples[0].stem in completed.stderr.strip().splitlines()[-1]

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from core import experiment, metrics, synthetic
+from core import experiment, metrics, synthetic, sysid
 from core.motion import ROTATION
 
 KINDS = ("median", "average", "pose_distance", "sine", "zero")
@@ -131,6 +131,115 @@ def test_bad_groups_name_the_clip(group):
     with pytest.raises(ValueError, match=f"clip '{other.name}' lacks channel"):
         experiment.run([group[0], other], inputs=("sine",))
     short = group[0].with_values(group[0].values[:3], name="short")
-    with pytest.raises(ValueError, match="clip 'short'.*at least 4 frames"):
+    with pytest.raises(ValueError, match="clip 'short' has 3 frames; identification needs at least 5 frames"):
+        experiment.run([short, group[1]], inputs=("sine",))
+    short = group[0].with_values(group[0].values[:6], name="short")  # enough for no input, not for one
+    with pytest.raises(ValueError, match="clip 'short'.*, block '.+'.*: the clip has 6 frames; .* at least 7 frames"):
         experiment.run([short, group[1]], inputs=("sine",))
     assert all(c.property in ("location", ROTATION) for c in group[0].channels)
+
+
+def test_geodesic_error_is_reported_beside_the_euler_rmse(group, result):
+    for clip in group:
+        item = result.get(clip.name, "median")
+        expected = metrics.geodesic_rmse_per_frame(clip, item.reconstruction)
+        np.testing.assert_allclose(item.per_frame_geodesic_rmse_deg, expected)
+        assert item.geodesic_rmse_deg == pytest.approx(expected.mean())
+
+
+def _elbow_on_the_other_branch(motion):
+    """``motion`` with lForeArm (order YXZ) on the other Euler solution from its first frame past -90 deg."""
+    columns = [i for i, c in enumerate(motion.channels) if c.bone == "lForeArm" and c.property == ROTATION]
+    values = motion.values.copy()
+    crossing = int(np.argmax(values[:, columns[0]] < -np.pi / 2))
+    assert crossing > 0
+    x, y, z = values[crossing:, columns].T
+    values[crossing:, columns] = np.stack([np.pi - x, y - np.pi, z + np.pi], axis=1)
+    return motion.with_values(values)
+
+
+@pytest.fixture(scope="module")
+def push_pair():
+    """A push group and the same group with one clip's elbow on the other branch past gimbal lock."""
+    from core import synthetic
+    plain = synthetic.make_group("push", 3, n_frames=(90, 110), seed=3)
+    return plain, [_elbow_on_the_other_branch(plain[0])] + plain[1:]
+
+
+def test_rotation_vector_representation_is_branch_independent(push_pair):
+    plain, flipped = push_pair
+    options = dict(inputs=("median", "pose_distance"), representation="rotation_vector", order="in-sample",
+                   max_order=12)
+    first, second = experiment.run(plain, **options), experiment.run(flipped, **options)
+    assert first.settings.as_dict()["representation"] == "rotation_vector"
+    for kind in options["inputs"]:
+        a, b = first.get(plain[0].name, kind), second.get(plain[0].name, kind)
+        np.testing.assert_allclose(b.per_frame_geodesic_rmse_deg, a.per_frame_geodesic_rmse_deg, atol=1e-5)
+        # the reconstruction follows the clip's own branch frame by frame: Euler RMSE as small as before
+        assert b.rotation_rmse_deg == pytest.approx(a.rotation_rmse_deg, rel=0.05, abs=0.05)
+        assert b.rotation_rmse_deg < 2 * b.geodesic_rmse_deg + 1.0
+    medoid = first.get(first.medoid, "median")
+    assert medoid.geodesic_rmse_deg < 1e-3 and medoid.rotation_rmse_deg < 1e-3  # the input is the clip itself
+
+
+def test_euler_representation_counts_the_other_branch_as_an_error(push_pair):
+    """The paper's representation identifies the branch jump itself: a worse fit on the same poses."""
+    plain, flipped = push_pair
+    options = dict(inputs=("pose_distance",), order="in-sample", max_order=12)
+    a = experiment.run(plain, **options).get(plain[0].name, "pose_distance")
+    b = experiment.run(flipped, **options).get(plain[0].name, "pose_distance")
+    assert b.geodesic_rmse_deg > a.geodesic_rmse_deg + 0.5
+
+
+def test_rotation_vector_representation_needs_full_euler_triples(group):
+    partial = [clip.select(np.arange(clip.n_channels - 1)) for clip in group[:2]]
+    with pytest.raises(ValueError, match="bone '.*' has fewer than 3 rotation_euler channels"):
+        experiment.run(partial, inputs=("sine",), representation="rotation_vector")
+    with pytest.raises(ValueError, match="unknown representation 'quaternion'"):
+        experiment.run(group[:2], inputs=("sine",), representation="quaternion")
+
+
+def test_rotation_vector_generation_shares_one_chart_and_scores_geodesic_errors(push_pair):
+    plain, _ = push_pair
+    settings = experiment.Settings(inputs=("median",), evaluate=("generation",), representation="rotation_vector",
+                                   prior="average", order=4, warm_frames=5)
+    run = experiment.Experiment(plain, settings)
+    for _ in run.steps():
+        pass
+    reference = run._chart.reference
+    np.testing.assert_array_equal(run._get_alignment().orientation, reference)
+    np.testing.assert_array_equal(run._training_alignment(0).orientation, reference)
+    for clip in run.result.clips:
+        item = run.result.get(clip, "median", "generation")
+        assert np.isfinite(item.per_frame_geodesic_rmse_deg).all()
+        assert item.geodesic_rmse_deg == pytest.approx(item.per_frame_geodesic_rmse_deg[5:].mean())
+        for baseline in run.result.baselines[clip].values():
+            assert baseline.geodesic_rmse_deg == pytest.approx(baseline.per_frame_geodesic_rmse_deg[5:].mean())
+
+
+def test_a_one_frame_clip_in_a_good_group_is_refused_before_any_work(group):
+    tiny = group[0].with_values(group[0].values[:1], name="tiny")
+    with pytest.raises(ValueError, match=r"clip 'tiny' has 1 frame; identification needs at least 5 frames"):
+        experiment.Experiment([*group, tiny], experiment.Settings(inputs=("pose_distance", "median")))
+
+
+def test_identification_warnings_reach_the_model_diagnostics(group):
+    with pytest.warns(sysid.IdentificationWarning, match="ill-posed data matrix"):
+        result = experiment.run(group[:2], inputs=("sine",), blocks="none")
+    warnings = result.get(group[0].name, "sine").model.diagnostics["blocks"][0]["warnings"]
+    assert any(text.startswith("ill-posed data matrix: horizon 2") for text in warnings)
+
+
+def test_band_auto_is_the_default_and_resolved_per_group(group, monkeypatch):
+    assert experiment.Settings().band == "auto"
+    bands = []
+    original = experiment.signals.GroupAlignment
+    monkeypatch.setattr(experiment.signals, "GroupAlignment",
+                        lambda clips, band, **options: bands.append(band) or original(clips, band=band, **options))
+    monkeypatch.setattr(experiment.limits, "AUTO_BAND_FRAMES", 40)  # the group's clips are 50-64 frames
+    experiment.run(group, inputs=("median",))
+    assert bands == [experiment.limits.auto_band(max(c.n_frames for c in group))] and bands[0] >= 1
+    experiment.run(group, inputs=("median",), band=None)
+    assert bands[-1] is None
+    with pytest.raises(ValueError, match="band must be 'auto', None or a non-negative integer"):
+        experiment.Settings(band=-1)

@@ -16,7 +16,7 @@ FAST = ("--order", "4")  # small models: each group takes about a second
 ACTIONS = ("walk", "push", "lift")
 
 
-def write_library(root: Path, n_groups: int, *, corrupt: bool, n_frames=(40, 50)) -> Path:
+def write_library(root: Path, n_groups: int, *, corrupt: bool, n_frames=(60, 75)) -> Path:
     """``n_groups`` synthetic groups of 3 clips (and a group "zz_corrupt" with a truncated BVH)."""
     for index in range(n_groups):
         action = ACTIONS[index % len(ACTIONS)]
