@@ -564,17 +564,18 @@ def run(args, say) -> int:
     return 0
 
 
-def _warning_line(message, category, *_) -> str:
-    """Warnings (e.g. identification warnings, also in report.json) as one line each, no source."""
-    return f"motion_lds_batch: {category.__name__}: {message}\n"
+def _show_warnings(say) -> None:
+    """Warnings (identification warnings, also in report.json) as one progress line each on stdout, so
+    that stderr holds only the one line of an error and --quiet mutes them."""
+    warnings.showwarning = lambda message, category, *_: say(f"warning: {category.__name__}: {message}")
 
 
 def main() -> int:
     started = time.perf_counter()
-    warnings.formatwarning = _warning_line
     try:
         args = parse_arguments(script_arguments())
         say = (lambda message: None) if args.quiet else (lambda message: print(message, flush=True))
+        _show_warnings(say)
         status = run(args, say)
         say(f"done in {time.perf_counter() - started:.1f} s")
         return status
