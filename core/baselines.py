@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import signals
+from . import rotations, signals
 
 BASELINES = ("mean_pose", "warped_median", "warped_average")
 
@@ -47,15 +47,27 @@ def predict(name: str, alignment: "signals.GroupAlignment", target: int) -> np.n
 
 
 def mean_pose(group, target: int) -> np.ndarray:
-    """(n_frames_target, n_channels) the mean over all frames of the other clips, held constant.
+    """(n_frames_target, n_channels) the mean pose of the other clips, held constant.
 
-    Rotations [deg] are averaged on one 2*pi branch and put on the target's branch.
+    Each bone's rotation is the mean orientation of all the other clips' frames (the chordal
+    quaternion mean, :func:`core.rotations.mean_orientation`), so equivalent Euler triples and
+    branches never mix; it is written in Euler angles [deg] nearest the target's own Euler triple
+    frame by frame (the same rotation on the target's branch, as the warped baselines are).
+    Locations [scene units] and the rotation channels of bones without a full Euler triple are
+    plain means on the target's 2*pi branch.
     """
     if len(group) < 2:
         raise ValueError(f"the mean-pose baseline needs another clip than '{group[target].name}'")
-    reference = signals._input_units(group[target])
-    rotations = group[target].rotation_mask
-    others = [signals._to_branch(signals._input_units(clip), reference, rotations)
-              for k, clip in enumerate(group) if k != target]
-    mean = np.concatenate(others).mean(axis=0)
-    return np.repeat(mean[None, :], group[target].n_frames, axis=0)
+    clip = group[target]
+    reference = signals._input_units(clip)
+    others = [other for k, other in enumerate(group) if k != target]
+    shifted = [signals._to_branch(signals._input_units(other), reference, clip.rotation_mask) for other in others]
+    prediction = np.repeat(np.concatenate(shifted).mean(axis=0)[None, :], clip.n_frames, axis=0)
+    layout = rotations.EulerLayout.of(clip)
+    if layout.n_bones:
+        quaternions = np.concatenate([layout.quaternions(other.values) for other in others])
+        matrices = rotations.quaternion_to_matrix(rotations.mean_orientation(quaternions))  # (n_bones, 3, 3)
+        frames = np.broadcast_to(matrices, (clip.n_frames,) + matrices.shape)
+        eulers = layout.matrices_to_eulers(frames, clip.values[:, layout.columns])
+        prediction[:, layout.columns] = np.rad2deg(eulers)
+    return prediction

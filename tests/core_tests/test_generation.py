@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from core import baselines, experiment, metrics, signals, synthetic, sysid, validation
+from core import baselines, experiment, metrics, rotations, signals, synthetic, sysid, validation
 
 WARM = 6
 
@@ -59,6 +59,17 @@ def test_mean_pose_baseline_is_the_other_clips_mean(group):
     assert prediction.shape == (group[1].n_frames, group[1].n_channels)
     location = ~group[1].rotation_mask
     np.testing.assert_allclose(prediction[0, location], others[:, location].mean(axis=0))
+    # rotations: the mean orientation, so the same pose written on another Euler branch changes nothing
+    flipped = [group[0].with_values(group[0].values.copy())] + list(group[1:])
+    layout = rotations.EulerLayout.of(group[0])
+    x, y, z = (flipped[2].values[:, layout.columns[0, i]] for i in range(3))
+    values = flipped[2].values.copy()
+    a, b, c = ("XYZ".index(axis) for axis in layout.orders[0])
+    other = np.stack([x, y, z], axis=1)
+    other[:, a] += np.pi; other[:, b] = np.pi - other[:, b]; other[:, c] += np.pi
+    values[:, layout.columns[0]] = other
+    flipped[2] = group[2].with_values(values)
+    np.testing.assert_allclose(baselines.mean_pose(flipped, 1), prediction, atol=1e-9)
     assert np.ptp(prediction, axis=0).max() == 0.0
 
 
