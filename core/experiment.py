@@ -500,27 +500,28 @@ class Experiment:
         if kind not in GROUP_INPUTS:
             return signals.make_input(kind, self.group, clip, **options)
         options["representation"] = self.settings.representation
-        if scope == "training":
-            alignment = self._training_alignment(target)
-            local = clip - (clip > target)
-            return alignment.input_for(kind, local, channels=columns, exclude_target=len(alignment.group) >= 3,
-                                       **options)
-        exclude = scope == "held-out" or self.settings.references_exclude_clip
-        return self._get_alignment().input_for(kind, clip, channels=columns, exclude_target=exclude, **options)
+        alignment, index, exclude = self._references(scope, target, clip)
+        return alignment.input_for(kind, index, channels=columns, exclude_target=exclude, **options)
 
     def _prior(self, scope: str, target: int, clip: int) -> np.ndarray:
         """(n_frames, n_channels) the prior reference warped onto ``clip`` (zeros without one); scopes as
         in :meth:`_input`, identification units."""
-        prior = self.settings.prior
-        if prior == "none":
+        if self.settings.prior == "none":
             return np.zeros_like(self._units[clip])
+        alignment, index, exclude = self._references(scope, target, clip)
+        return alignment.warped(self.settings.prior, index, exclude_target=exclude,
+                                representation=self.settings.representation)
+
+    def _references(self, scope: str, target: int, clip: int):
+        """(alignment, clip's index in it, exclude the clip from its references) of one input scope.
+
+        Training clips are aligned within the group without ``target``, each from the references of
+        the rest of that group (the paper's inclusion when only two remain).
+        """
         if scope == "training":
             alignment = self._training_alignment(target)
-            return alignment.warped(prior, clip - (clip > target), exclude_target=len(alignment.group) >= 3,
-                                    representation=self.settings.representation)
-        exclude = scope == "held-out" or self.settings.references_exclude_clip
-        return self._get_alignment().warped(prior, clip, exclude_target=exclude,
-                                            representation=self.settings.representation)
+            return alignment, clip - (clip > target), len(alignment.group) >= 3
+        return self._get_alignment(), clip, scope == "held-out" or self.settings.references_exclude_clip
 
     def _input_channel_names(self, clip: Motion, columns: np.ndarray, n_inputs: int) -> list[str]:
         """Names of a block's multi-channel input columns: its channels, less the root when excluded."""
