@@ -10,7 +10,7 @@ separately). The scheduler overhead is the wall time per task of many empty task
 2-worker cluster. Peak memory is each worker process's maximum resident set size after the
 run (it includes the interpreter, numpy, scipy and Dask). The projection for the full CMU
 library uses the seconds per clip measured on the real CMU clips (with ``--mocap``) or on
-synthetic clips at 120 fps, and the parallel efficiency measured here.
+synthetic clips at 30 fps, and the parallel efficiency measured here.
 """
 
 from __future__ import annotations
@@ -123,16 +123,17 @@ def projection(cpu_per_clip: float, efficiency: float, source: str) -> str:
     one_core = CMU_CLIPS * cpu_per_clip / 3600
     ideal = one_core / CLUSTER_CORES
     return (f"projection: {CMU_CLIPS} CMU clips x {cpu_per_clip:.1f} CPU s per clip ({source}) = {one_core:.1f} h of "
-            f"one core; {CLUSTER_CORES} single-threaded workers: {60 * ideal:.0f} min evenly spread, "
-            f"{60 * ideal / efficiency:.0f} min at the parallel efficiency measured here ({efficiency:.0%}), "
+            f"one core; {CLUSTER_CORES} single-threaded workers: {60 * ideal:.1f} min evenly spread, "
+            f"{60 * ideal / efficiency:.1f} min at the parallel efficiency measured here ({efficiency:.0%}), "
             "plus the cluster start-up and the largest group's time at the end")
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--groups", type=int, default=12, help="synthetic groups (12)")
+    parser.add_argument("--groups", type=int, default=24, help="synthetic groups (24)")
     parser.add_argument("--clips", type=int, default=4, help="clips per synthetic group (4)")
-    parser.add_argument("--frames", type=int, nargs=2, default=(90, 120), metavar=("LOW", "HIGH"))
+    parser.add_argument("--frames", type=int, nargs=2, default=(240, 320), metavar=("LOW", "HIGH"),
+                        help="frames per synthetic clip (240 320: 8-11 s at 30 fps, like a real take; much shorter groups\n                        measure the per-task overhead rather than the cluster)")
     parser.add_argument("--order", default="8", help="model order per block for the synthetic runs (8)")
     parser.add_argument("--mocap", type=Path, help="the shared mocap folder (cmu/, hdm05/), run as a library")
     args = parser.parse_args(argv)
