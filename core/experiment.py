@@ -291,7 +291,8 @@ class ExperimentResult:
     """Every clip x input kind x evaluation of one group, in group order then input order.
 
     ``results`` holds the reconstructions, ``generated`` the generations, each keyed by
-    (clip, kind); ``baselines`` maps a clip to its {baseline name: BaselineResult}.
+    (clip, kind); ``baselines`` maps a clip to its {baseline name: BaselineResult}; ``orientation``
+    is the (n_bones, 4) reference of the rotation-vector chart (None in the Euler representation).
     """
 
     settings: Settings
@@ -301,6 +302,7 @@ class ExperimentResult:
     results: dict = field(default_factory=dict)
     generated: dict = field(default_factory=dict)
     baselines: dict = field(default_factory=dict)
+    orientation: np.ndarray | None = None
 
     def get(self, clip: str, kind: str, evaluation: str = "reconstruction") -> InputResult:
         return self._table(evaluation)[(clip, kind)]
@@ -388,7 +390,8 @@ class Experiment:
         self._group_models: dict = {}
         self.result = ExperimentResult(self.settings, tuple(c.name for c in self.group), None,
                                        {name: [str(self.group[0].channels[i]) for i in cols]
-                                        for name, cols in self.block_columns.items()})
+                                        for name, cols in self.block_columns.items()},
+                                       orientation=self._orientation)
 
     def _check_group_size(self, group) -> None:
         s = self.settings

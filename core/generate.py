@@ -7,8 +7,14 @@ periodic own input extended by whole cycles. Each builder returns a :class:`Driv
 :func:`generate` simulates the model from an initial state estimated on the input's warm-start
 frames and returns a :class:`core.motion.Motion`.
 
-All arrays are in identification units (rotations in degrees, locations in scene units) as in
-:mod:`core.experiment`; a generated clip keeps the source clip's channels, skeleton and frame rate.
+Arrays are in identification units as in :mod:`core.experiment` (rotations in degrees, locations
+in scene units). A model's own units are those of its representation: Euler angles, or per-bone
+rotation vectors relative to the chart reference it was identified with; inputs and priors are in
+the model's units, the start poses in Euler units (:func:`generate` converts them). A model with a
+prior describes the deviation from a group reference warped onto its clip: every builder carries the
+prior onto the generated timeline the way it carries the clip (or refuses, naming the mode, when the
+timeline has no clip frames to take it from). A generated clip keeps the source clip's channels,
+skeleton and frame rate.
 """
 
 from __future__ import annotations
@@ -18,10 +24,10 @@ from typing import Sequence
 
 import numpy as np
 
-from . import signals
-from .experiment import MIN_GENERATION_CLIPS, _from_identification_units, _identification_units
+from . import rotations, signals
+from .experiment import MIN_GENERATION_CLIPS, PRIORS, _from_identification_units, _identification_units
 from .lds import LDS
-from .motion import Channel, Motion, check_group
+from .motion import LOCATION, ROTATION, Channel, Motion, check_group
 
 SHAPES = ("sine", "pose_distance")  # one-channel inputs of a chosen period (mode c)
 MODES = ("transfer", "reference") + SHAPES + ("scale", "time", "extend")
@@ -29,6 +35,7 @@ PERIODICITY_THRESHOLD = 0.6  # normalised autocorrelation at the fitted period a
 MIN_CYCLES_SEEN = 2.0  # a period is measured only when the input shows at least two cycles
 DOUBLE_PERIOD_MARGIN = 0.1  # autocorrelation a doubled period must gain to replace the fitted one
 MIN_GENERATED_FRAMES = 2
+UNIT_QUATERNION_TOLERANCE = 1e-6  # |norm - 1| a chart reference quaternion may have
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,9 +65,18 @@ class SourceModel:
     order_rule : str or int
         The order setting the model was identified with.
     prior : str
-        The experiment's prior reference (only ``"none"`` can be generated from).
+        The experiment's prior reference (:data:`core.experiment.PRIORS`): the model describes the
+        clip's deviation from it.
     unwrap : bool
         The clips' Euler angles were made continuous before identification.
+    representation : str
+        Rotations of the model's outputs, multi-channel inputs and prior, one of
+        :data:`core.signals.REPRESENTATIONS`.
+    chart_reference : (n_bones, 4) float array or None
+        ``"rotation_vector"``: the unit quaternion (w, x, y, z) each bone's rotation vectors are
+        relative to, one per bone with three Euler channels in channel order; None for ``"euler"``.
+    references_exclude_clip : bool
+        Reconstruction models: the clip's references (inputs, prior) came from the other clips.
     """
 
     clip: str
@@ -75,10 +91,50 @@ class SourceModel:
     order_rule: object = "auto"
     prior: str = "none"
     unwrap: bool = True
+    representation: str = "euler"
+    chart_reference: np.ndarray | None = None
+    references_exclude_clip: bool = False
+
+    def __post_init__(self) -> None:
+        for what, value, choices in (("representation", self.representation, signals.REPRESENTATIONS),
+                                     ("prior", self.prior, PRIORS)):
+            if value not in choices:
+                raise ValueError(f"model of clip '{self.clip}': unknown {what} {value!r}; expected one of {choices}")
+        if self.representation == "euler":
+            if self.chart_reference is not None:
+                raise ValueError(f"model of clip '{self.clip}': an euler model has no chart reference")
+            return
+        object.__setattr__(self, "chart_reference", self._checked_reference())
+
+    def _checked_reference(self) -> np.ndarray:
+        """The chart reference as a read-only (n_bones, 4) array of unit quaternions, or ValueError."""
+        bones = rotated_bones(self.channels)
+        shape = None if self.chart_reference is None else np.shape(self.chart_reference)
+        if shape != (len(bones), 4):
+            raise ValueError(f"model of clip '{self.clip}': the rotation_vector chart reference has shape {shape}, "
+                             f"expected ({len(bones)}, 4): one quaternion per bone with three rotation channels")
+        reference = np.array(self.chart_reference, dtype=np.float64)
+        norms = np.linalg.norm(reference, axis=1)
+        bad = np.flatnonzero(~(np.abs(norms - 1.0) <= UNIT_QUATERNION_TOLERANCE))
+        if bad.size:
+            raise ValueError(f"model of clip '{self.clip}': the chart reference of bone '{bones[bad[0]]}' is not a "
+                             f"unit quaternion (norm {norms[bad[0]]:.9g}, tolerance {UNIT_QUATERNION_TOLERANCE:g})")
+        reference.setflags(write=False)
+        return reference
 
     @property
     def one_channel(self) -> bool:
         return self.kind not in signals.GROUP_KINDS
+
+    def chart_for(self, clip: Motion) -> rotations.RotationVectorChart | None:
+        """The rotation-vector chart of the model on ``clip`` (its Euler orders); None for an euler model."""
+        if self.representation == "euler":
+            return None
+        layout = rotations.EulerLayout.of(clip)
+        layout.require_full(clip)
+        if layout.bones != rotated_bones(self.channels):
+            raise ValueError(f"clip '{clip.name}' rotates other bones than the model of clip '{self.clip}'")
+        return rotations.RotationVectorChart(layout, self.chart_reference)
 
     def check_clip(self, clip: Motion) -> None:
         """ValueError naming the first model channel the clip lacks (or the first in another order)."""
@@ -89,6 +145,15 @@ class SourceModel:
             raise ValueError(f"clip '{clip.name}' {what} (model of clip '{self.clip}')")
 
 
+def rotated_bones(channels: Sequence[Channel]) -> tuple:
+    """Bones with all three rotation_euler channels, in channel order (as :class:`core.rotations.EulerLayout`)."""
+    axes: dict = {}
+    for channel in channels:
+        if channel.property == ROTATION:
+            axes.setdefault(channel.bone, set()).add(channel.index)
+    return tuple(bone for bone, found in axes.items() if len(found) == 3)
+
+
 def source_model(result, clip: str, kind: str, evaluation: str = "reconstruction") -> SourceModel:
     """The :class:`SourceModel` of one cell of a :class:`core.experiment.ExperimentResult`."""
     item = result.get(clip, kind, evaluation)
@@ -96,7 +161,8 @@ def source_model(result, clip: str, kind: str, evaluation: str = "reconstruction
     return SourceModel(clip=clip, kind=kind, evaluation=evaluation, model=item.model,
                        channels=item.reconstruction.channels, input_names=tuple(item.input_names),
                        normalize=s.normalize, warm_frames=s.warm_frames, blocks=dict(result.blocks),
-                       order_rule=s.order, prior=s.prior, unwrap=s.unwrap)
+                       order_rule=s.order, prior=s.prior, unwrap=s.unwrap, representation=s.representation,
+                       chart_reference=result.orientation, references_exclude_clip=s.references_exclude_clip)
 
 
 @dataclass(frozen=True, eq=False)
@@ -108,15 +174,21 @@ class DrivingInput:
     values : (n_frames, n_inputs) float array
         The input, in the model's input units (after its normalisation).
     start : (n_start, n_outputs) float array
-        Poses (identification units) whose first ``warm_frames`` frames, with the input's
-        first frames, give the initial state.
+        Poses (Euler identification units: rotations [deg]) whose first ``warm_frames`` frames,
+        with the input's first frames, give the initial state. When they have ``n_frames``
+        frames they lie on the generated timeline, and the generated Euler angles of a
+        rotation_vector model are taken nearest them frame by frame.
     label : str
         Short description, used in names (e.g. ``"extend 3 cycles"``).
+    prior : (n_frames, n_outputs) float array or None
+        The model's prior reference on the generated timeline, in the model's units (zeros for a
+        model without a prior); None only for models without a prior.
     """
 
     values: np.ndarray
     start: np.ndarray
     label: str
+    prior: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -258,25 +330,79 @@ def _check_group_size(group: Sequence[Motion], what: str) -> None:
         raise ValueError(f"group has {len(group)} clip(s); {what} needs at least {MIN_GENERATION_CLIPS}")
 
 
+def _alignment(source: SourceModel, prepared: Sequence[Motion], band: int | None) -> signals.GroupAlignment:
+    """The group's DTW work in the model's chart (the group's own mean orientation for euler models)."""
+    return signals.GroupAlignment(prepared, band=band, orientation=source.chart_reference)
+
+
+def _excludes_clip(source: SourceModel, group: Sequence[Motion]) -> bool:
+    """Whether a clip's references come from the other clips, as the experiment made the model's."""
+    if source.evaluation == "generation":
+        return len(group) >= 3
+    return source.references_exclude_clip
+
+
 def clip_input(source: SourceModel, group: Sequence[Motion], name: str, *, band: int | None = None) -> np.ndarray:
     """(n_frames, n_inputs) the input of ``source.kind`` for clip ``name``, made as the experiment makes it.
 
     Median/average/DBA references are warped onto the clip from the whole group in reconstruction
-    and from the other clips in generation; the model's normalisation is applied.
+    (from the other clips with ``references_exclude_clip``) and from the other clips in generation,
+    in the model's representation; the model's normalisation is applied.
     """
     group = _prepared(source, group)
     target = _index(group, name)
     if source.kind not in signals.GROUP_KINDS:
         return signals.make_input(source.kind, group, target, normalize=source.normalize)
-    alignment = signals.GroupAlignment(group, band=band)
-    exclude = source.evaluation == "generation" and len(group) >= 3
-    warped = alignment.warped(source.kind, target, exclude_target=exclude)
+    warped = _alignment(source, group, band).warped(source.kind, target, exclude_target=_excludes_clip(source, group),
+                                                    representation=source.representation)
     return signals._normalized(warped[:, _input_columns(source, group[target])], source.normalize)
 
 
+def clip_prior(source: SourceModel, group: Sequence[Motion], name: str, *, band: int | None = None) -> np.ndarray:
+    """(n_frames, n_outputs) the model's prior reference warped onto clip ``name`` as the experiment warps it.
+
+    In the model's units; zeros for a model without a prior. References as in :func:`clip_input`.
+    """
+    group = _prepared(source, group)
+    target = _index(group, name)
+    if source.prior == "none":
+        return np.zeros((group[target].n_frames, len(source.channels)))
+    return _alignment(source, group, band).warped(source.prior, target, exclude_target=_excludes_clip(source, group),
+                                                  representation=source.representation)
+
+
 def _start(source: SourceModel, group: Sequence[Motion], name: str) -> np.ndarray:
+    """(n_frames, n_outputs) clip ``name`` in Euler identification units, as the model saw it."""
     clip = _prepared(source, group)[_index(group, name)]
     return _identification_units(clip)
+
+
+def model_units(source: SourceModel, clip: Motion, euler_units: np.ndarray) -> np.ndarray:
+    """(n_frames, n_outputs) poses in Euler identification units [deg] in the model's units.
+
+    Unchanged for an euler model; rotation vectors [deg] in the model's chart otherwise.
+    ``clip`` gives the channels and the bones' Euler orders.
+    """
+    chart = source.chart_for(clip)
+    if chart is None:
+        return np.asarray(euler_units, dtype=np.float64)
+    return _identification_units(_as_clip(clip, euler_units), chart)
+
+
+def _as_clip(clip: Motion, euler_units: np.ndarray) -> Motion:
+    """``clip`` with (n_frames', n_channels) Euler identification units [deg] as its values [rad]."""
+    return clip.with_values(_from_identification_units(clip, np.asarray(euler_units, dtype=np.float64)))
+
+
+def _looped(values: np.ndarray, clip_times: np.ndarray, travelled: np.ndarray, travel: np.ndarray) -> np.ndarray:
+    """(len(clip_times), n_columns) ``values`` at fractional clip frames ``clip_times`` [frames], the
+    ``travel`` columns (locations) moved on by ``travelled`` [frames] times their mean velocity."""
+    return sample(values, clip_times) + np.outer(travelled, np.where(travel, _slopes(values), 0.0))
+
+
+def _location_columns(source: SourceModel) -> np.ndarray:
+    """(n_outputs,) bool: the model's location outputs (the root's travel)."""
+    return np.array([channel.property == LOCATION for channel in source.channels], dtype=bool)
 
 
 def _require_input(source: SourceModel) -> None:
@@ -298,14 +424,16 @@ def transfer(source: SourceModel, group: Sequence[Motion], target: str, *, band:
     if target == source.clip:
         raise ValueError(f"transfer: clip '{target}' is the model's own clip; choose another")
     u = clip_input(source, group, target, band=band)
-    return DrivingInput(u, _start(source, group, target), f"transfer {target}")
+    return DrivingInput(u, _start(source, group, target), f"transfer {target}",
+                        clip_prior(source, group, target, band=band))
 
 
 def reference(source: SourceModel, group: Sequence[Motion], kind: str, n_frames: int, *,
               band: int | None = None) -> DrivingInput:
     """(b) The group's median/average/DBA reference, linearly stretched onto ``n_frames`` frames.
 
-    Only for multi-channel (median/average/dba) models, which read pose channels.
+    Only for multi-channel (median/average/dba) models, which read pose channels. A prior reference
+    is stretched the same way: the references all lie on the medoid's timeline.
     """
     _require_input(source)
     _check_group_size(group, "a group reference")
@@ -316,9 +444,13 @@ def reference(source: SourceModel, group: Sequence[Motion], kind: str, n_frames:
                          f"not pose channels; use a {source.kind} input")
     _check_frames(n_frames, source, "reference")
     prepared = _prepared(source, group)
-    pose = resample(signals.GroupAlignment(prepared, band=band).reference(kind), int(n_frames))
-    u = signals._normalized(pose[:, _input_columns(source, prepared[0])], source.normalize)
-    return DrivingInput(u, pose, f"{kind} {int(n_frames)} frames")
+    alignment = _alignment(source, prepared, band)
+    pose = resample(alignment.reference(kind), int(n_frames))
+    medoid = prepared[alignment.medoid]
+    u = signals._normalized(model_units(source, medoid, pose)[:, _input_columns(source, medoid)], source.normalize)
+    prior = (np.zeros_like(pose) if source.prior == "none"
+             else model_units(source, medoid, resample(alignment.reference(source.prior), int(n_frames))))
+    return DrivingInput(u, pose, f"{kind} {int(n_frames)} frames", prior)
 
 
 def periodic_shape(source: SourceModel, group: Sequence[Motion], shape: str, *, period: float, cycles: float,
@@ -326,8 +458,15 @@ def periodic_shape(source: SourceModel, group: Sequence[Motion], shape: str, *, 
     """(c) A one-channel input of ``cycles`` cycles of ``period`` [frames], scaled by ``amplitude``.
 
     ``"sine"``: ``sin(2 pi t / period)``. ``"pose_distance"``: one cycle of the source clip's own pose
-    distance (its measured period; the whole clip if it is not periodic) stretched onto ``period``.
-    The model's normalisation is applied before ``amplitude`` (1: as identified).
+    distance (its measured period; the whole clip if it is not periodic) stretched onto ``period``;
+    the start poses and the prior are that cycle of the clip stretched the same way, their
+    locations moved on by the clip's mean velocity per cycle. The model's normalisation is applied
+    before ``amplitude`` (1: as identified).
+
+    Raises
+    ------
+    ValueError
+        A sine for a model with a prior: a sine's timeline has no clip frames to warp the prior onto.
     """
     _require_input(source)
     if shape not in SHAPES:
@@ -341,17 +480,25 @@ def periodic_shape(source: SourceModel, group: Sequence[Motion], shape: str, *, 
     n_frames = int(round(period * cycles))
     _check_frames(n_frames, source, shape)
     times = np.arange(n_frames, dtype=np.float64)
-    if shape == "sine":
-        raw = np.sin(2.0 * np.pi * times / period)[:, None]
-    else:
-        clip = _prepared(source, group)[_index(group, source.clip)]
-        distance = signals.pose_distance([clip], 0)
-        found = measure_period(distance)
-        cycle = distance[:int(round(found.period)) + 1] if found.periodic else distance
-        raw = sample(cycle, (times % period) * (cycle.shape[0] - 1) / period)
-    u = amplitude * signals._normalized(raw, source.normalize)
     label = f"{shape} period {period:g} x {cycles:g}" + ("" if amplitude == 1 else f" amplitude {amplitude:g}")
-    return DrivingInput(u, _start(source, group, source.clip), label)
+    if shape == "sine":
+        if source.prior != "none":
+            raise ValueError(f"sine: the model of clip '{source.clip}' is relative to the {source.prior} prior, and "
+                             "a sine of a chosen period has no clip frames to warp it onto; use pose_distance, "
+                             "transfer, reference, scale, time or extend")
+        u = amplitude * signals._normalized(np.sin(2.0 * np.pi * times / period)[:, None], source.normalize)
+        return DrivingInput(u, _start(source, group, source.clip), label, np.zeros((n_frames, len(source.channels))))
+    clip = _prepared(source, group)[_index(group, source.clip)]
+    distance = signals.pose_distance([clip], 0)
+    found = measure_period(distance)
+    cycle_frames = min(int(round(found.period)), clip.n_frames - 1) if found.periodic else clip.n_frames - 1
+    clip_times = (times % period) * cycle_frames / period
+    travelled = np.floor(times / period) * cycle_frames
+    u = amplitude * signals._normalized(sample(distance, clip_times), source.normalize)
+    locations = _location_columns(source)
+    start = _looped(_start(source, group, source.clip), clip_times, travelled, locations)
+    prior = _looped(clip_prior(source, group, source.clip), clip_times, travelled, locations)
+    return DrivingInput(u, start, label, prior)
 
 
 def scaled(source: SourceModel, group: Sequence[Motion], factor: float, *, own_input=None) -> DrivingInput:
@@ -364,14 +511,15 @@ def scaled(source: SourceModel, group: Sequence[Motion], factor: float, *, own_i
     if not np.isfinite(factor):
         raise ValueError(f"scale: the factor must be finite, got {factor}")
     mean = u.mean(axis=0)
-    return DrivingInput(mean + factor * (u - mean), _start(source, group, source.clip), f"scale {factor:g}")
+    return DrivingInput(mean + factor * (u - mean), _start(source, group, source.clip), f"scale {factor:g}",
+                        clip_prior(source, group, source.clip))
 
 
 def retimed(source: SourceModel, group: Sequence[Motion], factor: float, *, own_input=None) -> DrivingInput:
     """(d) The own input resampled in time: ``factor`` times as many frames (2: twice as slow), same fps.
 
-    Linear interpolation at frame ``t / factor`` of the original; the start poses are the clip
-    resampled the same way.
+    Linear interpolation at frame ``t / factor`` of the original; the start poses and the prior are
+    the clip's resampled the same way.
     """
     u = _own(source, group, own_input)
     if not (np.isfinite(factor) and factor > 0):
@@ -380,7 +528,7 @@ def retimed(source: SourceModel, group: Sequence[Motion], factor: float, *, own_
     _check_frames(n_frames, source, f"time {factor:g}")
     times = np.arange(n_frames) / factor
     start = sample(_start(source, group, source.clip), times)
-    return DrivingInput(sample(u, times), start, f"time {factor:g}")
+    return DrivingInput(sample(u, times), start, f"time {factor:g}", sample(clip_prior(source, group, source.clip), times))
 
 
 def extended(source: SourceModel, group: Sequence[Motion], cycles: int, *, own_input=None) -> DrivingInput:
@@ -390,6 +538,7 @@ def extended(source: SourceModel, group: Sequence[Motion], cycles: int, *, own_i
     the measured period (:func:`measure_period`) and the smallest whole ``k`` that lands inside the clip.
     Location channels (a multi-channel input's root travel) also move on by ``k P`` times their mean
     velocity (least-squares slope) so the walk goes on; rotations repeat as they are, so they cannot drift.
+    A prior is continued the same way (its locations travel).
 
     Raises
     ------
@@ -410,9 +559,10 @@ def extended(source: SourceModel, group: Sequence[Motion], cycles: int, *, own_i
     shifts = np.where(times > n_frames - 1, np.ceil((times - (n_frames - 1)) / found.period), 0.0)
     travel = np.array([".location[" in name for name in source.input_names]) if not source.one_channel \
         else np.zeros(u.shape[1], dtype=bool)
-    values = sample(u, times - shifts * found.period)
-    values += np.outer(shifts * found.period, np.where(travel, _slopes(u), 0.0))
-    return DrivingInput(values, _start(source, group, source.clip), f"extend {int(cycles)} cycles")
+    clip_times, travelled = times - shifts * found.period, shifts * found.period
+    prior = _looped(clip_prior(source, group, source.clip), clip_times, travelled, _location_columns(source))
+    return DrivingInput(_looped(u, clip_times, travelled, travel), _start(source, group, source.clip),
+                        f"extend {int(cycles)} cycles", prior)
 
 
 def _own(source: SourceModel, group, own_input) -> np.ndarray:
@@ -420,9 +570,10 @@ def _own(source: SourceModel, group, own_input) -> np.ndarray:
     if own_input is None:
         return clip_input(source, group, source.clip)
     u = np.asarray(own_input, dtype=np.float64)
-    if u.ndim != 2 or u.shape[1] != source.model.n_inputs:
+    n_frames = _prepared(source, group)[_index(group, source.clip)].n_frames
+    if u.shape != (n_frames, source.model.n_inputs):
         raise ValueError(f"the own input of clip '{source.clip}' has shape {u.shape}, expected "
-                         f"(n_frames, {source.model.n_inputs})")
+                         f"({n_frames}, {source.model.n_inputs}): one row per frame of the clip")
     return u
 
 
@@ -448,21 +599,47 @@ def generate(source: SourceModel, driving: DrivingInput, group: Sequence[Motion]
         Clips with the model's channels; the source clip's skeleton, channels and fps are kept.
     use_model_x0 : bool
         Start from the model's own x0 instead of the state estimated on the first
-        ``warm_frames`` frames of ``driving.start`` with the first frames of ``driving.values``.
+        ``warm_frames`` frames of ``driving.start`` (less the prior) with the first frames of
+        ``driving.values``.
 
     Returns
     -------
     Motion
         (n_frames, n_channels), rotations [rad], named ``"<clip> <label>"``, from the clip's first frame.
 
+    Notes
+    -----
+    The start poses are converted into the model's units (:func:`model_units`); the simulated
+    output plus the prior is converted back to Euler angles
+    (:func:`core.experiment._from_identification_units` with the model's chart): frame by frame
+    nearest the start poses when they cover the generated frames, else continuous over frames.
+
     Raises
     ------
     ValueError
-        NaN or infinite input, too few frames, warm frames not fewer than the frames, a prior model.
+        NaN or infinite input, too few frames, warm frames not fewer than the frames, a prior model
+        driven without a prior of the input's length.
     """
-    if source.prior != "none":
-        raise ValueError(f"the model of clip '{source.clip}' is relative to the {source.prior} prior; "
-                         "generating from prior models is not supported")
+    u = _checked_values(source, driving)
+    prior = _checked_prior(source, driving, u.shape[0])
+    template = group[_index(group, source.clip)]
+    start_clip = _as_clip(template, driving.start)
+    start = model_units(source, template, driving.start)
+    model = source.model
+    u_model = u if model.n_inputs else None
+    warm = source.warm_frames
+    x0 = model.x0 if use_model_x0 else warm_state(model, start[:warm] - prior[:warm],
+                                                   None if u_model is None else u[:warm])
+    y = model.simulate(u_model, x0, n_frames=u.shape[0]) + prior
+    return Motion(name=f"{template.name} {driving.label}",
+                  values=_from_identification_units(start_clip, y, source.chart_for(template)),
+                  channels=template.channels, fps=template.fps, skeleton=template.skeleton,
+                  frame_start=template.frame_start,
+                  metadata={"generated_from": source.clip, "input": source.kind, "mode": driving.label})
+
+
+def _checked_values(source: SourceModel, driving: DrivingInput) -> np.ndarray:
+    """(n_frames, n_inputs) the driving input, finite and longer than the warm frames, or ValueError."""
     u = np.asarray(driving.values, dtype=np.float64)
     bad = np.argwhere(~np.isfinite(u))
     if bad.size:
@@ -474,15 +651,23 @@ def generate(source: SourceModel, driving: DrivingInput, group: Sequence[Motion]
     if source.warm_frames >= driving.start.shape[0]:
         raise ValueError(f"the clip that starts '{source.clip}' ({driving.label}) has {driving.start.shape[0]} "
                          f"frame(s); warm frames ({source.warm_frames}) must be fewer")
-    template = group[_index(group, source.clip)]
-    model = source.model
-    u_model = u if model.n_inputs else None
-    x0 = model.x0 if use_model_x0 else warm_state(model, driving.start[:source.warm_frames],
-                                                   None if u_model is None else u[:source.warm_frames])
-    y = model.simulate(u_model, x0, n_frames=u.shape[0])
-    return Motion(name=f"{template.name} {driving.label}", values=_from_identification_units(template, y),
-                  channels=template.channels, fps=template.fps, skeleton=template.skeleton,
-                  frame_start=template.frame_start, metadata={"generated_from": source.clip, "input": source.kind, "mode": driving.label})
+    return u
+
+
+def _checked_prior(source: SourceModel, driving: DrivingInput, n_frames: int) -> np.ndarray:
+    """(n_frames, n_outputs) the prior on the generated timeline (zeros without one), or ValueError."""
+    if driving.prior is None:
+        if source.prior != "none":
+            raise ValueError(f"the model of clip '{source.clip}' is relative to the {source.prior} prior; the "
+                             f"driving input ({driving.label}) brings no prior on its timeline")
+        return np.zeros((n_frames, len(source.channels)))
+    prior = np.asarray(driving.prior, dtype=np.float64)
+    if prior.shape != (n_frames, len(source.channels)):
+        raise ValueError(f"the prior for clip '{source.clip}' ({driving.label}) has shape {prior.shape}, expected "
+                         f"({n_frames}, {len(source.channels)}): one row per generated frame")
+    if not np.isfinite(prior).all():
+        raise ValueError(f"the prior for clip '{source.clip}' ({driving.label}) is not finite")
+    return prior
 
 
 def warm_state(model: LDS, y, u) -> np.ndarray:

@@ -1,10 +1,13 @@
 """Saved models: one :class:`core.generate.SourceModel` per JSON file, plain data, never code.
 
-A file holds ``"format": "motion_lds.models"``, ``"schema": 1``, the clip, evaluation, output
+A file holds ``"format": "motion_lds.models"``, ``"schema": 2``, the clip, evaluation, output
 channels, body-part block map, the input (kind, normalisation, the channel each column copies),
-warm frames, order rule, prior, unwrapping and the LDS as :func:`core.lds.to_document` writes it.
-Loading checks all of it (format, schema, shapes, finiteness, names) and raises one
-``ValueError`` naming the file.
+warm frames, order rule, prior, unwrapping, the rotation representation with its chart reference
+(one unit quaternion per bone, or null for euler), whether the clip's references excluded it, and
+the LDS as :func:`core.lds.to_document` writes it (``docs/model.schema.json``). Schema 1 files (the
+first release: euler models, no representation keys) are still read. Loading checks all of it
+(format, schema, shapes, finiteness, names, unit quaternions) and raises one ``ValueError``
+naming the file.
 """
 
 from __future__ import annotations
@@ -16,6 +19,8 @@ import tempfile
 from pathlib import Path
 from typing import Sequence
 
+import numpy as np
+
 from . import lds as lds_io
 from . import signals
 from .experiment import EVALUATIONS
@@ -23,10 +28,13 @@ from .generate import SourceModel
 from .motion import CHANNEL_PROPERTIES, Channel
 
 FORMAT = "motion_lds.models"
-SCHEMA = 1
+SCHEMA = 2
+READABLE_SCHEMAS = (1, SCHEMA)
 SUFFIX = ".json"
 _KEYS = ("format", "schema", "clip", "evaluation", "channels", "blocks", "input", "warm_frames", "order_rule",
          "prior", "unwrap", "lds")
+_SCHEMA_2_KEYS = ("representation", "chart_reference", "references_exclude_clip")
+_SCHEMA_1_DEFAULTS = {"representation": "euler", "chart_reference": None, "references_exclude_clip": False}
 _INPUT_KEYS = ("kind", "normalize", "names")
 
 
@@ -37,7 +45,9 @@ def to_document(source: SourceModel) -> dict:
             "blocks": {name: list(channels) for name, channels in (source.blocks or {}).items()},
             "input": {"kind": source.kind, "normalize": source.normalize, "names": list(source.input_names)},
             "warm_frames": int(source.warm_frames), "order_rule": source.order_rule, "prior": source.prior,
-            "unwrap": bool(source.unwrap), "lds": lds_io.to_document(source.model)}
+            "unwrap": bool(source.unwrap), "representation": source.representation,
+            "chart_reference": None if source.chart_reference is None else source.chart_reference.tolist(),
+            "references_exclude_clip": bool(source.references_exclude_clip), "lds": lds_io.to_document(source.model)}
 
 
 def from_document(document, name: str) -> SourceModel:
@@ -45,17 +55,22 @@ def from_document(document, name: str) -> SourceModel:
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         found = document.get("format") if isinstance(document, dict) else type(document).__name__
         raise ValueError(f"'{name}' is not a Motion LDS model file (format {found!r}, expected {FORMAT!r})")
-    if document.get("schema") != SCHEMA:
-        raise ValueError(f"'{name}' has model schema {document.get('schema')!r}; this version reads schema {SCHEMA}")
-    missing = [key for key in _KEYS if key not in document]
+    schema = document.get("schema")
+    if isinstance(schema, bool) or schema not in READABLE_SCHEMAS:
+        raise ValueError(f"'{name}' has model schema {schema!r}; this version reads schemas "
+                         f"{', '.join(map(str, READABLE_SCHEMAS))}")
+    missing = [key for key in _KEYS + (_SCHEMA_2_KEYS if schema == 2 else ()) if key not in document]
     if missing:
         raise ValueError(f"'{name}' is not a complete model file: missing {', '.join(missing)}")
+    if schema == 1:
+        document = {**document, **_SCHEMA_1_DEFAULTS}
     entry = document["input"]
     if not isinstance(entry, dict) or any(key not in entry for key in _INPUT_KEYS):
         raise ValueError(f"'{name}': 'input' must be an object with {', '.join(_INPUT_KEYS)}")
     _check_choice(name, "input kind", entry["kind"], signals.INPUT_KINDS)
     _check_choice(name, "normalisation", entry["normalize"], signals.NORMALIZATIONS)
     _check_choice(name, "evaluation", document["evaluation"], EVALUATIONS)
+    _check_choice(name, "representation", document["representation"], signals.REPRESENTATIONS)
     try:
         model = lds_io.from_document(document["lds"], name)
     except ValueError as error:
@@ -68,15 +83,36 @@ def from_document(document, name: str) -> SourceModel:
         raise ValueError(f"'{name}': warm_frames must be a positive integer, got {document['warm_frames']!r}")
     if not isinstance(document["clip"], str) or not isinstance(document["prior"], str):
         raise ValueError(f"'{name}': clip and prior must be text")
-    return SourceModel(clip=document["clip"], kind=entry["kind"], evaluation=document["evaluation"], model=model,
-                       channels=channels, input_names=input_names, normalize=entry["normalize"],
-                       warm_frames=document["warm_frames"], blocks=_blocks(name, document["blocks"], channels),
-                       order_rule=document["order_rule"], prior=document["prior"], unwrap=bool(document["unwrap"]))
+    if not isinstance(document["references_exclude_clip"], bool):
+        raise ValueError(f"'{name}': references_exclude_clip must be true or false")
+    try:
+        return SourceModel(clip=document["clip"], kind=entry["kind"], evaluation=document["evaluation"], model=model,
+                           channels=channels, input_names=input_names, normalize=entry["normalize"],
+                           warm_frames=document["warm_frames"], blocks=_blocks(name, document["blocks"], channels),
+                           order_rule=document["order_rule"], prior=document["prior"],
+                           unwrap=bool(document["unwrap"]), representation=document["representation"],
+                           chart_reference=_quaternions(name, document["chart_reference"]),
+                           references_exclude_clip=document["references_exclude_clip"])
+    except ValueError as error:  # shapes, unit quaternions and choices are checked by SourceModel itself
+        raise ValueError(f"'{name}': {error}") from None
 
 
 def _check_choice(name: str, what: str, value, choices) -> None:
     if value not in choices:
         raise ValueError(f"'{name}': unknown {what} {value!r}; expected one of {choices}")
+
+
+def _quaternions(name: str, rows):
+    """The chart reference as an (n_bones, 4) float array (None stays None); ValueError unless numbers, finite."""
+    if rows is None:
+        return None
+    if not (isinstance(rows, list) and all(isinstance(row, list) and len(row) == 4 and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in row) for row in rows)):
+        raise ValueError(f"'{name}': chart_reference must be null or a list of [w, x, y, z] numbers per bone")
+    reference = np.array(rows, dtype=np.float64).reshape(len(rows), 4)
+    if not np.isfinite(reference).all():
+        raise ValueError(f"'{name}': chart_reference contains NaN or infinity")
+    return reference
 
 
 def _strings(name: str, what: str, values) -> tuple:
