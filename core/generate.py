@@ -12,9 +12,10 @@ in scene units). A model's own units are those of its representation: Euler angl
 rotation vectors relative to the chart reference it was identified with; inputs and priors are in
 the model's units, the start poses in Euler units (:func:`generate` converts them). A model with a
 prior describes the deviation from a group reference warped onto its clip: every builder carries the
-prior onto the generated timeline the way it carries the clip (or refuses, naming the mode, when the
-timeline has no clip frames to take it from). A generated clip keeps the source clip's channels,
-skeleton and frame rate.
+prior onto the generated timeline the way it carries the clip: transfer, reference, scale and time
+do; the looping modes (sine, pose_distance, extend) refuse, naming the mode (see
+:func:`_refuse_loop_with_prior`). A generated clip keeps the source clip's channels, skeleton and
+frame rate.
 """
 
 from __future__ import annotations
@@ -459,18 +460,19 @@ def periodic_shape(source: SourceModel, group: Sequence[Motion], shape: str, *, 
 
     ``"sine"``: ``sin(2 pi t / period)``. ``"pose_distance"``: one cycle of the source clip's own pose
     distance (its measured period; the whole clip if it is not periodic) stretched onto ``period``;
-    the start poses and the prior are that cycle of the clip stretched the same way, their
-    locations moved on by the clip's mean velocity per cycle. The model's normalisation is applied
-    before ``amplitude`` (1: as identified).
+    the start poses are that cycle of the clip stretched the same way, their locations moved on by
+    the clip's mean velocity per cycle. The model's normalisation is applied before ``amplitude``
+    (1: as identified).
 
     Raises
     ------
     ValueError
-        A sine for a model with a prior: a sine's timeline has no clip frames to warp the prior onto.
+        A model with a prior (:func:`_refuse_loop_with_prior`).
     """
     _require_input(source)
     if shape not in SHAPES:
         raise ValueError(f"unknown input shape {shape!r}; choose from {SHAPES}")
+    _refuse_loop_with_prior(source, shape)
     if not source.one_channel:
         raise ValueError(f"{shape}: the model of clip '{source.clip}' reads {source.model.n_inputs} pose channels "
                          f"({source.kind}); a {shape} input has one")
@@ -481,13 +483,10 @@ def periodic_shape(source: SourceModel, group: Sequence[Motion], shape: str, *, 
     _check_frames(n_frames, source, shape)
     times = np.arange(n_frames, dtype=np.float64)
     label = f"{shape} period {period:g} x {cycles:g}" + ("" if amplitude == 1 else f" amplitude {amplitude:g}")
+    no_prior = np.zeros((n_frames, len(source.channels)))
     if shape == "sine":
-        if source.prior != "none":
-            raise ValueError(f"sine: the model of clip '{source.clip}' is relative to the {source.prior} prior, and "
-                             "a sine of a chosen period has no clip frames to warp it onto; use pose_distance, "
-                             "transfer, reference, scale, time or extend")
         u = amplitude * signals._normalized(np.sin(2.0 * np.pi * times / period)[:, None], source.normalize)
-        return DrivingInput(u, _start(source, group, source.clip), label, np.zeros((n_frames, len(source.channels))))
+        return DrivingInput(u, _start(source, group, source.clip), label, no_prior)
     clip = _prepared(source, group)[_index(group, source.clip)]
     distance = signals.pose_distance([clip], 0)
     found = measure_period(distance)
@@ -495,10 +494,8 @@ def periodic_shape(source: SourceModel, group: Sequence[Motion], shape: str, *, 
     clip_times = (times % period) * cycle_frames / period
     travelled = np.floor(times / period) * cycle_frames
     u = amplitude * signals._normalized(sample(distance, clip_times), source.normalize)
-    locations = _location_columns(source)
-    start = _looped(_start(source, group, source.clip), clip_times, travelled, locations)
-    prior = _looped(clip_prior(source, group, source.clip), clip_times, travelled, locations)
-    return DrivingInput(u, start, label, prior)
+    start = _looped(_start(source, group, source.clip), clip_times, travelled, _location_columns(source))
+    return DrivingInput(u, start, label, no_prior)
 
 
 def scaled(source: SourceModel, group: Sequence[Motion], factor: float, *, own_input=None) -> DrivingInput:
@@ -538,14 +535,15 @@ def extended(source: SourceModel, group: Sequence[Motion], cycles: int, *, own_i
     the measured period (:func:`measure_period`) and the smallest whole ``k`` that lands inside the clip.
     Location channels (a multi-channel input's root travel) also move on by ``k P`` times their mean
     velocity (least-squares slope) so the walk goes on; rotations repeat as they are, so they cannot drift.
-    A prior is continued the same way (its locations travel).
 
     Raises
     ------
     ValueError
-        The input is not periodic (autocorrelation at its period below ``PERIODICITY_THRESHOLD``).
+        The input is not periodic (autocorrelation at its period below ``PERIODICITY_THRESHOLD``); a
+        model with a prior (:func:`_refuse_loop_with_prior`).
     """
     u = _own(source, group, own_input)
+    _refuse_loop_with_prior(source, "extend")
     if isinstance(cycles, bool) or not float(cycles).is_integer() or cycles < 1:
         raise ValueError(f"extend: the number of cycles must be a positive whole number, got {cycles!r}")
     found = measure_period(u)
@@ -559,10 +557,24 @@ def extended(source: SourceModel, group: Sequence[Motion], cycles: int, *, own_i
     shifts = np.where(times > n_frames - 1, np.ceil((times - (n_frames - 1)) / found.period), 0.0)
     travel = np.array([".location[" in name for name in source.input_names]) if not source.one_channel \
         else np.zeros(u.shape[1], dtype=bool)
-    clip_times, travelled = times - shifts * found.period, shifts * found.period
-    prior = _looped(clip_prior(source, group, source.clip), clip_times, travelled, _location_columns(source))
-    return DrivingInput(_looped(u, clip_times, travelled, travel), _start(source, group, source.clip),
-                        f"extend {int(cycles)} cycles", prior)
+    values = _looped(u, times - shifts * found.period, shifts * found.period, travel)
+    return DrivingInput(values, _start(source, group, source.clip), f"extend {int(cycles)} cycles",
+                        np.zeros((values.shape[0], len(source.channels))))
+
+
+def _refuse_loop_with_prior(source: SourceModel, mode: str) -> None:
+    """ValueError for a looping mode (sine, pose_distance, extend) of a model with a prior.
+
+    The prior is a reference DTW-warped onto a clip's own frames; a loop has frames past the clip
+    (or a sine's phase) that no warp reaches. Looping the warped prior is not its warp: DTW holds
+    the reference's end frames at a clip's ends when the two cover different numbers of cycles, so
+    the loop jumps (the root by about 40 scene units, five times the clip's largest step per frame, at
+    the end of a synthetic walk).
+    """
+    if source.prior != "none":
+        raise ValueError(f"{mode}: the model of clip '{source.clip}' is relative to the {source.prior} prior, a "
+                         f"reference warped onto a clip's own frames; the {mode} mode makes frames that are no "
+                         "clip's, where the prior is not defined. Use transfer, reference, scale or time")
 
 
 def _own(source: SourceModel, group, own_input) -> np.ndarray:
@@ -679,6 +691,8 @@ def warm_state(model: LDS, y, u) -> np.ndarray:
     """
     x0 = np.empty(model.n_states)
     for states, outputs, inputs in _block_layout(model):
+        if states.stop == states.start:  # a block of no states (its deviation from a prior is zero) has no x0
+            continue
         block = LDS(model.A[states, states], model.B[states][:, inputs], model.C[outputs][:, states],
                     model.D[outputs][:, inputs], model.x0[states], model.output_offset[outputs],
                     model.input_offset[inputs], model.dt)
