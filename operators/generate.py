@@ -13,6 +13,7 @@ from ..ui.generate_properties import GenerateOptions
 from . import bridge, models_io
 from .action_io import OWNER_PROPERTY as OWNER_KEY
 from .action_io import write_action
+from .reporting import report_failure
 
 GENERATED_PROPERTY = "motion_lds_generated"  # on generated objects: the input they were driven by
 
@@ -82,9 +83,8 @@ class MOTION_LDS_OT_generate(GenerateOptions, bpy.types.Operator):
     def execute(self, context):
         try:
             obj = self._generate(context)
-        except ValueError as error:
-            self.report({'ERROR'}, str(error))
-            return {'CANCELLED'}
+        except Exception as error:  # noqa: BLE001  (reported; see report_failure)
+            return report_failure(self.report, error)
         self.report({'INFO'}, f"Generated '{obj.name}' ({obj.animation_data.action.frame_range[1]:.0f} frames)")
         return {'FINISHED'}
 

@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import jsonschema
 import numpy as np
 import pytest
 
@@ -71,7 +72,11 @@ def test_every_model_is_saved_and_the_blend_holds_the_generated_armatures(genera
     names = sorted(p.name for p in (generated / "models").iterdir())
     assert names == sorted(f"walk_performer{k}__{kind}__reconstruction.json" for k in (1, 2, 3)
                            for kind in ("pose_distance", "sine"))
-    assert json.loads((generated / "models" / names[0]).read_text())["schema"] == 1
+    schema = json.loads((REPO_ROOT / "docs" / "model.schema.json").read_text())
+    for name in names:
+        document = json.loads((generated / "models" / name).read_text())
+        jsonschema.validate(document, schema)
+        assert document["schema"] == 2 and document["representation"] == "euler"
     assert (generated / "out" / "result.blend").stat().st_size > 0
 
 
@@ -82,6 +87,23 @@ def test_loaded_models_generate_the_same_files(extension, walks, generated, tmp_
     assert completed.returncode == 0, completed.stderr
     name = "generated_sine_walk_performer1_extend_3_cycles.bvh"
     assert (tmp_path / "out" / name).read_text() == (generated / "out" / name).read_text()
+
+
+def test_rotation_vector_models_are_saved_valid_and_generate_the_same_files_when_loaded(extension, walks,
+                                                                                        tmp_path):
+    common = ["--bvh", *walks, *BASE, "--representation", "rotation_vector", "--generate", "extend:3",
+              "--generate-input", "sine", "--generate-clip", "walk_performer1"]
+    first = run_batch([*common, "--out", tmp_path / "first", "--save-models", tmp_path / "models"], extension.profile)
+    assert first.returncode == 0, first.stderr
+    schema = json.loads((REPO_ROOT / "docs" / "model.schema.json").read_text())
+    for path in (tmp_path / "models").iterdir():
+        document = json.loads(path.read_text())
+        jsonschema.validate(document, schema)
+        assert document["representation"] == "rotation_vector" and len(document["chart_reference"]) > 0
+    again = run_batch([*common, "--out", tmp_path / "again", "--load-models", tmp_path / "models"], extension.profile)
+    assert again.returncode == 0, again.stderr
+    name = "generated_sine_walk_performer1_extend_3_cycles.bvh"
+    assert (tmp_path / "again" / name).read_text() == (tmp_path / "first" / name).read_text()
 
 
 def test_models_of_another_skeleton_exit_2_naming_the_missing_channel(extension, walks, generated, tmp_path):

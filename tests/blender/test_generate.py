@@ -7,7 +7,9 @@ imported armatures.
 import importlib
 import json
 import re
+from pathlib import Path
 
+import jsonschema
 import numpy as np
 import pytest
 
@@ -24,18 +26,27 @@ def modules(extension):
             for name in ("bridge", "generate", "models_io")}
 
 
-@pytest.fixture
-def identified(empty_scene, tmp_path, import_walk_group):
-    objects = import_walk_group(tmp_path, n_performers=3, n_frames=(100, 120), seed=7, update_scene_duration=True)
+def _identify(scene, folder, import_walk_group, representation):
+    objects = import_walk_group(folder, n_performers=3, n_frames=(100, 120), seed=7, update_scene_duration=True)
     for obj in bpy.context.view_layer.objects:
         obj.select_set(obj in objects)
     bpy.context.view_layer.objects.active = objects[0]
-    settings = empty_scene.motion_lds
+    settings = scene.motion_lds
     settings.group_name, settings.inputs, settings.use_blocks = GROUP, INPUTS, False
-    settings.order_auto, settings.order = False, 4
+    settings.order_auto, settings.order, settings.representation = False, 4, representation
     assert bpy.ops.motion_lds.group_add_selected() == {'FINISHED'}
     assert bpy.ops.motion_lds.identify() == {'FINISHED'}
     return objects
+
+
+@pytest.fixture
+def identified(empty_scene, tmp_path, import_walk_group):
+    return _identify(empty_scene, tmp_path, import_walk_group, "euler")
+
+
+@pytest.fixture
+def identified_rotation_vectors(empty_scene, tmp_path, import_walk_group):
+    return _identify(empty_scene, tmp_path, import_walk_group, "rotation_vector")
 
 
 def _owned(modules):
@@ -130,6 +141,46 @@ def test_saved_model_loads_onto_a_group_armature_and_generates_the_same(identifi
     assert own is None and np.array_equal(loaded.model.A, saved.model.A)
     assert bpy.ops.motion_lds.generate(clip=other.name, kind="sine", mode="scale", factor=1.5) == {'FINISHED'}
     assert any(name.startswith(f"{other.name} scale 1.5") for name in _owned(modules))
+
+
+def test_generate_from_a_rotation_vector_result_equals_the_core(identified_rotation_vectors, modules, core,
+                                                               action_io):
+    clip = identified_rotation_vectors[0]
+    owner = modules["models_io"].owner(bpy.context)
+    source, _ = modules["models_io"].find(owner, clip.name, "sine", "reconstruction")
+    assert source.representation == "rotation_vector" and source.chart_reference.shape[1] == 4
+    for options, text in (({"mode": "extend", "extend_cycles": 3}, "extend:3"),
+                          ({"mode": "transfer", "transfer_clip": identified_rotation_vectors[2].name},
+                           f"transfer:{identified_rotation_vectors[2].name}")):
+        assert bpy.ops.motion_lds.generate(clip=clip.name, kind="sine", **options) == {'FINISHED'}
+        expected = _core_generation(modules, core, action_io, identified_rotation_vectors, clip.name, "sine", text)
+        written = action_io.read_motion(bpy.data.objects[f"{expected.name} (generated)"])
+        assert written.n_frames == expected.n_frames
+        np.testing.assert_allclose(written.values, expected.values, atol=1e-4)
+
+
+def test_a_saved_rotation_vector_model_loads_back_and_generates_the_same(identified_rotation_vectors, modules,
+                                                                        tmp_path, action_io):
+    clip = identified_rotation_vectors[1]
+    assert bpy.ops.motion_lds.generate(clip=clip.name, kind="pose_distance", mode="time", factor=1.5) == {'FINISHED'}
+    name = next(obj.name for obj in bpy.data.objects if obj.name.startswith(f"{clip.name} time 1.5"))
+    before = action_io.read_motion(bpy.data.objects[name])
+    path = tmp_path / "rotation_vectors.json"
+    assert bpy.ops.motion_lds.save_model(filepath=str(path), clip=clip.name, kind="pose_distance") == {'FINISHED'}
+    document = json.loads(path.read_text())
+    schema = json.loads((Path(__file__).resolve().parents[2] / "docs" / "model.schema.json").read_text())
+    jsonschema.validate(document, schema)
+    assert document["schema"] == 2 and document["representation"] == "rotation_vector"
+    owner = modules["models_io"].owner(bpy.context)
+    saved, _ = modules["models_io"].find(owner, clip.name, "pose_distance", "reconstruction")
+    bpy.context.view_layer.objects.active = clip
+    assert bpy.ops.motion_lds.load_model(filepath=str(path)) == {'FINISHED'}
+    loaded, own = modules["models_io"].find(owner, clip.name, "pose_distance", "reconstruction")
+    assert own is None and loaded is not saved
+    np.testing.assert_array_equal(loaded.chart_reference, saved.chart_reference)
+    assert bpy.ops.motion_lds.generate(clip=clip.name, kind="pose_distance", mode="time", factor=1.5) == {'FINISHED'}
+    after = action_io.read_motion(bpy.data.objects[name])  # the same object, generated again from the file
+    np.testing.assert_allclose(after.values, before.values, atol=1e-5)
 
 
 def test_load_refuses_another_skeleton_and_corrupt_files(identified, modules, tmp_path):
