@@ -11,9 +11,9 @@ Arrays are in identification units as in :mod:`core.experiment` (rotations in de
 in scene units). A model's own units are those of its representation: Euler angles, or per-bone
 rotation vectors relative to the chart reference it was identified with; inputs and priors are in
 the model's units, the start poses in Euler units (:func:`generate` converts them). A model with a
-prior describes the deviation from a group reference warped onto its clip: every builder carries the
-prior onto the generated timeline the way it carries the clip: transfer, reference, scale and time
-do; the looping modes (sine, pose_distance, extend) refuse, naming the mode (see
+prior describes the deviation from a group reference warped onto its clip. Transfer, reference,
+scale and time carry the prior onto the generated timeline the way they carry the clip; the looping
+modes (sine, pose_distance, extend) refuse a prior model, naming the mode (see
 :func:`_refuse_loop_with_prior`). A generated clip keeps the source clip's channels, skeleton and
 frame rate.
 """
@@ -525,7 +525,8 @@ def retimed(source: SourceModel, group: Sequence[Motion], factor: float, *, own_
     _check_frames(n_frames, source, f"time {factor:g}")
     times = np.arange(n_frames) / factor
     start = sample(_start(source, group, source.clip), times)
-    return DrivingInput(sample(u, times), start, f"time {factor:g}", sample(clip_prior(source, group, source.clip), times))
+    prior = sample(clip_prior(source, group, source.clip), times)
+    return DrivingInput(sample(u, times), start, f"time {factor:g}", prior)
 
 
 def extended(source: SourceModel, group: Sequence[Motion], cycles: int, *, own_input=None) -> DrivingInput:
@@ -582,7 +583,7 @@ def _own(source: SourceModel, group, own_input) -> np.ndarray:
     if own_input is None:
         return clip_input(source, group, source.clip)
     u = np.asarray(own_input, dtype=np.float64)
-    n_frames = _prepared(source, group)[_index(group, source.clip)].n_frames
+    n_frames = group[_index(group, source.clip)].n_frames
     if u.shape != (n_frames, source.model.n_inputs):
         raise ValueError(f"the own input of clip '{source.clip}' has shape {u.shape}, expected "
                          f"({n_frames}, {source.model.n_inputs}): one row per frame of the clip")
