@@ -92,8 +92,21 @@ def _core_settings(settings, first_object, max_order) -> experiment.Settings:
         exclude_root=settings.exclude_root, references_exclude_clip=settings.references_exclude_clip,
         max_order=max_order, evaluate=tuple(e for e in experiment.EVALUATIONS if e in settings.evaluate),
         warm_frames=settings.warm_frames, model=settings.model,
-        representation=settings.representation)
+        representation=settings.representation, band=_band(settings),
+        horizon="auto" if settings.horizon_auto else settings.horizon)
     return experiment.preset_settings(settings.preset, **{**chosen, **experiment.PRESETS[settings.preset]})
+
+
+def _band(settings):
+    """The panel's DTW band as ``experiment.Settings.band`` takes it: "auto", None (full DTW) or a radius [frames]."""
+    if settings.band_mode == "radius":
+        return settings.band_radius
+    return None if settings.band_mode == "none" else "auto"
+
+
+def frame_range(settings) -> tuple[int, int] | None:
+    """The scene frames (first, last) every clip is restricted to, or None for whole clips."""
+    return (settings.frame_start, settings.frame_end) if settings.use_frame_range else None
 
 
 def _partition(settings, obj):

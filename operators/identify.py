@@ -11,7 +11,7 @@ import time
 
 import bpy
 
-from ..core import experiment
+from ..core import experiment, limits
 from ..preferences import preferences
 from . import bridge, models_io
 from .reporting import report_failure
@@ -58,17 +58,24 @@ class IdentificationJob:
         self.settings = _settings(context)
         if max_order is None and preferences(context) is not None:
             max_order = preferences(context).max_auto_order
-        self.gathered = bridge.gather_group(self.settings, max_order=max_order)
-        self.experiment = experiment.Experiment(self.gathered.motions, self.gathered.settings)
+        gathered = bridge.gather_group(self.settings, max_order=max_order)
+        self.frame_range = None  # (first, last) scene frames of every clip, None for whole clips
+        self._plan(gathered, gathered.settings, bridge.frame_range(self.settings))
         self.started = time.perf_counter()
 
     def replan(self, settings, *, frame_range=None) -> None:
         """Run with other core settings (``experiment.Settings``, e.g. band, horizon) and, if given,
         only the scene frames ``frame_range = (first, last)`` of every clip. Before :meth:`steps`."""
-        motions = self.gathered.motions
+        self._plan(self.gathered, settings, frame_range)
+
+    def _plan(self, gathered, settings, frame_range) -> None:
+        """The experiment on ``gathered``'s clips cut to ``frame_range``; ValueError naming a clip
+        the range is not within or leaves too short."""
+        motions = gathered.motions
         if frame_range is not None:
             motions = tuple(motion.frames(*frame_range) for motion in motions)
-        self.gathered = dataclasses.replace(self.gathered, motions=motions, settings=settings)
+            self.frame_range = tuple(frame_range)
+        self.gathered = dataclasses.replace(gathered, motions=motions, settings=settings)
         self.experiment = experiment.Experiment(motions, settings)
 
     @property
@@ -94,14 +101,26 @@ class IdentificationJob:
         self.settings.results_owner = owner
         models_io.remember(owner, self.experiment.result)
         store_result_table(self.settings, self.experiment.result, self.created)
+        self.settings.results_scope = self.scope()
         return self.created
+
+    def scope(self) -> str:
+        """What the results cover: the frames of every clip, the DTW band and the horizon."""
+        settings, group = self.experiment.settings, self.experiment.group
+        frames = "whole clips" if self.frame_range is None else f"frames {self.frame_range[0]}-{self.frame_range[1]}"
+        band = limits.resolve_band(settings.band, max(clip.n_frames for clip in group))
+        band_text = "full DTW" if band is None else f"DTW band {band} frames"
+        if settings.band == "auto":
+            band_text += " (auto)"
+        horizon = "auto" if settings.horizon == "auto" else f"{settings.horizon} block rows"
+        return f"{frames}, {band_text}, horizon {horizon}"
 
     def summary(self) -> str:
         seconds = time.perf_counter() - self.started
         done = " and ".join({"reconstruction": "Reconstructed", "generation": "generated (held out)"}[e]
                             for e in self.experiment.settings.evaluate)
         return (f"{done[0].upper()}{done[1:]} {len(self.experiment.group)} clip(s) x "
-                f"{len(self.experiment.settings.inputs)} input(s) in {seconds:.1f} s")
+                f"{len(self.experiment.settings.inputs)} input(s) in {seconds:.1f} s ({self.scope()})")
 
 
 class ModalRun:
@@ -264,6 +283,7 @@ class MOTION_LDS_OT_clear_results(bpy.types.Operator):
         settings.results.clear()
         settings.medoid = ""
         settings.results_owner = ""
+        settings.results_scope = ""
         self.report({'INFO'}, f"Removed {removed} result datablock(s)")
         return {'FINISHED'}
 

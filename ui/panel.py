@@ -129,6 +129,55 @@ class MOTION_LDS_PT_options(MotionLDSPanel, bpy.types.Panel):
         _auto_or_value(layout, settings, "Spacing", "auto_spacing", "spacing")
 
 
+class MOTION_LDS_PT_frame_range(MotionLDSPanel, bpy.types.Panel):
+    bl_idname = "MOTION_LDS_PT_frame_range"
+    bl_label = "Frame Range"
+    bl_parent_id = MOTION_LDS_PT_options.bl_idname
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw_header(self, context):
+        self.layout.prop(context.scene.motion_lds, "use_frame_range", text="")
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.motion_lds
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        layout.active = settings.use_frame_range
+        column = layout.column(align=True)
+        column.prop(settings, "frame_start", text="Frame Start")
+        column.prop(settings, "frame_end", text="End")
+        if settings.use_frame_range:
+            for member in _members_not_covering(settings):
+                layout.label(text=f"Not within '{member.object.name}' ({member.frame_start}-{member.frame_end})",
+                             icon='ERROR')
+
+
+def _members_not_covering(settings) -> list:
+    """Members whose stored frame range does not contain the chosen one (Identify would refuse them)."""
+    return [member for member in settings.members if member.object is not None and member.action_name
+            and not member.frame_start <= settings.frame_start <= settings.frame_end <= member.frame_end]
+
+
+class MOTION_LDS_PT_advanced(MotionLDSPanel, bpy.types.Panel):
+    bl_idname = "MOTION_LDS_PT_advanced"
+    bl_label = "Advanced"
+    bl_parent_id = MOTION_LDS_PT_options.bl_idname
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.motion_lds
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        row = layout.row(heading="DTW Band", align=True)
+        row.prop(settings, "band_mode", text="")
+        radius = row.row(align=True)
+        radius.active = settings.band_mode == "radius"
+        radius.prop(settings, "band_radius", text="")
+        _auto_or_value(layout, settings, "Horizon", "horizon_auto", "horizon")
+
+
 class MOTION_LDS_PT_results(MotionLDSPanel, bpy.types.Panel):
     bl_idname = "MOTION_LDS_PT_results"
     bl_label = "Results"
@@ -142,6 +191,8 @@ class MOTION_LDS_PT_results(MotionLDSPanel, bpy.types.Panel):
             return
         if settings.medoid:
             layout.label(text=f"Medoid: {settings.medoid}")
+        if settings.results_scope:
+            layout.label(text=f"Run on {settings.results_scope}")
         for evaluation in dict.fromkeys(row.evaluation for row in settings.results):
             _result_grid(layout, context, settings, evaluation)
         if settings.baselines:
@@ -182,5 +233,5 @@ def _result_grid(layout, context, settings, evaluation):
 
 
 classes = (MOTION_LDS_UL_members, MOTION_LDS_UL_blocks, MOTION_LDS_PT_group, MOTION_LDS_PT_body_parts,
-           MOTION_LDS_PT_options, MOTION_LDS_PT_results)
+           MOTION_LDS_PT_options, MOTION_LDS_PT_frame_range, MOTION_LDS_PT_advanced, MOTION_LDS_PT_results)
 register, unregister = bpy.utils.register_classes_factory(classes)

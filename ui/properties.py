@@ -5,6 +5,8 @@ from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProp
                        PointerProperty, StringProperty)
 
 from ..core.choices import INPUT_KINDS, METHODS, NORMALIZATIONS, PAPER_INPUTS
+from ..core.limits import AUTO_BAND_FRAMES, auto_band
+from ..core.sysid import MAX_HORIZON
 
 # Labels and tooltips of the choices defined in core.choices, keyed by identifier.
 _INPUT_TEXT = {
@@ -28,6 +30,32 @@ _NORMALIZATION_TEXT = {
 INPUT_ITEMS = tuple((kind, *_INPUT_TEXT[kind]) for kind in INPUT_KINDS)
 METHOD_ITEMS = tuple((method, *_METHOD_TEXT[method]) for method in METHODS)
 NORMALIZATION_ITEMS = tuple((name, *_NORMALIZATION_TEXT[name]) for name in NORMALIZATIONS)
+BAND_ITEMS = (
+    ("auto", "Auto", f"Unconstrained for clips up to {AUTO_BAND_FRAMES} frames; for longer groups a radius growing "
+                     f"like the square root of the longest clip's length ({auto_band(2 * AUTO_BAND_FRAMES)} frames "
+                     f"at {2 * AUTO_BAND_FRAMES}), so the cost stays below quadratic"),
+    ("none", "None", "Full DTW: any frame may be matched with any other (cost grows with the product of the "
+                     "clips' lengths)"),
+    ("radius", "Radius", "A Sakoe-Chiba radius of Band Radius frames"),
+)
+
+
+def _frame_range_from_scene(settings, _context):
+    """Switching the range on while it was never set starts from the scene's frame range
+    (as Blender's own preview range does), so a range the user chose is kept."""
+    if settings.use_frame_range and settings.frame_start == settings.frame_end == 0:
+        scene = settings.id_data
+        settings.frame_start, settings.frame_end = scene.frame_start, scene.frame_end
+
+
+def _end_not_before_start(settings, _context):
+    if settings.frame_end < settings.frame_start:
+        settings.frame_end = settings.frame_start
+
+
+def _start_not_after_end(settings, _context):
+    if settings.frame_start > settings.frame_end:
+        settings.frame_start = settings.frame_end
 
 
 def _is_armature(_settings, obj):
@@ -126,6 +154,28 @@ class MotionLDSSettings(bpy.types.PropertyGroup):
         ("rotation_vector", "Rotation Vectors",
          "Identify per-bone rotation vectors relative to the group's mean orientation: "
          "no Euler branches or gimbal lock")))
+    band_mode: EnumProperty(name="DTW Band", default="auto", items=BAND_ITEMS,
+                            description="How far dynamic time warping may shift frames when it aligns the clips "
+                                        "(median, average and DBA inputs, nearest clips)")
+    band_radius: IntProperty(name="Band Radius", default=50, min=0, soft_max=500,
+                             description="Sakoe-Chiba radius [frames]: a frame may be matched with frames at most "
+                                         "this far from its diagonal, beyond the clips' length difference")
+    horizon_auto: BoolProperty(name="Automatic Horizon", default=True,
+                               description="Choose the horizon per body part: the largest for which the data "
+                                           f"matrix is well-posed, at least enough for the order, at most "
+                                           f"{MAX_HORIZON}")
+    horizon: IntProperty(name="Horizon", default=6, min=2, max=1000, soft_max=MAX_HORIZON,
+                         description="Block rows i of the past and of the future block-Hankel matrices of the "
+                                     "identification [frames]: each row holds one frame, so a column spans 2i "
+                                     "frames; more rows allow higher orders and need longer clips")
+    use_frame_range: BoolProperty(name="Use Frame Range", default=False, update=_frame_range_from_scene,
+                                  description="Identify only the scene frames Start to End of every clip (the "
+                                              "first time: the scene's frame range); the range must lie within "
+                                              "every clip's frames")
+    frame_start: IntProperty(name="Start", default=0, min=0, update=_end_not_before_start,
+                             description="First scene frame of every clip that is identified [frames]")
+    frame_end: IntProperty(name="End", default=0, min=0, update=_start_not_after_end,
+                           description="Last scene frame of every clip that is identified (inclusive) [frames]")
     auto_spacing: BoolProperty(name="Automatic Spacing", default=True,
                                description="Space the result rows and columns by the armatures' size")
     spacing: FloatProperty(name="Spacing", default=2.0, min=0.0, subtype='DISTANCE',
@@ -134,6 +184,8 @@ class MotionLDSSettings(bpy.types.PropertyGroup):
     results_owner: StringProperty(name="Results Tag", options={'HIDDEN'},
                                   description="Tag of the datablocks the last run created (scene/group)")
     medoid: StringProperty(name="Medoid", description="Clip chosen as the group's DTW medoid")
+    results_scope: StringProperty(name="Scope",
+                                  description="Frames, DTW band and horizon of the last run's results")
     sheet_path: StringProperty(name="Sheet", subtype='FILE_PATH', default="//motion_lds_sheet.png",
                                description="PNG file of the comparison sheet (// is the .blend file's folder)")
     sheet_every: IntProperty(name="Every", default=30, min=1, soft_max=240,
