@@ -35,9 +35,13 @@ import pytest
 
 import bpy
 
-PANELS = ("MOTION_LDS_PT_group", "MOTION_LDS_PT_body_parts", "MOTION_LDS_PT_options", "MOTION_LDS_PT_results")
+PANELS = ("MOTION_LDS_PT_group", "MOTION_LDS_PT_body_parts", "MOTION_LDS_PT_options", "MOTION_LDS_PT_frame_range",
+          "MOTION_LDS_PT_advanced", "MOTION_LDS_PT_results")
 UI_LISTS = ("MOTION_LDS_UL_members", "MOTION_LDS_UL_blocks")
-CHILD_PANELS = PANELS[1:]
+PARENTS = {"MOTION_LDS_PT_body_parts": "MOTION_LDS_PT_group", "MOTION_LDS_PT_options": "MOTION_LDS_PT_group",
+           "MOTION_LDS_PT_frame_range": "MOTION_LDS_PT_options", "MOTION_LDS_PT_advanced": "MOTION_LDS_PT_options",
+           "MOTION_LDS_PT_results": "MOTION_LDS_PT_group"}
+HEADERS = ("MOTION_LDS_PT_body_parts", "MOTION_LDS_PT_frame_range")  # panels with a checkbox in the header
 BODY_PARTS = {"Torso", "Left Arm", "Right Arm", "Left Leg", "Right Leg"}
 INPUTS = {"median", "pose_distance"}
 N_CLIPS = 3
@@ -359,9 +363,9 @@ def draw(empty_scene, capfd):
 
 
 def draw_all(draw) -> dict:
-    """{panel idname: layout} of every panel's draw, plus "header" for the body-part panel's header."""
+    """{panel idname: layout} of every panel's draw, plus (idname, "header") for each header with a checkbox."""
     layouts = {name: draw(name) for name in PANELS}
-    layouts["header"] = draw("MOTION_LDS_PT_body_parts", "draw_header")
+    layouts.update({(name, "header"): draw(name, "draw_header") for name in HEADERS})
     return layouts
 
 
@@ -441,8 +445,9 @@ def test_panels_and_lists_are_registered_in_the_sidebar(extension):
         panel = getattr(bpy.types, name)
         assert issubclass(panel, bpy.types.Panel)
         assert (panel.bl_space_type, panel.bl_region_type, panel.bl_category) == ('VIEW_3D', 'UI', "Motion LDS")
-    for name in CHILD_PANELS:
-        assert getattr(bpy.types, name).bl_parent_id == "MOTION_LDS_PT_group"
+    assert set(PARENTS) == set(PANELS) - {"MOTION_LDS_PT_group"}
+    for name, parent in PARENTS.items():
+        assert getattr(bpy.types, name).bl_parent_id == parent
     for name in UI_LISTS:
         assert issubclass(getattr(bpy.types, name), bpy.types.UIList)
 
@@ -460,7 +465,7 @@ def test_empty_group(draw):
     assert body.attributes["active"] is True
     assert operators(body) == ["motion_lds.assign_body_parts", "motion_lds.refresh_blocks"]
     assert only(calls_of(body, "template_list")).rows == []
-    header = only(calls_of(layouts["header"], "prop"))
+    header = only(calls_of(layouts["MOTION_LDS_PT_body_parts", "header"], "prop"))
     assert (header.params["property"], header.text) == ("use_blocks", "")
 
     options = layouts["MOTION_LDS_PT_options"]
@@ -474,9 +479,70 @@ def test_empty_group(draw):
     order_row = calls_of(options, "row")[0]
     assert order_row.params["heading"] == "Order" and order_row.layout.calls[1].layout.attributes == {"active": False}
 
+    header = only(calls_of(layouts["MOTION_LDS_PT_frame_range", "header"], "prop"))
+    assert (header.params["property"], header.text) == ("use_frame_range", "")
+    frame_range = layouts["MOTION_LDS_PT_frame_range"]
+    assert frame_range.attributes == {"use_property_split": True, "use_property_decorate": False, "active": False}
+    assert [(c.params["property"], c.text) for c in calls_of(frame_range, "prop")] == [
+        ("frame_start", "Frame Start"), ("frame_end", "End")]
+    assert labels(frame_range) == []
+
+    advanced = layouts["MOTION_LDS_PT_advanced"]
+    assert [c.params["property"] for c in calls_of(advanced, "prop")] == [
+        "band_mode", "band_radius", "horizon_auto", "horizon"]
+    assert advanced.attributes == {"use_property_split": True, "use_property_decorate": False}
+    assert _value_rows_active(advanced) == {"DTW Band": False, "Horizon": False}  # Auto and Auto
+
     results = layouts["MOTION_LDS_PT_results"]
     assert [(c.text, c.params.get("icon")) for c in calls_of(results, "label")] == [("No results yet", 'INFO')]
     assert operators(results) == []
+
+
+def _value_rows_active(layout) -> dict:
+    """{row heading: whether the value beside the row's choice is active (not greyed out)}."""
+    return {row.params["heading"]: row.layout.calls[1].layout.attributes["active"]
+            for row in calls_of(layout, "row") if row.params.get("heading")}
+
+
+@pytest.mark.parametrize("band_mode", ["auto", "none", "radius"])
+@pytest.mark.parametrize("horizon_auto", [True, False])
+def test_advanced_settings_in_every_state(draw, group, band_mode, horizon_auto):
+    settings = bpy.context.scene.motion_lds
+    settings.band_mode, settings.band_radius = band_mode, 12
+    settings.horizon_auto, settings.horizon = horizon_auto, 5
+    advanced = draw("MOTION_LDS_PT_advanced")
+    assert _value_rows_active(advanced) == {"DTW Band": band_mode == "radius", "Horizon": not horizon_auto}
+    band, radius, auto, horizon = calls_of(advanced, "prop")
+    assert (band.params["property"], band.text, radius.text, auto.text, horizon.text) == (
+        "band_mode", "", "", "Auto", "")
+    assert all(call.params["data"] == settings for call in (band, radius, auto, horizon))
+
+
+def test_frame_range_in_every_state(draw, group):
+    scene = bpy.context.scene
+    settings = scene.motion_lds
+    shortest = min(group, key=lambda obj: obj.animation_data.action.frame_range[1])
+    clip_end = int(shortest.animation_data.action.frame_range[1])
+    scene.frame_start, scene.frame_end = 1, clip_end
+    assert draw("MOTION_LDS_PT_frame_range").attributes["active"] is False
+
+    settings.use_frame_range = True
+    assert (settings.frame_start, settings.frame_end) == (1, clip_end)  # from the scene
+    within = draw("MOTION_LDS_PT_frame_range")
+    assert within.attributes["active"] is True and labels(within) == []
+    header = only(calls_of(draw("MOTION_LDS_PT_frame_range", "draw_header"), "prop"))
+    assert header.params["data"] == settings and header.params["property"] == "use_frame_range"
+
+    settings.frame_end = clip_end + 1
+    outside = draw("MOTION_LDS_PT_frame_range")
+    assert [(c.text, c.params.get("icon")) for c in calls_of(outside, "label")] == [
+        (f"Not within '{shortest.name}' (1-{clip_end})", 'ERROR')]
+    with pytest.raises(RuntimeError, match=f"clip '{shortest.name}': frame range 1..{clip_end + 1} is not within"):
+        bpy.ops.motion_lds.identify()
+
+    settings.use_frame_range = False  # a range outside the clips is kept but not used, and not flagged
+    assert labels(draw("MOTION_LDS_PT_frame_range")) == []
+    draw_all(draw)
 
 
 def test_operator_polls_and_their_messages_on_an_empty_group(empty_scene):
@@ -565,7 +631,8 @@ def test_results_table(draw, group):
         assert button.text == (f"{row.rotation_rmse_deg:.2f} / {row.geodesic_rmse_deg:.2f} n{row.order}"
                                + ("" if row.stable else " !"))
         assert button.params["depress"] is (index == 1)
-    assert labels(results)[0] == f"Medoid: {settings.medoid}"
+    assert labels(results)[:2] == [f"Medoid: {settings.medoid}", f"Run on {settings.results_scope}"]
+    assert settings.results_scope == "whole clips, full DTW (auto), horizon auto"
     assert operators(results)[-1] == "motion_lds.clear_results"
     assert bpy.ops.motion_lds.clear_results.poll() is True
 
