@@ -528,6 +528,20 @@ def comparison_rows(settings, clip: str) -> list:
     return rows
 
 
+def result_frames(settings, clip: str) -> tuple[int, int] | None:
+    """(first, last) scene frames the clip's results cover, None when none is animated.
+
+    A run on a frame range reconstructs only those frames, while the original row keeps the
+    whole clip: the sheet shows the frames that can be compared.
+    """
+    ranges = [row.object.animation_data.action.frame_range for row in settings.results
+              if row.clip == clip and row.object is not None and row.object.animation_data is not None
+              and row.object.animation_data.action is not None]
+    if not ranges:
+        return None
+    return int(round(min(r[0] for r in ranges))), int(round(max(r[1] for r in ranges)))
+
+
 def _sheet_clip(context, settings) -> str:
     """The clip of the active result object, else the medoid, else the first clip."""
     active = context.active_object
@@ -565,7 +579,7 @@ class MOTION_LDS_OT_render_sheet(bpy.types.Operator):
         clip = _sheet_clip(context, settings)
         try:
             render_sheet(context, comparison_rows(settings, clip), every=settings.sheet_every, filepath=path,
-                         group_name=settings.results_owner)
+                         group_name=settings.results_owner, frames=result_frames(settings, clip))
         except Exception as error:  # noqa: BLE001  (reported; see reporting.report_failure)
             return report_failure(self.report, error)
         self.report({'INFO'}, f"Wrote the comparison sheet of '{clip}' to {path}")

@@ -39,6 +39,7 @@ def modules(extension):
     class Modules:
         identify = importlib.import_module(f"{extension.module}.operators.identify")
         bridge = importlib.import_module(f"{extension.module}.operators.bridge")
+        sheet = importlib.import_module(f"{extension.module}.operators.sheet")
     return Modules
 
 
@@ -186,3 +187,20 @@ def test_a_range_too_short_for_a_block_ends_the_modal_run_with_nothing_written(g
     assert "clip 'walk_performer1', block 'Torso'" in text and "has 54 frames" in text
     assert modules.identify.ModalRun.active is None and bpy.ops.motion_lds.identify.poll() is True
     assert result_collections() == [] and len(settings.results) == 0 and settings.results_scope == ""
+
+
+def test_the_comparison_sheet_shows_the_frames_the_results_cover(group, modules, tmp_path):
+    settings = bpy.context.scene.motion_lds
+    settings.inputs = {"pose_distance"}
+    use_frames(settings, *FRAMES)
+    assert bpy.ops.motion_lds.identify() == {'FINISHED'}
+    clip = settings.medoid or settings.results[0].clip  # the sheet's clip when no result is active
+    assert modules.sheet.result_frames(settings, clip) == FRAMES
+    settings.sheet_path, settings.sheet_every = str(tmp_path / "sheet.png"), 20
+    bpy.context.view_layer.objects.active = None
+    assert bpy.ops.motion_lds.render_sheet() == {'FINISHED'}
+    image = bpy.data.images.load(str(tmp_path / "sheet.png"), check_existing=False)
+    width = image.size[0]
+    bpy.data.images.remove(image)
+    columns = len(range(FRAMES[0], FRAMES[1] + 1, 20))  # 3; the whole clip from frame 1 would give 4
+    assert width == modules.sheet.DEFAULT_CELL[0] * (1 + columns)
