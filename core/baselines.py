@@ -36,14 +36,38 @@ def predict(name: str, alignment: "signals.GroupAlignment", target: int) -> np.n
     ``warped_median`` and ``warped_average`` align the other clips' reference to the target by
     DTW against the target's own features, so they know its timing: like the median/average
     inputs of generation, they are a timing-aware prior. ``mean_pose`` knows nothing of the clip.
+    The DTW features are standardised over the whole group here; :func:`predict_onto` keeps
+    every statistic to the other clips.
     """
+    _check_name(name)
+    if name == "mean_pose":
+        return mean_pose(alignment.group, target)
+    return alignment.warped(_REFERENCES[name], target, exclude_target=True).copy()
+
+
+def predict_onto(name: str, others: "signals.GroupAlignment", clip) -> np.ndarray:
+    """The ``name`` baseline's prediction of a held-out ``clip`` from ``others``, the DTW work of the other clips.
+
+    As :func:`predict`, but nothing of ``clip`` but its own timing enters: the references, the DTW
+    feature map and the rotation-vector orientation all come from ``others.group``.
+
+    Returns
+    -------
+    (n_frames_clip, n_channels) float array
+        Identification units, as :func:`predict`.
+    """
+    _check_name(name)
+    if name == "mean_pose":
+        return _mean_pose_of(others.group, clip)
+    return others.warped_onto(_REFERENCES[name], clip).copy()
+
+
+_REFERENCES = {"warped_median": "median", "warped_average": "average"}
+
+
+def _check_name(name: str) -> None:
     if name not in BASELINES:
         raise ValueError(f"unknown baseline {name!r}; choose from {BASELINES}")
-    if name == "warped_median":
-        return alignment.warped("median", target, exclude_target=True).copy()
-    if name == "warped_average":
-        return alignment.warped("average", target, exclude_target=True).copy()
-    return mean_pose(alignment.group, target)
 
 
 def mean_pose(group, target: int) -> np.ndarray:
@@ -58,9 +82,12 @@ def mean_pose(group, target: int) -> np.ndarray:
     """
     if len(group) < 2:
         raise ValueError(f"the mean-pose baseline needs another clip than '{group[target].name}'")
-    clip = group[target]
+    return _mean_pose_of([other for k, other in enumerate(group) if k != target], group[target])
+
+
+def _mean_pose_of(others, clip) -> np.ndarray:
+    """(n_frames_clip, n_channels) :func:`mean_pose` of the clips ``others`` written on ``clip``."""
     reference = signals._input_units(clip)
-    others = [other for k, other in enumerate(group) if k != target]
     shifted = [signals._to_branch(signals._input_units(other), reference, clip.rotation_mask) for other in others]
     prediction = np.repeat(np.concatenate(shifted).mean(axis=0)[None, :], clip.n_frames, axis=0)
     layout = rotations.EulerLayout.of(clip)

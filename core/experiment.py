@@ -380,8 +380,9 @@ class Experiment:
                            self.settings.horizon, names=[c.name for c in self.group])  # each block checks its own
         self._check_warm_frames()
         self.block_columns = self._block_columns()
-        self._chart = self._rotation_chart()
+        self._chart = self._rotation_chart(self.group)
         self._units = [_identification_units(clip, self._chart) for clip in self.group]
+        self._folds: dict = {}
         self._alignment = None
         self._training_alignments: dict = {}
         self._orders: dict = {}
@@ -447,20 +448,31 @@ class Experiment:
         """The DTW work of the group without clip ``target`` (generation's training clips)."""
         if target not in self._training_alignments:
             others = [clip for k, clip in enumerate(self.group) if k != target]
-            self._training_alignments[target] = signals.GroupAlignment(others, band=self._band(),
-                                                                       orientation=self._orientation)
+            # its own orientation and feature map: nothing of the held-out clip but its timing
+            self._training_alignments[target] = signals.GroupAlignment(others, band=self._band())
         return self._training_alignments[target]
 
-    def _rotation_chart(self) -> rotations.RotationVectorChart | None:
-        """The rotation-vector chart of the group's mean orientation (None in the Euler representation).
+    def _rotation_chart(self, clips) -> rotations.RotationVectorChart | None:
+        """The rotation-vector chart of ``clips``' mean orientation (None in the Euler representation).
 
-        One chart for every alignment, so y, the inputs and the prior share one reference.
+        One chart per evaluation fold, so y, the inputs and the prior share one reference; in
+        generation it is the training clips' (:meth:`_fold`), so the held-out clip never moves it.
         """
         if self.settings.representation == "euler":
             return None
         layout = rotations.EulerLayout.of(self.group[0])
         layout.require_full(self.group[0])
-        return rotations.RotationVectorChart(layout, signals.group_orientation(self.group, layout))
+        return rotations.RotationVectorChart(layout, signals.group_orientation(clips, layout))
+
+    def _fold(self, scope: str, target: int):
+        """(chart, identification units of every clip) of an input scope: generation's held-out and
+        training scopes use the chart of the clips without ``target``; reconstruction the group's."""
+        if scope == "paper" or self._chart is None:
+            return self._chart, self._units
+        if target not in self._folds:
+            chart = rotations.RotationVectorChart(self._chart.layout, self._training_alignment(target).orientation)
+            self._folds[target] = chart, [_identification_units(clip, chart) for clip in self.group]
+        return self._folds[target]
 
     @property
     def _orientation(self) -> np.ndarray | None:
@@ -500,6 +512,8 @@ class Experiment:
         if kind not in GROUP_INPUTS:
             return signals.make_input(kind, self.group, clip, **options)
         options["representation"] = self.settings.representation
+        if scope == "held-out":
+            return self._training_alignment(target).input_onto(kind, self.group[clip], channels=columns, **options)
         alignment, index, exclude = self._references(scope, target, clip)
         return alignment.input_for(kind, index, channels=columns, exclude_target=exclude, **options)
 
@@ -508,12 +522,16 @@ class Experiment:
         in :meth:`_input`, identification units."""
         if self.settings.prior == "none":
             return np.zeros_like(self._units[clip])
+        if scope == "held-out":
+            return self._training_alignment(target).warped_onto(self.settings.prior, self.group[clip],
+                                                                representation=self.settings.representation)
         alignment, index, exclude = self._references(scope, target, clip)
         return alignment.warped(self.settings.prior, index, exclude_target=exclude,
                                 representation=self.settings.representation)
 
     def _references(self, scope: str, target: int, clip: int):
-        """(alignment, clip's index in it, exclude the clip from its references) of one input scope.
+        """(alignment, clip's index in it, exclude the clip from its references) of the "paper" and
+        "training" scopes (the held-out clip is outside its alignment: :meth:`_input`).
 
         Training clips are aligned within the group without ``target``, each from the references of
         the rest of that group (the paper's inclusion when only two remain).
@@ -521,7 +539,7 @@ class Experiment:
         if scope == "training":
             alignment = self._training_alignment(target)
             return alignment, clip - (clip > target), len(alignment.group) >= 3
-        return self._get_alignment(), clip, scope == "held-out" or self.settings.references_exclude_clip
+        return self._get_alignment(), clip, self.settings.references_exclude_clip
 
     def _input_channel_names(self, clip: Motion, columns: np.ndarray, n_inputs: int) -> list[str]:
         """Names of a block's multi-channel input columns: its channels, less the root when excluded."""
@@ -538,8 +556,9 @@ class Experiment:
         started = time.perf_counter()
         clip = self.group[target]
         generation = evaluation == "generation"
+        chart, units = self._fold("held-out" if generation else "paper", target)
         prior = self._prior("held-out" if generation else "paper", target, target)
-        y = self._units[target] - prior  # what the models describe: the deviation from the prior
+        y = units[target] - prior  # what the models describe: the deviation from the prior
         estimate = np.empty_like(y)
         systems, block_orders, validations, inputs, input_names = [], {}, {}, [], []
         output_indices, input_indices, n_inputs, trained_on = [], [], 0, ()
@@ -564,7 +583,7 @@ class Experiment:
         # the whole matrix can move ill-conditioned ones by more than the stability margin
         stable = all(system.is_stable for system in systems)
         start = self.settings.warm_frames if generation else 0
-        reconstruction = clip.with_values(_from_identification_units(clip, estimate + prior, self._chart))
+        reconstruction = clip.with_values(_from_identification_units(clip, estimate + prior, chart))
         per_frame_rmse = metrics.rotation_rmse_per_frame(clip, reconstruction)
         per_frame_geodesic = metrics.geodesic_rmse_per_frame(clip, reconstruction)
         per_frame_root = metrics.root_position_error(clip, reconstruction)
@@ -609,12 +628,14 @@ class Experiment:
         return model, None, choice, (self.group[source].name,)
 
     def _nearest(self, target: int, pool: list[int]) -> int:
-        """The clip of ``pool`` nearest ``target`` by DTW distance of the whole pose."""
-        distances = self._get_alignment().distances[target]
-        return min(pool, key=lambda k: distances[k])
+        """The clip of ``pool`` (every clip but ``target``) nearest ``target`` by DTW distance of the
+        whole pose, in the training clips' feature map."""
+        distances = self._training_alignment(target).distances_to(self.group[target])
+        return pool[int(np.argmin(distances))]
 
     def _training_data(self, clips, kind, columns, scope, target):
-        ys = [(self._units[k] - self._prior(scope, target, k))[:, columns] for k in clips]
+        units = self._fold(scope, target)[1]
+        ys = [(units[k] - self._prior(scope, target, k))[:, columns] for k in clips]
         us = [self._input(kind, scope, target, k, columns) for k in clips]
         return ys, [u if u.shape[1] else None for u in us]
 
@@ -655,7 +676,7 @@ class Experiment:
         start = self.settings.warm_frames
         out = {}
         for name in baselines.BASELINES:
-            values = baselines.predict(name, self._get_alignment(), target)
+            values = baselines.predict_onto(name, self._training_alignment(target), clip)
             prediction = clip.with_values(_from_identification_units(clip, values), name=f"{clip.name} {name}")
             per_frame = metrics.rotation_rmse_per_frame(clip, prediction)
             geodesic = metrics.geodesic_rmse_per_frame(clip, prediction)

@@ -314,6 +314,52 @@ class GroupAlignment:
             self._cache[key] = convert(values, self.group[target])
         return self._cache[key]
 
+    def features_of(self, clip: Motion) -> np.ndarray:
+        """(n_frames, n_channels) DTW features of a clip outside the group, in this group's feature map.
+
+        The orientation and the per-channel standardisation stay the group's own, so nothing of
+        ``clip`` enters the references or their units (generation's held-out performer).
+        """
+        key = ("outside features", clip.name, clip.n_frames)
+        if key not in self._cache:
+            check_group([self.group[0], clip])
+            first = _input_units(self.group[0])
+            values = self._feature_units(_to_branch(_input_units(clip), first, self._rotations))
+            self._cache[key] = (values - self._offset) / self._scale
+        return self._cache[key]
+
+    def distances_to(self, clip: Motion) -> np.ndarray:
+        """(n_clips,) DTW distances from a clip outside the group (:meth:`features_of`) to each member."""
+        features = self.features_of(clip)
+        return np.array([dtw.dtw_distance(features, member, band=self.band) for member in self._features])
+
+    def warped_onto(self, kind: str, clip: Motion, *, iterations: int = 10,
+                    representation: str = "euler") -> np.ndarray:
+        """(n_clip_frames, n_channels) the whole group's ``kind`` reference warped onto a clip outside it.
+
+        The reference (medoid, average or DBA of every member) is aligned by DTW to ``clip``'s
+        features (:meth:`features_of`) and written in ``representation`` as :meth:`warped` does,
+        on ``clip``'s own Euler branch. Cached per clip name and frame count.
+        """
+        _check_choice("representation", representation, REPRESENTATIONS)
+        key = ("warped onto", kind, clip.name, clip.n_frames, iterations if kind == "dba" else None, representation)
+        if key not in self._cache:
+            reference = self._reference_features(kind, None, False, iterations)
+            on_clip = dtw.warp(reference, self.features_of(clip), band=self.band)
+            values = np.asarray(on_clip, dtype=np.float64) * self._scale + self._offset
+            convert = self._euler_units if representation == "euler" else self._rotation_vector_units
+            self._cache[key] = convert(values, clip)
+        return self._cache[key]
+
+    def input_onto(self, kind: str, clip: Motion, *, normalize: str = "none", exclude_root: bool = False,
+                   channels=None, iterations: int = 10, representation: str = "euler") -> np.ndarray:
+        """(n_clip_frames, n_inputs) the ``kind`` input of a clip outside the group (options as :meth:`input_for`)."""
+        _check_choice("group input kind", kind, GROUP_KINDS)
+        _check_choice("normalization", normalize, NORMALIZATIONS)
+        columns = _columns(clip, channels, exclude_root)
+        warped = self.warped_onto(kind, clip, iterations=iterations, representation=representation)
+        return _normalized(warped[:, columns], normalize)
+
     def input_for(self, kind: str, target: int, *, normalize: str = "none", exclude_root: bool = False,
                   channels=None, exclude_target: bool = False, iterations: int = 10,
                   representation: str = "euler") -> np.ndarray:

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from core import experiment, metrics, synthetic, sysid
+from core import experiment, metrics, rotations, signals, synthetic, sysid
 from core.motion import ROTATION
 
 KINDS = ("median", "average", "pose_distance", "sine", "zero")
@@ -199,22 +199,46 @@ def test_rotation_vector_representation_needs_full_euler_triples(group):
         experiment.run(group[:2], inputs=("sine",), representation="quaternion")
 
 
-def test_rotation_vector_generation_shares_one_chart_and_scores_geodesic_errors(push_pair):
+def test_rotation_vector_generation_charts_each_fold_on_its_training_clips(push_pair):
     plain, _ = push_pair
     settings = experiment.Settings(inputs=("median",), evaluate=("generation",), representation="rotation_vector",
                                    prior="average", order=4, warm_frames=5)
     run = experiment.Experiment(plain, settings)
     for _ in run.steps():
         pass
-    reference = run._chart.reference
-    np.testing.assert_array_equal(run._get_alignment().orientation, reference)
-    np.testing.assert_array_equal(run._training_alignment(0).orientation, reference)
+    layout = rotations.EulerLayout.of(plain[0])
+    for target in range(len(plain)):
+        others = [clip for k, clip in enumerate(plain) if k != target]
+        chart, _ = run._fold("held-out", target)
+        np.testing.assert_allclose(chart.reference, signals.group_orientation(others, layout), atol=1e-12)
+        np.testing.assert_array_equal(run._training_alignment(target).orientation, chart.reference)
     for clip in run.result.clips:
         item = run.result.get(clip, "median", "generation")
         assert np.isfinite(item.per_frame_geodesic_rmse_deg).all()
         assert item.geodesic_rmse_deg == pytest.approx(item.per_frame_geodesic_rmse_deg[5:].mean())
         for baseline in run.result.baselines[clip].values():
             assert baseline.geodesic_rmse_deg == pytest.approx(baseline.per_frame_geodesic_rmse_deg[5:].mean())
+
+
+@pytest.mark.parametrize("representation", ["euler", "rotation_vector"])
+def test_the_held_out_clip_never_moves_its_own_model(representation):
+    """Generation of clip 0 identifies on the other clips only: re-posing clip 0 (a constant 25 deg
+    on every rotation channel) must leave its generation model bit for bit unchanged, while the
+    reconstruction model, fitted to clip 0 itself, changes."""
+    from core import synthetic
+    group = synthetic.make_group("walk", 4, n_frames=(150, 170), seed=5)
+    values = group[0].values.copy()
+    values[:, group[0].rotation_mask] += np.deg2rad(25.0)
+    moved = [group[0].with_values(values)] + list(group[1:])
+    settings = experiment.Settings(inputs=("average",), evaluate=("reconstruction", "generation"), order=3,
+                                   representation=representation, prior="median", warm_frames=5)
+    first, second = experiment.run_settings(group, settings), experiment.run_settings(moved, settings)
+    name = group[0].name
+    a, b = first.get(name, "average", "generation").model, second.get(name, "average", "generation").model
+    for matrix in ("A", "B", "C", "D"):
+        np.testing.assert_array_equal(getattr(a, matrix), getattr(b, matrix))
+    assert not np.array_equal(first.get(name, "average", "reconstruction").model.C,
+                              second.get(name, "average", "reconstruction").model.C)
 
 
 def test_a_one_frame_clip_in_a_good_group_is_refused_before_any_work(group):

@@ -83,13 +83,28 @@ def test_warped_baselines_come_from_the_other_clips(group):
         baselines.predict("copy", alignment, 0)
 
 
+def test_baselines_onto_a_held_out_clip_use_only_the_other_clips(group):
+    others = signals.GroupAlignment(group[1:])
+    np.testing.assert_allclose(baselines.predict_onto("mean_pose", others, group[0]), baselines.mean_pose(group, 0))
+    average = baselines.predict_onto("warped_average", others, group[0])
+    assert average.shape == (group[0].n_frames, group[0].n_channels) and np.isfinite(average).all()
+    # the held-out clip brings only its timing: a whole-group alignment's warped reference of the
+    # same kind differs, because its feature map and medoid include the held-out clip
+    assert not np.allclose(average, signals.GroupAlignment(group).warped("average", 0, exclude_target=False))
+    with pytest.raises(ValueError, match="unknown baseline 'copy'"):
+        baselines.predict_onto("copy", others, group[0])
+
+
 def test_per_clip_generation_uses_the_nearest_other_clip(group):
     result = experiment.run(group, inputs=("sine",), order=2, evaluate=("generation",), warm_frames=WARM,
                             model="per-clip")
-    distances = signals.GroupAlignment(group).distances
     for target, clip in enumerate(group):
-        nearest = min((k for k in range(len(group)) if k != target), key=lambda k: distances[target, k])
-        assert result.get(clip.name, "sine", "generation").trained_on == (group[nearest].name,)
+        others = [c for k, c in enumerate(group) if k != target]
+        # distances in the other clips' own feature map: the held-out clip never shapes it
+        distances = signals.GroupAlignment(others).distances_to(clip)
+        assert distances.shape == (len(others),) and np.all(distances > 0)
+        nearest = others[int(np.argmin(distances))]
+        assert result.get(clip.name, "sine", "generation").trained_on == (nearest.name,)
 
 
 def test_auto_model_is_per_clip_for_reconstruction_and_group_for_generation(group):
