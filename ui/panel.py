@@ -1,4 +1,4 @@
-"""The Motion LDS tab of the 3D viewport sidebar: group, body parts, options, results."""
+"""The Motion LDS tab of the 3D viewport sidebar: group, body parts, options (frame range, advanced), results."""
 
 import bpy
 
