@@ -57,6 +57,9 @@ def main(argv=None) -> int:
     parser.add_argument("--orders", default="auto," + ",".join(map(str, FIXED_ORDERS)) + ",in-sample")
     parser.add_argument("--warm-frames", type=int, default=experiment.DEFAULT_WARM_FRAMES)
     parser.add_argument("--prior", default="none", choices=experiment.PRIORS)
+    parser.add_argument("--performer-offset", default=experiment.Settings.performer_offset,
+                        choices=experiment.PERFORMER_OFFSETS)
+    parser.add_argument("--scaling", default=experiment.Settings.scaling, choices=experiment.sysid.SCALINGS)
     parser.add_argument("--representation", default=experiment.Settings.representation,
                         choices=experiment.signals.REPRESENTATIONS)
     parser.add_argument("--no-reconstruction", action="store_true", help="generation only")
@@ -74,7 +77,7 @@ def main(argv=None) -> int:
     evaluations = ("generation",) if args.no_reconstruction else ("reconstruction", "generation")
     print(f"mean rotation RMSE [deg]; reconstruction is in-sample, generation is held-out performer "
           f"(x0 from {args.warm_frames} warm frames, not scored); prior {args.prior}, "
-          f"representation {args.representation}")
+          f"representation {args.representation}, performer offset {args.performer_offset}, scaling {args.scaling}")
     header = f"{'group':28} {'model':9} {'order':9} {'evaluation':15}" + "".join(f"{k:>14}" for k in inputs)
     summary = []
     for name, (files, skip) in groups.items():
@@ -85,7 +88,8 @@ def main(argv=None) -> int:
             table = {}
             for order in orders:
                 options = dict(inputs=inputs, order=order, model=model, warm_frames=args.warm_frames,
-                               prior=args.prior, representation=args.representation)
+                               prior=args.prior, representation=args.representation,
+                               performer_offset=args.performer_offset, scaling=args.scaling)
                 for evaluation in evaluations:
                     result, seconds = run_case(group, options, evaluation)
                     means = result.mean_rotation_rmse(evaluation)

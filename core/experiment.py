@@ -31,6 +31,7 @@ GROUP_MODEL_MIN_TRAINING = 3
 ORDER_RULES = ("auto", "in-sample", "hankel")  # besides a fixed integer order
 _SYSID_ORDER = {"in-sample": "auto", "hankel": "gap"}  # rules the identification applies itself
 PRIORS = ("none",) + GROUP_INPUTS
+PERFORMER_OFFSETS = ("none", "warm")
 DEFAULT_WARM_FRAMES = 10
 MIN_GENERATION_CLIPS = 3
 
@@ -112,6 +113,17 @@ class Settings:
         ``"rotation_vector"`` (per bone, the rotation vector [deg] relative to the group's
         mean orientation, free of Euler branches and gimbal lock; the simulated output goes
         back to Euler angles frame by frame nearest the clip's own).
+    performer_offset : {"none", "warm"}
+        Generation only. ``"warm"``: a constant per-channel offset of the performer from the
+        prior, measured on the held-out clip's warm-start frames (the only frames of it a
+        generator may see) and shrunk towards zero by a factor fitted on the training clips
+        (:meth:`Experiment._offset_shrink`), is added to the prior, so the states model the
+        deviation from the performer's own posture. Performers differ most by posture (the
+        heading of a circling jog, the depth of a squat); ``"none"``: the paper.
+    scaling : str
+        Channel weights of the identification, one of :data:`core.sysid.SCALINGS` (see
+        :func:`core.sysid.identify`): ``"channel"`` (unit variance per channel), ``"block"``
+        (one scale per block) or ``"floor"`` (per channel with a variance floor).
     """
 
     inputs: tuple[str, ...] = PAPER_INPUTS
@@ -132,6 +144,8 @@ class Settings:
     prior: str = "none"
     unwrap: bool = True
     representation: str = "euler"
+    performer_offset: str = "none"
+    scaling: str = "channel"
 
     def __post_init__(self) -> None:
         for name in ("inputs", "evaluate"):
@@ -148,6 +162,11 @@ class Settings:
         if self.normalize not in signals.NORMALIZATIONS:
             raise ValueError(f"settings: unknown normalisation {self.normalize!r}; "
                              f"choose from {signals.NORMALIZATIONS}")
+        if self.performer_offset not in PERFORMER_OFFSETS:
+            raise ValueError(f"settings: unknown performer offset {self.performer_offset!r}; "
+                             f"choose from {PERFORMER_OFFSETS}")
+        if self.scaling not in sysid.SCALINGS:
+            raise ValueError(f"settings: unknown scaling {self.scaling!r}; choose from {sysid.SCALINGS}")
         if self.representation not in signals.REPRESENTATIONS:
             raise ValueError(f"settings: unknown representation {self.representation!r}; "
                              f"choose from {signals.REPRESENTATIONS}")
@@ -164,11 +183,16 @@ class Settings:
         if not (self.blocks in ("auto", "none") or isinstance(self.blocks, Mapping)):
             raise ValueError(f"settings: blocks must be 'auto', 'none' or a mapping, got {self.blocks!r}")
 
-    @property
-    def candidate_orders(self) -> tuple[int, ...]:
-        """Orders the automatic rule tries, up to ``max_order``."""
+    def candidate_orders(self, evaluation: str) -> tuple[int, ...]:
+        """Orders the automatic rule tries, up to ``max_order``.
+
+        Generation also tries the static model (:data:`core.validation.STATIC_ORDER`, no states),
+        so that dynamics are kept only where they generate held-out clips better; reconstruction
+        is the paper's protocol and always fits an LDS with states.
+        """
         bound = self.max_order or max(validation.ORDER_CANDIDATES)
-        return tuple(n for n in validation.ORDER_CANDIDATES if n <= bound) or (1,)
+        floor = validation.STATIC_ORDER if evaluation == "generation" else 1
+        return tuple(n for n in validation.ORDER_CANDIDATES if floor <= n <= bound) or (1,)
 
     def model_for(self, evaluation: str, n_clips: int) -> str:
         """The model kind ("per-clip" or "group") one evaluation of a group of ``n_clips`` uses."""
@@ -186,7 +210,8 @@ class Settings:
                 "exclude_root": self.exclude_root, "horizon": self.horizon, "band": self.band,
                 "references_exclude_clip": self.references_exclude_clip, "max_order": self.max_order,
                 "evaluate": list(self.evaluate), "warm_frames": self.warm_frames, "model": self.model,
-                "prior": self.prior, "unwrap": self.unwrap, "representation": self.representation}
+                "prior": self.prior, "unwrap": self.unwrap, "representation": self.representation,
+                "performer_offset": self.performer_offset, "scaling": self.scaling}
 
 
 def _positive_int(value) -> bool:
@@ -383,6 +408,7 @@ class Experiment:
         self._chart = self._rotation_chart(self.group)
         self._units = [_identification_units(clip, self._chart) for clip in self.group]
         self._folds: dict = {}
+        self._shrinks: dict = {}
         self._alignment = None
         self._training_alignments: dict = {}
         self._orders: dict = {}
@@ -518,8 +544,42 @@ class Experiment:
         return alignment.input_for(kind, index, channels=columns, exclude_target=exclude, **options)
 
     def _prior(self, scope: str, target: int, clip: int) -> np.ndarray:
-        """(n_frames, n_channels) the prior reference warped onto ``clip`` (zeros without one); scopes as
-        in :meth:`_input`, identification units."""
+        """(n_frames, n_channels) what the models describe ``clip`` relative to: the prior reference
+        warped onto it (zeros without one) plus, in generation, the performer offset; scopes as in
+        :meth:`_input`, identification units."""
+        reference = self._reference_prior(scope, target, clip)
+        if self.settings.performer_offset == "none" or scope == "paper":
+            return reference
+        return reference + self._offset_shrink(target) * self._warm_offset(scope, target, clip, reference)
+
+    def _warm_offset(self, scope: str, target: int, clip: int, reference: np.ndarray) -> np.ndarray:
+        """(n_channels,) mean of ``clip`` minus ``reference`` over its warm-start frames."""
+        units = self._fold(scope, target)[1][clip]
+        return (units[:self.settings.warm_frames] - reference[:self.settings.warm_frames]).mean(axis=0)
+
+    def _offset_shrink(self, target: int) -> np.ndarray:
+        """(n_channels,) the factor in [0, 1] of generation fold ``target``'s warm offsets.
+
+        One factor for the rotation channels and one for the locations, each the least-squares
+        fit on the training clips of how much of a clip's warm offset persists over its scored
+        frames (a few warm frames also catch a phase of the motion, which does not persist).
+        """
+        if target not in self._shrinks:
+            rotations_mask = self.group[0].rotation_mask
+            start, numerator, denominator = self.settings.warm_frames, np.zeros(2), np.zeros(2)
+            for k in (k for k in range(len(self.group)) if k != target):
+                reference = self._reference_prior("training", target, k)
+                offset = self._warm_offset("training", target, k, reference)
+                persisting = (self._fold("training", target)[1][k] - reference)[start:]
+                for index, mask in enumerate((rotations_mask, ~rotations_mask)):
+                    numerator[index] += (persisting[:, mask] @ offset[mask]).sum()
+                    denominator[index] += persisting.shape[0] * (offset[mask] @ offset[mask])
+            factors = np.clip(numerator / np.where(denominator > 0, denominator, 1.0), 0.0, 1.0)
+            self._shrinks[target] = np.where(rotations_mask, factors[0], factors[1])
+        return self._shrinks[target]
+
+    def _reference_prior(self, scope: str, target: int, clip: int) -> np.ndarray:
+        """(n_frames, n_channels) the prior reference warped onto ``clip`` (zeros without one)."""
         if self.settings.prior == "none":
             return np.zeros_like(self._units[clip])
         if scope == "held-out":
@@ -647,7 +707,7 @@ class Experiment:
         try:
             return sysid.identify(ys if many else ys[0], u_arg, order=_SYSID_ORDER.get(order, order),
                                   method=s.method, feedthrough=s.feedthrough, stable=s.stable, estimate_x0=True,
-                                  horizon=s.horizon, max_order=s.max_order)
+                                  horizon=s.horizon, max_order=s.max_order, scaling=s.scaling)
         except ValueError as error:
             names = ", ".join(f"'{self.group[k].name}'" for k in clips)
             raise ValueError(f"clip {names}, block '{block}': {error}") from None
@@ -661,11 +721,12 @@ class Experiment:
             s = self.settings
             ys, us = self._training_data(pool, kind, columns, scope, target)
             rotations = np.flatnonzero(self.group[0].rotation_mask[columns])
-            options = dict(method=s.method, feedthrough=s.feedthrough, stable=s.stable, horizon=s.horizon)
+            options = dict(method=s.method, feedthrough=s.feedthrough, stable=s.stable, horizon=s.horizon,
+                           scaling=s.scaling)
             try:
                 self._orders[key] = validation.choose_order(
                     ys, us, model=s.model_for(evaluation, len(self.group)), warm_frames=s.warm_frames, rotation_columns=rotations,
-                    candidates=s.candidate_orders, identify_options=options)
+                    candidates=s.candidate_orders(evaluation), identify_options=options)
             except ValueError as error:
                 names = ", ".join(f"'{self.group[k].name}'" for k in pool)
                 raise ValueError(f"clip {names}, block '{block}', input '{kind}': order selection: {error}") from None
@@ -718,7 +779,7 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
         references_exclude_clip: bool = False, max_order: int | None = None,
         evaluate: Sequence[str] = ("reconstruction",), warm_frames: int = DEFAULT_WARM_FRAMES,
         model: str = "auto", prior: str = "none", representation: str = "euler",
-        progress: Callable[[int, int, str], None] | None = None,
+        performer_offset: str = "none", scaling: str = "channel", progress: Callable[[int, int, str], None] | None = None,
         should_cancel: Callable[[], bool] | None = None) -> ExperimentResult:
     """Reconstruct and/or generate every clip of ``group`` with every input kind.
 
@@ -729,7 +790,8 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
     inputs : sequence of str
         Input kinds (default: the paper's four).
     blocks, order, method, feedthrough, stable, normalize, exclude_root, horizon, band, \
-references_exclude_clip, max_order, evaluate, warm_frames, model, prior, representation
+references_exclude_clip, max_order, evaluate, warm_frames, model, prior, representation, \
+performer_offset, scaling
         As in :class:`Settings`.
     progress : callable(done, total, message), optional
         Called after every step.
@@ -750,7 +812,8 @@ references_exclude_clip, max_order, evaluate, warm_frames, model, prior, represe
                         exclude_root=exclude_root, horizon=horizon, band=band,
                         references_exclude_clip=references_exclude_clip, max_order=max_order,
                         evaluate=tuple(evaluate), warm_frames=warm_frames, model=model, prior=prior,
-                        representation=representation)
+                        representation=representation, performer_offset=performer_offset,
+                        scaling=scaling)
     return run_settings(group, settings, progress=progress, should_cancel=should_cancel)
 
 

@@ -159,6 +159,8 @@ class LDS:
         v = self._centered_input(u, y.shape[0])
         if v.shape[0] != y.shape[0]:
             raise ValueError(f"y has {y.shape[0]} frames but u has {v.shape[0]}")
+        if self.n_states == 0:  # a static model has no state to estimate
+            return np.zeros(0)
         forced = self.simulate(u, np.zeros(self.n_states), n_frames=y.shape[0])
         observability = free_response(self.A, self.C, y.shape[0])  # (T, p, n)
         regressor = observability.reshape(-1, self.n_states)

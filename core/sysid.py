@@ -40,6 +40,8 @@ ORDER_GRID = (1, 2, 3, 4, 6, 8, 10, 12, 16, 20, 24, 32, 48, 64)
 MODAL_CONDITION_LIMIT = 1.0e8
 STABILISE_SCALINGS = 50
 _CONSTANT_RTOL = 1e-12
+SCALINGS = ("channel", "block", "floor")  # how channels are weighted before the SVD (see _prepare)
+VARIANCE_FLOOR = 0.1  # "floor": no channel's scale below this share of the block's RMS standard deviation
 
 
 class IdentificationWarning(UserWarning):
@@ -76,7 +78,7 @@ class _Candidate:
 
 
 def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=True,
-             estimate_x0=True, horizon="auto", max_order=None, dt: float = 1.0) -> LDS:
+             estimate_x0=True, horizon="auto", max_order=None, dt: float = 1.0, scaling: str = "channel") -> LDS:
     """Identify ``x[t+1] = A x[t] + B u[t], y[t] = C x[t] + D u[t]`` by subspace identification.
 
     Parameters
@@ -103,6 +105,11 @@ def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=T
         Upper bound for the automatic order (default ``DEFAULT_MAX_ORDER``).
     dt : float
         Sampling interval [s] stored in the model.
+    scaling : {"channel", "block", "floor"}
+        Weight of each channel in the subspace step: ``"channel"`` scales every channel to unit
+        variance (so finger jitter weighs as much as a knee); ``"block"`` divides all outputs
+        (and all inputs) by one RMS standard deviation, keeping their relative sizes;
+        ``"floor"`` is per channel but never below ``VARIANCE_FLOOR`` of that RMS.
 
     Returns
     -------
@@ -172,9 +179,11 @@ def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=T
     order = order if order in ORDER_RULES else int(order)
     horizon = horizon if horizon == "auto" else int(horizon)
     max_order = None if max_order is None else int(max_order)
-    prepared = _prepare(*_as_clips(y, u))
+    prepared = _prepare(*_as_clips(y, u), scaling=scaling)
     n_outputs, n_inputs = prepared.ys[0].shape[1], prepared.us[0].shape[1]
     lengths = [clip.shape[0] for clip in prepared.ys]
+    if order == 0:
+        return _static_model(prepared, method, feedthrough, dt)
     check_frames(lengths, max(n_outputs, 1), n_inputs, order, horizon)
     if n_outputs == 0:
         return _constant_model(prepared, method, dt)
@@ -198,12 +207,12 @@ def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=T
 
 
 def identify_orders(y, u=None, orders=(1, 2, 4, 8), method="moesp", feedthrough=True, stable=True,
-                    estimate_x0=True, horizon="auto", dt: float = 1.0) -> dict:
+                    estimate_x0=True, horizon="auto", dt: float = 1.0, scaling: str = "channel") -> dict:
     """Models of several fixed orders from one subspace step (steps 1-5 shared, 6-8 per order).
 
     Parameters
     ----------
-    y, u, method, feedthrough, stable, estimate_x0, horizon, dt
+    y, u, method, feedthrough, stable, estimate_x0, horizon, dt, scaling
         As in :func:`identify`.
     orders : sequence of int
         Candidate numbers of states (>= 1). The horizon is sized for the largest.
@@ -221,17 +230,21 @@ def identify_orders(y, u=None, orders=(1, 2, 4, 8), method="moesp", feedthrough=
         As :func:`identify`; also when ``orders`` is empty or holds a non-positive order.
     """
     orders = sorted({int(n) for n in orders})
-    if not orders or orders[0] < 1:
-        raise ValueError(f"orders must be a non-empty sequence of positive integers, got {orders!r}")
+    if not orders or orders[0] < 0:
+        raise ValueError(f"orders must be a non-empty sequence of non-negative integers, got {orders!r}")
     _check_options(orders[-1], method, horizon, None, feedthrough, stable, estimate_x0)
-    prepared = _prepare(*_as_clips(y, u))
+    prepared = _prepare(*_as_clips(y, u), scaling=scaling)
+    static = {0: _static_model(prepared, method, feedthrough, dt)} if orders[0] == 0 else {}
+    orders = [n for n in orders if n > 0]
+    if not orders:
+        return static
     lengths = [clip.shape[0] for clip in prepared.ys]
     check_frames(lengths, max(prepared.ys[0].shape[1], 1), prepared.us[0].shape[1], orders[0], horizon)
     if prepared.ys[0].shape[1] == 0:
-        return {n: _constant_model(prepared, method, dt) for n in orders[:1]}
+        return {**static, **{n: _constant_model(prepared, method, dt) for n in orders[:1]}}
     n_cap = _order_bound(lengths, prepared.ys[0].shape[1], orders[-1], None, horizon)
     i, s, gamma, n_allowed, notes = _subspace(prepared, n_cap, horizon, method)
-    models = {}
+    models = dict(static)
     for n in (n for n in orders if n <= n_allowed):
         chosen = _fit_order(gamma, n, prepared=prepared, feedthrough=feedthrough, stable=stable,
                             estimate_x0=estimate_x0)
@@ -853,6 +866,24 @@ def _to_physical(model: _Candidate, prepared: _Prepared, dt, diagnostics) -> LDS
     return LDS(model.A, B, C, D, model.x0s[0], output_offset, prepared.input_offset, dt, diagnostics)
 
 
+def _static_model(prepared: _Prepared, method, feedthrough, dt) -> LDS:
+    """Order 0: no states, ``y = offset + D (u - input offset)`` with D by least squares over every clip.
+
+    The model that says the pose is the input's instantaneous image; with no (or a zero) input
+    it is the training clips' mean. Order selection compares the dynamic orders against it.
+    """
+    n_inputs = prepared.us[0].shape[1]
+    D = np.zeros((prepared.ys[0].shape[1], n_inputs))
+    if feedthrough and n_inputs:
+        D = np.linalg.lstsq(np.vstack(prepared.us), np.vstack(prepared.ys), rcond=None)[0].T
+    static = _Candidate(np.zeros((0, 0)), np.zeros((0, n_inputs)), np.zeros((D.shape[0], 0)), D,
+                        np.zeros((len(prepared.ys), 0)), np.zeros(D.shape[0]), float("nan"), False)
+    diagnostics = {"method": method, "horizon": 0, "order": 0, "order_rule": "static (no states)",
+                   "singular_values": [], "fit": float("nan"), "candidate_fits": {}, "stabilised": False,
+                   "n_clips": len(prepared.ys), "n_frames": [clip.shape[0] for clip in prepared.ys], "warnings": []}
+    return _to_physical(static, prepared, dt, diagnostics)
+
+
 def _constant_model(prepared: _Prepared, method, dt) -> LDS:
     """All outputs constant: a model without states whose output is the offset."""
     empty = _Candidate(np.zeros((0, 0)), np.zeros((0, prepared.us[0].shape[1])),
@@ -864,15 +895,28 @@ def _constant_model(prepared: _Prepared, method, dt) -> LDS:
     return _to_physical(empty, prepared, dt, diagnostics)
 
 
-def _prepare(ys, us) -> _Prepared:
-    """Step 1: offsets (means over all clips), constant channels, unit-variance scaling."""
+def _prepare(ys, us, scaling: str = "channel") -> _Prepared:
+    """Step 1: offsets (means over all clips), constant channels, scaling (``SCALINGS``)."""
+    if scaling not in SCALINGS:
+        raise ValueError(f"unknown scaling {scaling!r}; valid choices are {SCALINGS}")
     y_all, u_all = np.vstack(ys), np.vstack(us)
     output_offset, input_offset = y_all.mean(axis=0), u_all.mean(axis=0)
     output_active, output_scale = _active_channels(y_all - output_offset, y_all)
     input_active, input_scale = _active_channels(u_all - input_offset, u_all)
+    output_scale, input_scale = _weighted(output_scale, scaling), _weighted(input_scale, scaling)
     ys = tuple((y - output_offset)[:, output_active] / output_scale for y in ys)
     us = tuple((u - input_offset)[:, input_active] / input_scale for u in us)
     return _Prepared(ys, us, output_offset, input_offset, output_scale, input_scale, output_active, input_active)
+
+
+def _weighted(spread: np.ndarray, scaling: str) -> np.ndarray:
+    """(n_active,) divisors of the active channels from their standard deviations ``spread``."""
+    if scaling == "channel" or spread.size == 0:
+        return spread
+    typical = float(np.sqrt(np.mean(spread ** 2)))
+    if scaling == "block":
+        return np.full_like(spread, typical)
+    return np.maximum(spread, VARIANCE_FLOOR * typical)
 
 
 def _active_channels(centred: np.ndarray, raw: np.ndarray):
@@ -886,8 +930,9 @@ def _active_channels(centred: np.ndarray, raw: np.ndarray):
 def _check_options(order, method, horizon, max_order, feedthrough, stable, estimate_x0) -> None:
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; valid choices are {METHODS}")
-    if not (order in ORDER_RULES or _is_int(order) and order >= 1):
-        raise ValueError(f"order must be one of {ORDER_RULES} or an int >= 1, got {order!r}")
+    if not (order in ORDER_RULES or _is_int(order) and order >= 0):
+        raise ValueError(f"order must be one of {ORDER_RULES} or an int >= 0 (0: static, no states), "
+                         f"got {order!r}")
     if not (horizon == "auto" or _is_int(horizon) and horizon >= 2):
         raise ValueError(f"horizon must be 'auto' or an int >= 2, got {horizon!r}")
     if not (max_order is None or _is_int(max_order) and max_order >= 1):

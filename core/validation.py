@@ -17,7 +17,8 @@ from . import sysid
 from .lds import LDS
 from .metrics import wrap_degrees
 
-ORDER_CANDIDATES = (1, 2, 3, 4, 6, 8, 12, 16)
+STATIC_ORDER = 0  # no states: the pose as the input's instantaneous image (sysid's static model)
+ORDER_CANDIDATES = (STATIC_ORDER, 1, 2, 3, 4, 6, 8, 12, 16)
 MODELS = ("per-clip", "group")
 TAIL_FRACTION = 0.3  # share of each clip held out when there are too few clips to leave one out
 ORDER_TOLERANCE = 0.01  # the smallest order within 1 % of the best held-out error wins

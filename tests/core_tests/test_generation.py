@@ -214,7 +214,7 @@ def test_auto_order_is_validated_and_reported(group):
     for block, choice in item.order_validation.items():
         assert choice["rule"] == "held-out tail"  # two training clips: too few to leave one out
         assert choice["order"] == item.block_orders[block]
-        assert set(choice["curve"]) <= {"1", "2", "3", "4"}
+        assert set(choice["curve"]) <= {"0", "1", "2", "3", "4"}  # 0: the static model, in generation
 
 
 def test_paper_preset_is_matlab_n4sid_on_raw_euler(group):
@@ -235,3 +235,45 @@ def test_hankel_order_is_the_largest_singular_value_gap():
     assert model.diagnostics["order_rule"] == "gap"
     s = np.asarray(model.diagnostics["singular_values"])
     assert model.n_states == sysid.singular_value_gap_order(s, 10)
+
+
+def _with_posture(clip, degrees: float, seed: int):
+    """The clip with a constant random posture offset of about ``degrees`` on every rotation channel."""
+    values = clip.values.copy()
+    rng = np.random.default_rng(seed)
+    mask = clip.rotation_mask
+    values[:, mask] += np.deg2rad(degrees) * rng.uniform(0.5, 1.0, size=mask.sum()) * rng.choice([-1, 1], mask.sum())
+    return clip.with_values(values)
+
+
+def test_performer_offset_learns_each_performers_posture_from_the_warm_frames():
+    """Performers who differ by a constant posture: the warm offset removes most of it, the shrink
+    factor is fitted on the training clips only, and reconstruction ignores the setting."""
+    plain = synthetic.make_group("walk", 4, n_frames=(80, 90), seed=8)
+    group = [_with_posture(clip, 12.0, seed) for seed, clip in enumerate(plain)]
+    common = dict(inputs=("zero",), evaluate=("reconstruction", "generation"), warm_frames=WARM, order=2,
+                  prior="average")
+    without = experiment.run(group, **common)
+    with_offset = experiment.run(group, performer_offset="warm", **common)
+    assert with_offset.settings.as_dict()["performer_offset"] == "warm"
+    before, after = without.mean_rotation_rmse("generation")["zero"], with_offset.mean_rotation_rmse("generation")["zero"]
+    assert after < 0.7 * before
+    assert with_offset.mean_rotation_rmse("reconstruction") == without.mean_rotation_rmse("reconstruction")
+    run = experiment.Experiment(group, experiment.Settings(**common, performer_offset="warm"))
+    for target in range(len(group)):
+        shrink = run._offset_shrink(target)
+        assert shrink.shape == (group[0].n_channels,) and np.all((shrink >= 0) & (shrink <= 1))
+        assert shrink[group[0].rotation_mask][0] > 0.5  # the posture persists: most of it is kept
+    with pytest.raises(ValueError, match="unknown performer offset 'style'"):
+        experiment.Settings(performer_offset="style")
+
+
+def test_static_order_competes_in_generation_only(group):
+    settings = experiment.Settings()
+    assert settings.candidate_orders("generation")[0] == validation.STATIC_ORDER == 0
+    assert settings.candidate_orders("reconstruction")[0] == 1
+    result = experiment.run(group, inputs=("average",), evaluate=("generation",), warm_frames=WARM, max_order=2)
+    for clip in group:
+        item = result.get(clip.name, "average", "generation")
+        for block, choice in item.order_validation.items():
+            assert "0" in choice["curve"] and item.block_orders[block] == choice["order"]

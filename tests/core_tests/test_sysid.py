@@ -280,7 +280,7 @@ def test_bad_inputs_name_the_problem():
     with pytest.raises(ValueError, match="clip 1 has 2 outputs"):
         sysid.identify([y, y[:, :2]], [u, u])
     with pytest.raises(ValueError, match="order must be"):
-        sysid.identify(y, u, order=0)
+        sysid.identify(y, u, order=-1)
     with pytest.raises(ValueError, match="horizon must be"):
         sysid.identify(y, u, horizon=1)
     with pytest.raises(ValueError, match="at least 7 frames"):
@@ -348,3 +348,42 @@ def test_a_stabilisation_that_gives_up_is_reported(monkeypatch):
     monkeypatch.setattr(sysid, "stabilise", lambda matrix: matrix)  # as if every scaling failed
     _, stabilised, notes = sysid._stabilised(A)
     assert stabilised and len(notes) == 1 and "stabilise gave up at order 2: spectral radius 1.5" in notes[0]
+
+
+def test_order_zero_is_the_static_least_squares_model():
+    rng = np.random.default_rng(4)
+    u = rng.normal(size=(200, 3))
+    gain = np.array([[1.0, -2.0, 0.5], [0.0, 3.0, 1.0]])
+    y = u @ gain.T + np.array([4.0, -1.0]) + 0.01 * rng.normal(size=(200, 2))
+    model = sysid.identify(y, u, order=0)
+    assert model.n_states == 0 and model.diagnostics["order_rule"] == "static (no states)"
+    np.testing.assert_allclose(model.D, gain, atol=0.01)
+    np.testing.assert_allclose(model.simulate(u), y, atol=0.05)
+    assert model.estimate_initial_state(y[:5], u[:5]).shape == (0,)
+    # shared with the dynamic orders in one call, and without feedthrough it is the mean
+    models = sysid.identify_orders(y, u, orders=(0, 2))
+    assert sorted(models) == [0, 2] and models[0].n_states == 0
+    flat = sysid.identify(y, u, order=0, feedthrough=False)
+    np.testing.assert_allclose(flat.simulate(u), np.broadcast_to(y.mean(axis=0), y.shape), atol=1e-9)
+
+
+def test_scalings_weigh_channels_before_the_svd():
+    rng = np.random.default_rng(7)
+    t = np.arange(300)
+    u = np.sin(0.1 * t)[:, None]
+    big = 30.0 * np.sin(0.1 * t + 0.5)
+    jitter = 0.05 * rng.normal(size=t.size)  # a finger's noise: tiny, and nothing to do with u
+    y = np.column_stack([big, jitter])
+    by_channel = sysid.identify(y, u, order=2, scaling="channel")
+    by_block = sysid.identify(y, u, order=2, scaling="block")
+    floored = sysid.identify(y, u, order=2, scaling="floor")
+    # with one scale for the block the jitter no longer weighs as much as the signal
+    error = lambda model: np.sqrt(np.mean((model.simulate(u)[:, 0] - big) ** 2))
+    assert error(by_block) <= error(by_channel) + 1e-9
+    assert error(floored) <= error(by_channel) + 1e-9
+    # equal spreads: every scaling is the same model
+    even = np.column_stack([np.sin(0.1 * t + 0.5), np.cos(0.1 * t + 0.2)]) * 5.0
+    a, b = sysid.identify(even, u, order=2), sysid.identify(even, u, order=2, scaling="block")
+    np.testing.assert_allclose(a.simulate(u), b.simulate(u), atol=1e-6)
+    with pytest.raises(ValueError, match="unknown scaling 'max'"):
+        sysid.identify(y, u, order=2, scaling="max")
