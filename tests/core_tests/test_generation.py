@@ -83,13 +83,28 @@ def test_warped_baselines_come_from_the_other_clips(group):
         baselines.predict("copy", alignment, 0)
 
 
+def test_baselines_onto_a_held_out_clip_use_only_the_other_clips(group):
+    others = signals.GroupAlignment(group[1:])
+    np.testing.assert_allclose(baselines.predict_onto("mean_pose", others, group[0]), baselines.mean_pose(group, 0))
+    average = baselines.predict_onto("warped_average", others, group[0])
+    assert average.shape == (group[0].n_frames, group[0].n_channels) and np.isfinite(average).all()
+    # the held-out clip brings only its timing: a whole-group alignment's warped reference of the
+    # same kind differs, because its feature map and medoid include the held-out clip
+    assert not np.allclose(average, signals.GroupAlignment(group).warped("average", 0, exclude_target=False))
+    with pytest.raises(ValueError, match="unknown baseline 'copy'"):
+        baselines.predict_onto("copy", others, group[0])
+
+
 def test_per_clip_generation_uses_the_nearest_other_clip(group):
     result = experiment.run(group, inputs=("sine",), order=2, evaluate=("generation",), warm_frames=WARM,
                             model="per-clip")
-    distances = signals.GroupAlignment(group).distances
     for target, clip in enumerate(group):
-        nearest = min((k for k in range(len(group)) if k != target), key=lambda k: distances[target, k])
-        assert result.get(clip.name, "sine", "generation").trained_on == (group[nearest].name,)
+        others = [c for k, c in enumerate(group) if k != target]
+        # distances in the other clips' own feature map: the held-out clip never shapes it
+        distances = signals.GroupAlignment(others).distances_to(clip)
+        assert distances.shape == (len(others),) and np.all(distances > 0)
+        nearest = others[int(np.argmin(distances))]
+        assert result.get(clip.name, "sine", "generation").trained_on == (nearest.name,)
 
 
 def test_auto_model_is_per_clip_for_reconstruction_and_group_for_generation(group):
@@ -199,7 +214,7 @@ def test_auto_order_is_validated_and_reported(group):
     for block, choice in item.order_validation.items():
         assert choice["rule"] == "held-out tail"  # two training clips: too few to leave one out
         assert choice["order"] == item.block_orders[block]
-        assert set(choice["curve"]) <= {"1", "2", "3", "4"}
+        assert set(choice["curve"]) <= {"0", "1", "2", "3", "4"}  # 0: the static model, in generation
 
 
 def test_paper_preset_is_matlab_n4sid_on_raw_euler(group):
@@ -220,3 +235,45 @@ def test_hankel_order_is_the_largest_singular_value_gap():
     assert model.diagnostics["order_rule"] == "gap"
     s = np.asarray(model.diagnostics["singular_values"])
     assert model.n_states == sysid.singular_value_gap_order(s, 10)
+
+
+def _with_posture(clip, degrees: float, seed: int):
+    """The clip with a constant random posture offset of about ``degrees`` on every rotation channel."""
+    values = clip.values.copy()
+    rng = np.random.default_rng(seed)
+    mask = clip.rotation_mask
+    values[:, mask] += np.deg2rad(degrees) * rng.uniform(0.5, 1.0, size=mask.sum()) * rng.choice([-1, 1], mask.sum())
+    return clip.with_values(values)
+
+
+def test_performer_offset_learns_each_performers_posture_from_the_warm_frames():
+    """Performers who differ by a constant posture: the warm offset removes most of it, the shrink
+    factor is fitted on the training clips only, and reconstruction ignores the setting."""
+    plain = synthetic.make_group("walk", 4, n_frames=(80, 90), seed=8)
+    group = [_with_posture(clip, 12.0, seed) for seed, clip in enumerate(plain)]
+    common = dict(inputs=("zero",), evaluate=("reconstruction", "generation"), warm_frames=WARM, order=2,
+                  prior="average")
+    without = experiment.run(group, **common)
+    with_offset = experiment.run(group, performer_offset="warm", **common)
+    assert with_offset.settings.as_dict()["performer_offset"] == "warm"
+    before, after = without.mean_rotation_rmse("generation")["zero"], with_offset.mean_rotation_rmse("generation")["zero"]
+    assert after < 0.7 * before
+    assert with_offset.mean_rotation_rmse("reconstruction") == without.mean_rotation_rmse("reconstruction")
+    run = experiment.Experiment(group, experiment.Settings(**common, performer_offset="warm"))
+    for target in range(len(group)):
+        shrink = run._offset_shrink(target)
+        assert shrink.shape == (group[0].n_channels,) and np.all((shrink >= 0) & (shrink <= 1))
+        assert shrink[group[0].rotation_mask][0] > 0.5  # the posture persists: most of it is kept
+    with pytest.raises(ValueError, match="unknown performer offset 'style'"):
+        experiment.Settings(performer_offset="style")
+
+
+def test_static_order_competes_in_generation_only(group):
+    settings = experiment.Settings()
+    assert settings.candidate_orders("generation")[0] == validation.STATIC_ORDER == 0
+    assert settings.candidate_orders("reconstruction")[0] == 1
+    result = experiment.run(group, inputs=("average",), evaluate=("generation",), warm_frames=WARM, max_order=2)
+    for clip in group:
+        item = result.get(clip.name, "average", "generation")
+        for block, choice in item.order_validation.items():
+            assert "0" in choice["curve"] and item.block_orders[block] == choice["order"]
