@@ -270,6 +270,8 @@ class InputResult:
         Frames the generation's x0 came from (0 in reconstruction).
     trained_on : tuple of str
         The clips whose data identified the model.
+    chart_reference : (n_bones, 4) float array or None
+        The rotation-vector chart's reference orientation of this cell's fold (None for euler).
     """
 
     clip: str
@@ -291,6 +293,7 @@ class InputResult:
     order_validation: dict = field(default_factory=dict)
     warm_frames: int = 0
     trained_on: tuple = ()
+    chart_reference: np.ndarray | None = None
 
     @property
     def order(self) -> int:
@@ -316,8 +319,7 @@ class ExperimentResult:
     """Every clip x input kind x evaluation of one group, in group order then input order.
 
     ``results`` holds the reconstructions, ``generated`` the generations, each keyed by
-    (clip, kind); ``baselines`` maps a clip to its {baseline name: BaselineResult}; ``orientation``
-    is the (n_bones, 4) reference of the rotation-vector chart (None in the Euler representation).
+    (clip, kind); ``baselines`` maps a clip to its {baseline name: BaselineResult}.
     """
 
     settings: Settings
@@ -327,7 +329,6 @@ class ExperimentResult:
     results: dict = field(default_factory=dict)
     generated: dict = field(default_factory=dict)
     baselines: dict = field(default_factory=dict)
-    orientation: np.ndarray | None = None
 
     def get(self, clip: str, kind: str, evaluation: str = "reconstruction") -> InputResult:
         return self._table(evaluation)[(clip, kind)]
@@ -417,8 +418,7 @@ class Experiment:
         self._group_models: dict = {}
         self.result = ExperimentResult(self.settings, tuple(c.name for c in self.group), None,
                                        {name: [str(self.group[0].channels[i]) for i in cols]
-                                        for name, cols in self.block_columns.items()},
-                                       orientation=self._orientation)
+                                        for name, cols in self.block_columns.items()})
 
     def _check_group_size(self, group) -> None:
         s = self.settings
@@ -657,7 +657,8 @@ class Experiment:
             geodesic_rmse_deg=float(per_frame_geodesic[start:].mean()), per_frame_root_position_error=per_frame_root,
             root_position_error=float(per_frame_root[start:].mean()), block_orders=block_orders, stable=stable,
             seconds=time.perf_counter() - started, model=combined, evaluation=evaluation,
-            order_validation=validations, warm_frames=start, trained_on=trained_on)
+            order_validation=validations, warm_frames=start, trained_on=trained_on,
+            chart_reference=None if chart is None else chart.reference)
 
     def _collect_input(self, clip, kind, columns, u, inputs, input_names, n_inputs):
         """Append a block's input to the recombined input; (the block's input columns, new total)."""

@@ -156,14 +156,23 @@ def rotated_bones(channels: Sequence[Channel]) -> tuple:
 
 
 def source_model(result, clip: str, kind: str, evaluation: str = "reconstruction") -> SourceModel:
-    """The :class:`SourceModel` of one cell of a :class:`core.experiment.ExperimentResult`."""
+    """The :class:`SourceModel` of one cell of a :class:`core.experiment.ExperimentResult`.
+
+    Raises
+    ------
+    ValueError
+        A generation model with a performer offset: the offset's shrink factor is not kept.
+    """
     item = result.get(clip, kind, evaluation)
     s = result.settings
+    if evaluation == "generation" and s.performer_offset != "none":
+        raise ValueError(f"the generation model of clip '{clip}' ({kind}) is relative to a performer offset "
+                         f"({s.performer_offset!r}); generating from such models is not supported")
     return SourceModel(clip=clip, kind=kind, evaluation=evaluation, model=item.model,
                        channels=item.reconstruction.channels, input_names=tuple(item.input_names),
                        normalize=s.normalize, warm_frames=s.warm_frames, blocks=dict(result.blocks),
                        order_rule=s.order, prior=s.prior, unwrap=s.unwrap, representation=s.representation,
-                       chart_reference=result.orientation, references_exclude_clip=s.references_exclude_clip)
+                       chart_reference=item.chart_reference, references_exclude_clip=s.references_exclude_clip)
 
 
 @dataclass(frozen=True, eq=False)
@@ -332,30 +341,49 @@ def _check_group_size(group: Sequence[Motion], what: str) -> None:
 
 
 def _alignment(source: SourceModel, prepared: Sequence[Motion], band: int | None) -> signals.GroupAlignment:
-    """The group's DTW work in the model's chart (the group's own mean orientation for euler models)."""
+    """The DTW work of the clips the model's references came from, in the model's chart.
+
+    A generation model's references came from the clips without its own (the experiment's training
+    fold), a reconstruction model's from the whole group. Euler models take the clips' own mean
+    orientation for the DTW features, as the experiment does.
+    """
+    if source.evaluation == "generation":
+        own = _index(prepared, source.clip)
+        prepared = [clip for k, clip in enumerate(prepared) if k != own]
     return signals.GroupAlignment(prepared, band=band, orientation=source.chart_reference)
 
 
-def _excludes_clip(source: SourceModel, group: Sequence[Motion]) -> bool:
-    """Whether a clip's references come from the other clips, as the experiment made the model's."""
-    if source.evaluation == "generation":
-        return len(group) >= 3
-    return source.references_exclude_clip
+def _warped_reference(source: SourceModel, prepared: Sequence[Motion], name: str, kind: str,
+                      band: int | None) -> np.ndarray:
+    """(n_frames, n_channels) the group's ``kind`` reference warped onto clip ``name`` in the model's units.
+
+    As the experiment warped the references the model saw: a generation model's own clip is outside
+    its references' clips (:meth:`core.signals.GroupAlignment.warped_onto`); another clip of its fold
+    takes the references of the rest of the fold (all of it when only two remain); a reconstruction
+    model's clip takes the whole group's (the other clips' with ``references_exclude_clip``).
+    """
+    alignment, target = _alignment(source, prepared, band), _index(prepared, name)
+    if source.evaluation == "reconstruction":
+        return alignment.warped(kind, target, exclude_target=source.references_exclude_clip,
+                                representation=source.representation)
+    own = _index(prepared, source.clip)
+    if target == own:
+        return alignment.warped_onto(kind, prepared[target], representation=source.representation)
+    return alignment.warped(kind, target - (target > own), exclude_target=len(alignment.group) >= 3,
+                            representation=source.representation)
 
 
 def clip_input(source: SourceModel, group: Sequence[Motion], name: str, *, band: int | None = None) -> np.ndarray:
     """(n_frames, n_inputs) the input of ``source.kind`` for clip ``name``, made as the experiment makes it.
 
-    Median/average/DBA references are warped onto the clip from the whole group in reconstruction
-    (from the other clips with ``references_exclude_clip``) and from the other clips in generation,
-    in the model's representation; the model's normalisation is applied.
+    Median/average/DBA references are warped onto the clip as :func:`_warped_reference` says, in the
+    model's representation; the model's normalisation is applied.
     """
     group = _prepared(source, group)
     target = _index(group, name)
     if source.kind not in signals.GROUP_KINDS:
         return signals.make_input(source.kind, group, target, normalize=source.normalize)
-    warped = _alignment(source, group, band).warped(source.kind, target, exclude_target=_excludes_clip(source, group),
-                                                    representation=source.representation)
+    warped = _warped_reference(source, group, name, source.kind, band)
     return signals._normalized(warped[:, _input_columns(source, group[target])], source.normalize)
 
 
@@ -365,11 +393,9 @@ def clip_prior(source: SourceModel, group: Sequence[Motion], name: str, *, band:
     In the model's units; zeros for a model without a prior. References as in :func:`clip_input`.
     """
     group = _prepared(source, group)
-    target = _index(group, name)
     if source.prior == "none":
-        return np.zeros((group[target].n_frames, len(source.channels)))
-    return _alignment(source, group, band).warped(source.prior, target, exclude_target=_excludes_clip(source, group),
-                                                  representation=source.representation)
+        return np.zeros((group[_index(group, name)].n_frames, len(source.channels)))
+    return _warped_reference(source, group, name, source.prior, band)
 
 
 def _start(source: SourceModel, group: Sequence[Motion], name: str) -> np.ndarray:
@@ -433,8 +459,9 @@ def reference(source: SourceModel, group: Sequence[Motion], kind: str, n_frames:
               band: int | None = None) -> DrivingInput:
     """(b) The group's median/average/DBA reference, linearly stretched onto ``n_frames`` frames.
 
-    Only for multi-channel (median/average/dba) models, which read pose channels. A prior reference
-    is stretched the same way: the references all lie on the medoid's timeline.
+    Only for multi-channel (median/average/dba) models, which read pose channels. The references
+    come from the clips the model's did (:func:`_alignment`); a prior reference is stretched the
+    same way: the references all lie on the medoid's timeline.
     """
     _require_input(source)
     _check_group_size(group, "a group reference")
@@ -447,7 +474,7 @@ def reference(source: SourceModel, group: Sequence[Motion], kind: str, n_frames:
     prepared = _prepared(source, group)
     alignment = _alignment(source, prepared, band)
     pose = resample(alignment.reference(kind), int(n_frames))
-    medoid = prepared[alignment.medoid]
+    medoid = alignment.group[alignment.medoid]
     u = signals._normalized(model_units(source, medoid, pose)[:, _input_columns(source, medoid)], source.normalize)
     prior = (np.zeros_like(pose) if source.prior == "none"
              else model_units(source, medoid, resample(alignment.reference(source.prior), int(n_frames))))

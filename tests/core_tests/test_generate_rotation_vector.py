@@ -34,13 +34,18 @@ def _rotation_vectors_deg(source, motion):
     return np.rad2deg(chart.to_rotation_vectors(motion.values)[:, motion.rotation_mask])
 
 
-def test_a_rotation_vector_model_carries_its_chart_and_an_euler_model_none(walk, result):
+def test_a_rotation_vector_model_carries_the_chart_of_its_fold_and_an_euler_model_none(walk, result,
+                                                                                       prior_result):
     source = gen.source_model(result, walk[0].name, "sine")
     layout = rotations.EulerLayout.of(walk[0])
     assert source.representation == "rotation_vector" and source.chart_reference.shape == (layout.n_bones, 4)
-    expected = signals.group_orientation([clip.unwrapped() for clip in walk], layout)
-    np.testing.assert_array_equal(source.chart_reference, expected)
+    unwrapped = [clip.unwrapped() for clip in walk]
+    np.testing.assert_array_equal(source.chart_reference, signals.group_orientation(unwrapped, layout))
     assert not source.chart_reference.flags.writeable
+    for k, clip in enumerate(walk):  # generation: the chart of the other clips, the held-out one never moves it
+        held_out = gen.source_model(prior_result, clip.name, "sine", "generation")
+        others = unwrapped[:k] + unwrapped[k + 1:]
+        np.testing.assert_array_equal(held_out.chart_reference, signals.group_orientation(others, layout))
     euler = gen.source_model(experiment.run(walk, inputs=("sine",), order=2), walk[0].name, "sine")
     assert euler.representation == "euler" and euler.chart_reference is None and euler.chart_for(walk[0]) is None
 
@@ -208,9 +213,18 @@ def test_inputs_on_another_group_stay_in_the_models_chart(walk):
     others = [clip for clip in walk if clip is not medoid]
     changed = [medoid, others[0], others[1].frames(others[1].frame_start, others[1].frame_start + 90)]
     assert signals.GroupAlignment(changed).medoid == 0  # the premise: still the medoid
-    assert not np.allclose(signals.group_orientation(changed, rotations.EulerLayout.of(medoid)),
-                           result.orientation, atol=1e-3)
     source = gen.source_model(result, medoid.name, "median")
+    assert not np.allclose(signals.group_orientation(changed, rotations.EulerLayout.of(medoid)),
+                           source.chart_reference, atol=1e-3)
     columns = [[str(c) for c in medoid.channels].index(name) for name in source.input_names]
     expected = gen.model_units(source, medoid, gen._start(source, changed, medoid.name))[:, columns]
     np.testing.assert_allclose(gen.clip_input(source, changed, medoid.name), expected, atol=1e-9)
+
+
+def test_a_generation_model_with_a_performer_offset_is_refused_by_name(walk):
+    result = experiment.run(walk, inputs=("sine",), order=2, evaluate=("reconstruction", "generation"),
+                            prior="median", performer_offset="warm")
+    assert gen.source_model(result, walk[0].name, "sine").prior == "median"  # reconstruction has no offset
+    with pytest.raises(ValueError, match=f"generation model of clip '{walk[0].name}' \\(sine\\) is relative to a "
+                                         "performer offset \\('warm'\\)"):
+        gen.source_model(result, walk[0].name, "sine", "generation")
