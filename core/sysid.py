@@ -876,10 +876,11 @@ def _static_model(prepared: _Prepared, method, feedthrough, dt) -> LDS:
     D = np.zeros((prepared.ys[0].shape[1], n_inputs))
     if feedthrough and n_inputs:
         D = np.linalg.lstsq(np.vstack(prepared.us), np.vstack(prepared.ys), rcond=None)[0].T
+    fit = float(np.mean(_fit_percent(prepared.ys, [u @ D.T for u in prepared.us]))) if D.shape[0] else 100.0
     static = _Candidate(np.zeros((0, 0)), np.zeros((0, n_inputs)), np.zeros((D.shape[0], 0)), D,
-                        np.zeros((len(prepared.ys), 0)), np.zeros(D.shape[0]), float("nan"), False)
+                        np.zeros((len(prepared.ys), 0)), np.zeros(D.shape[0]), fit, False)
     diagnostics = {"method": method, "horizon": 0, "order": 0, "order_rule": "static (no states)",
-                   "singular_values": [], "fit": float("nan"), "candidate_fits": {}, "stabilised": False,
+                   "singular_values": [], "fit": fit, "candidate_fits": {}, "stabilised": False,
                    "n_clips": len(prepared.ys), "n_frames": [clip.shape[0] for clip in prepared.ys], "warnings": []}
     return _to_physical(static, prepared, dt, diagnostics)
 

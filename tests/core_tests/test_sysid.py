@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from core import sysid
+from core import lds, sysid
 from core.lds import LDS
 
 
@@ -350,7 +350,7 @@ def test_a_stabilisation_that_gives_up_is_reported(monkeypatch):
     assert stabilised and len(notes) == 1 and "stabilise gave up at order 2: spectral radius 1.5" in notes[0]
 
 
-def test_order_zero_is_the_static_least_squares_model():
+def test_order_zero_is_the_static_least_squares_model(tmp_path):
     rng = np.random.default_rng(4)
     u = rng.normal(size=(200, 3))
     gain = np.array([[1.0, -2.0, 0.5], [0.0, 3.0, 1.0]])
@@ -360,6 +360,10 @@ def test_order_zero_is_the_static_least_squares_model():
     np.testing.assert_allclose(model.D, gain, atol=0.01)
     np.testing.assert_allclose(model.simulate(u), y, atol=0.05)
     assert model.estimate_initial_state(y[:5], u[:5]).shape == (0,)
+    assert np.isfinite(model.diagnostics["fit"]) and model.diagnostics["fit"] > 99.0
+    path = tmp_path / "static.json"
+    lds.save(model, path)
+    np.testing.assert_array_equal(lds.load(path).simulate(u), model.simulate(u))
     # shared with the dynamic orders in one call, and without feedthrough it is the mean
     models = sysid.identify_orders(y, u, orders=(0, 2))
     assert sorted(models) == [0, 2] and models[0].n_states == 0
