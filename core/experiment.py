@@ -30,7 +30,8 @@ MODELS = ("auto",) + validation.MODELS
 GROUP_MODEL_MIN_TRAINING = 3
 ORDER_RULES = ("auto", "in-sample", "hankel")  # besides a fixed integer order
 _SYSID_ORDER = {"in-sample": "auto", "hankel": "gap"}  # rules the identification applies itself
-PRIORS = ("none",) + GROUP_INPUTS
+PRIORS = ("auto", "none") + GROUP_INPUTS
+GENERATION_PRIOR = "average"  # what prior "auto" means in generation (measured best, see Settings.prior)
 PERFORMER_OFFSETS = ("none", "warm")
 DEFAULT_WARM_FRAMES = 10
 MIN_GENERATION_CLIPS = 3
@@ -42,7 +43,8 @@ MIN_GENERATION_CLIPS = 3
 PRESETS = {
     "default": {},
     "paper": {"feedthrough": False, "order": "hankel", "max_order": 10, "unwrap": False, "normalize": "none",
-              "exclude_root": False, "model": "per-clip", "prior": "none", "representation": "euler"},
+              "exclude_root": False, "model": "per-clip", "prior": "none", "representation": "euler",
+              "performer_offset": "none", "scaling": "channel"},
 }
 
 
@@ -102,11 +104,14 @@ class Settings:
     unwrap : bool
         Make Euler angles continuous before identifying (2*pi wraps and branch flips, see
         :meth:`core.motion.Motion.unwrapped`); False identifies the raw channels (the paper).
-    prior : {"none", "median", "average", "dba"}
+    prior : {"auto", "none", "median", "average", "dba"}
         A group reference, warped onto each clip like the inputs (from the same clips), that
         the model's output is taken relative to: the LDS is identified on ``y - prior`` and
         the prior is added back to its simulation, so the reference is a fixed feedthrough
         and the states model the performer's deviation from it. ``"none"``: the paper.
+        ``"auto"`` (default): none in reconstruction (the paper's protocol) and
+        :data:`GENERATION_PRIOR` in generation, where it generated every shared group best
+        (README, "Generation against the no-model baselines"); see :meth:`prior_for`.
     representation : str
         Rotations of the identified output y, the multi-channel inputs and the prior, one of
         :data:`core.signals.REPRESENTATIONS`: ``"euler"`` (the paper: Euler angles [deg]) or
@@ -114,7 +119,7 @@ class Settings:
         mean orientation, free of Euler branches and gimbal lock; the simulated output goes
         back to Euler angles frame by frame nearest the clip's own).
     performer_offset : {"none", "warm"}
-        Generation only. ``"warm"``: a constant per-channel offset of the performer from the
+        Generation only. ``"warm"`` (default, measured best): a constant per-channel offset of the performer from the
         prior, measured on the held-out clip's warm-start frames (the only frames of it a
         generator may see) and shrunk towards zero by a factor fitted on the training clips
         (:meth:`Experiment._offset_shrink`), is added to the prior, so the states model the
@@ -141,10 +146,10 @@ class Settings:
     evaluate: tuple[str, ...] = ("reconstruction",)
     warm_frames: int = DEFAULT_WARM_FRAMES
     model: str = "auto"
-    prior: str = "none"
+    prior: str = "auto"
     unwrap: bool = True
     representation: str = "euler"
-    performer_offset: str = "none"
+    performer_offset: str = "warm"
     scaling: str = "channel"
 
     def __post_init__(self) -> None:
@@ -193,6 +198,12 @@ class Settings:
         bound = self.max_order or max(validation.ORDER_CANDIDATES)
         floor = validation.STATIC_ORDER if evaluation == "generation" else 1
         return tuple(n for n in validation.ORDER_CANDIDATES if floor <= n <= bound) or (1,)
+
+    def prior_for(self, evaluation: str) -> str:
+        """The prior reference ("none" or a group input kind) of one evaluation."""
+        if self.prior != "auto":
+            return self.prior
+        return GENERATION_PRIOR if evaluation == "generation" else "none"
 
     def model_for(self, evaluation: str, n_clips: int) -> str:
         """The model kind ("per-clip" or "group") one evaluation of a group of ``n_clips`` uses."""
@@ -423,7 +434,8 @@ class Experiment:
             raise ValueError(f"group has {len(group)} clip(s); generation (leave one performer out) needs at "
                              f"least {MIN_GENERATION_CLIPS}")
         minimum = 3 if s.references_exclude_clip else 2
-        if (s.prior != "none" or any(kind in GROUP_INPUTS for kind in s.inputs)) and len(group) < minimum:
+        priors = {s.prior_for(evaluation) for evaluation in s.evaluate}
+        if (priors != {"none"} or any(kind in GROUP_INPUTS for kind in s.inputs)) and len(group) < minimum:
             raise ValueError(f"group has {len(group)} clip(s); median/average/dba inputs need at least {minimum}"
                              f"{' with references excluding the clip' if s.references_exclude_clip else ''} "
                              "(pose_distance, sine and zero work on one clip)")
@@ -459,7 +471,8 @@ class Experiment:
 
     def _needs_alignment(self) -> bool:
         s = self.settings
-        return any(kind in GROUP_INPUTS for kind in s.inputs) or "generation" in s.evaluate or s.prior != "none"
+        return (any(kind in GROUP_INPUTS for kind in s.inputs) or "generation" in s.evaluate
+                or s.prior_for("reconstruction") != "none")
 
     def _get_alignment(self) -> signals.GroupAlignment:
         if self._alignment is None:
@@ -580,13 +593,14 @@ class Experiment:
 
     def _reference_prior(self, scope: str, target: int, clip: int) -> np.ndarray:
         """(n_frames, n_channels) the prior reference warped onto ``clip`` (zeros without one)."""
-        if self.settings.prior == "none":
+        prior = self.settings.prior_for("reconstruction" if scope == "paper" else "generation")
+        if prior == "none":
             return np.zeros_like(self._units[clip])
         if scope == "held-out":
-            return self._training_alignment(target).warped_onto(self.settings.prior, self.group[clip],
+            return self._training_alignment(target).warped_onto(prior, self.group[clip],
                                                                 representation=self.settings.representation)
         alignment, index, exclude = self._references(scope, target, clip)
-        return alignment.warped(self.settings.prior, index, exclude_target=exclude,
+        return alignment.warped(prior, index, exclude_target=exclude,
                                 representation=self.settings.representation)
 
     def _references(self, scope: str, target: int, clip: int):
@@ -778,9 +792,9 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
         exclude_root: bool = False, horizon="auto", band="auto",
         references_exclude_clip: bool = False, max_order: int | None = None,
         evaluate: Sequence[str] = ("reconstruction",), warm_frames: int = DEFAULT_WARM_FRAMES,
-        model: str = "auto", prior: str = "none", representation: str = "euler",
-        performer_offset: str = "none", scaling: str = "channel", progress: Callable[[int, int, str], None] | None = None,
-        should_cancel: Callable[[], bool] | None = None) -> ExperimentResult:
+        model: str = Settings.model, prior: str = Settings.prior, representation: str = Settings.representation,
+        performer_offset: str = Settings.performer_offset, scaling: str = Settings.scaling,
+        progress: Callable[[int, int, str], None] | None = None, should_cancel: Callable[[], bool] | None = None) -> ExperimentResult:
     """Reconstruct and/or generate every clip of ``group`` with every input kind.
 
     Parameters

@@ -253,7 +253,7 @@ def test_performer_offset_learns_each_performers_posture_from_the_warm_frames():
     group = [_with_posture(clip, 12.0, seed) for seed, clip in enumerate(plain)]
     common = dict(inputs=("zero",), evaluate=("reconstruction", "generation"), warm_frames=WARM, order=2,
                   prior="average")
-    without = experiment.run(group, **common)
+    without = experiment.run(group, performer_offset="none", **common)
     with_offset = experiment.run(group, performer_offset="warm", **common)
     assert with_offset.settings.as_dict()["performer_offset"] == "warm"
     before, after = without.mean_rotation_rmse("generation")["zero"], with_offset.mean_rotation_rmse("generation")["zero"]
