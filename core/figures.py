@@ -1,4 +1,4 @@
-"""SVG figures of an experiment, as in the paper: per-frame RMSE (Figs. 5-6) and inputs (Figs. A.3-A.6).
+"""SVG figures of an experiment, as in the paper: per-frame RMSE (Figs. 5-6, also per preset), inputs (A.3-A.6).
 
 Plain SVG text built from numpy arrays (no plotting library, so it runs inside Blender's
 Python as well as outside). Each curve is one ``<polyline>`` with a ``data-series``
@@ -19,11 +19,13 @@ MARGIN_LEFT, MARGIN_RIGHT, MARGIN_TOP, MARGIN_BOTTOM = 64, 150, 34, 46
 
 @dataclass(frozen=True)
 class Series:
-    """One curve: ``values`` (n_frames,) over ``frames`` (n_frames,)."""
+    """One curve: ``values`` (n_frames,) over ``frames`` (n_frames,); ``legend`` is its legend text
+    when it should say more than ``name`` (which stays the curve's ``data-series``)."""
 
     name: str
     frames: np.ndarray
     values: np.ndarray
+    legend: str = ""
 
 
 @dataclass(frozen=True)
@@ -89,7 +91,7 @@ def _panel_svg(panel: Panel, x0: float, y0: float) -> list[str]:
         out.append(f'<line x1="{left + plot_w + 12:.1f}" y1="{legend_y:.1f}" x2="{left + plot_w + 32:.1f}" '
                    f'y2="{legend_y:.1f}" stroke="{colour}" stroke-width="2"/>'
                    f'<text x="{left + plot_w + 36:.1f}" y="{legend_y + 4:.1f}" font-size="11">'
-                   f'{escape(series.name)}</text>')
+                   f'{escape(series.legend or series.name)}</text>')
     out.append("</g>")
     return out
 
@@ -141,6 +143,52 @@ def rmse_figure(result) -> str:
                 series.append(Series(f"baseline {name}", frames, baseline.per_frame_rotation_rmse_deg))
             panels.append(Panel(f"{clip} ({label})", tuple(series), y_label="rotation RMSE [deg]"))
     return render_svg(panels, title="Per-frame rotation RMSE")
+
+
+EVALUATION_LABELS = {"reconstruction": "reconstruction (in-sample)", "generation": "generation (held-out)"}
+
+
+def presets_figure(results) -> str:
+    """The paper's Figs. 5-6 for each preset side by side: per-frame rotation RMSE of every input.
+
+    Parameters
+    ----------
+    results : mapping of str to core.experiment.ExperimentResult
+        The same group run with each preset, by preset name (e.g. ``{"default": ..., "paper": ...}``),
+        with the same clips, inputs and evaluations.
+
+    Returns
+    -------
+    str
+        SVG text: one row per evaluation and clip, one column per preset; each panel has a
+        curve per input [deg] over the frames, its legend giving the clip's mean [deg].
+        Reconstruction panels say "reconstruction (in-sample)", generation ones "generation (held-out)".
+    """
+    results = dict(results)
+    if not results:
+        raise ValueError("figure: no preset results to draw")
+    first = next(iter(results.values()))
+    for name, result in results.items():
+        if (result.clips, result.settings.inputs, result.settings.evaluate) != (
+                first.clips, first.settings.inputs, first.settings.evaluate):
+            raise ValueError(f"figure: preset '{name}' ran other clips, inputs or evaluations than "
+                             f"'{next(iter(results))}'")
+    panels = [Panel(f"{clip}: {name}, {EVALUATION_LABELS[evaluation]}", _preset_series(result, clip, evaluation),
+                    y_label="rotation RMSE [deg]")
+              for evaluation in first.settings.evaluate for clip in first.clips for name, result in results.items()]
+    return render_svg(panels, columns=len(results),
+                      title="Per-frame rotation RMSE per preset (Figs. 5-6): " + ", ".join(results))
+
+
+def _preset_series(result, clip: str, evaluation: str) -> tuple[Series, ...]:
+    """One curve per input kind of one clip and evaluation, legends with the clip's mean [deg]."""
+    series = []
+    for kind in result.settings.inputs:
+        item = result.get(clip, kind, evaluation)
+        frames = item.reconstruction.frame_start + np.arange(item.reconstruction.n_frames)
+        series.append(Series(kind, frames, item.per_frame_rotation_rmse_deg,
+                             legend=f"{kind} ({item.rotation_rmse_deg:.3g}°)"))
+    return tuple(series)
 
 
 # The joints the paper plots for multi-channel inputs (Figs. A.3-A.6), by common naming schemes:

@@ -34,7 +34,11 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 INSIDE_BLENDER = "bpy" in sys.modules  # `blender --python` imports bpy before running this file
 EXTENSION_ID = "motion_lds"
 BLOCK_CHOICES = "auto|none|COLLECTION,..."
-OUTPUTS = ("report.json", "report.csv", "rmse.svg", "inputs.svg", "result.blend")
+OUTPUTS = ("report.json", "report.csv", "rmse.svg", "inputs.svg", "presets.svg", "result.blend")
+PRESET_NAMES = ("default", "paper")  # core.experiment.PRESETS, named before the core can be imported
+# What a compared preset shares with the primary run: the group, its inputs and blocks, what is evaluated
+# and how the data are cut; every identification option comes from the preset itself.
+SHARED_WITH_COMPARED = ("inputs", "blocks", "evaluate", "warm_frames", "band", "horizon")
 
 
 def _load_choices():
@@ -91,10 +95,16 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
                              "generation (leave one performer out; needs 3 clips)")
     method.add_argument("--warm-frames", type=int, default=10, metavar="W",
                         help="generation: frames of the held-out clip its initial state comes from (10)")
-    method.add_argument("--preset", default="default", choices=("default", "paper"),
+    method.add_argument("--preset", default="default", choices=PRESET_NAMES,
                         help="paper: the paper's protocol as MATLAB n4sid runs it (D = 0, order from the Hankel "
                              "singular values in 1..10, raw Euler, unnormalised inputs, root included, per-clip); "
                              "it overrides those options")
+    method.add_argument("--compare-preset", choices=PRESET_NAMES, metavar="|".join(PRESET_NAMES),
+                        help="also run the group with this preset's own options (sharing only the clips, "
+                             "--inputs, --blocks, --evaluate, --warm-frames, --band, --horizon, --frame-range and "
+                             "the --max-order bound) and put both runs in the reports and presets.svg (Figs. 5-6 "
+                             "side by side); the other options apply to the --preset run, which alone goes into "
+                             "the .blend")
     method.add_argument("--model", default="auto", choices=("auto", "per-clip", "group"),
                         help="per-clip (the paper), group (one model per body part for all clips), or auto "
                              "(default): per-clip for reconstruction; in generation group when 3 or more clips "
@@ -155,6 +165,9 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         raise BatchError(f"motion_lds_batch: --frame-range needs 1 <= START <= END, not {args.frame_range}")
     if args.every < 1 or args.skip_frames < 0:
         raise BatchError("motion_lds_batch: --every must be at least 1 and --skip-frames at least 0")
+    if args.compare_preset == args.preset:
+        raise BatchError(f"motion_lds_batch: --compare-preset {args.compare_preset} is the --preset already; "
+                         "compare with another preset")
     return args
 
 
@@ -169,7 +182,8 @@ def script_arguments() -> list[str]:
 # Finding the extension
 
 
-SUBMODULES = ("core.bvh", "core.acclaim", "core.group_files", "core.signals", "core.report", "core.figures",
+SUBMODULES = ("core.bvh", "core.acclaim", "core.experiment", "core.group_files", "core.signals", "core.report",
+              "core.figures",
               "core.generate", "core.model_file", "operators.action_io", "operators.bridge", "operators.identify",
               "operators.import_acclaim", "operators.sheet", "operators.generate")
 
@@ -349,18 +363,56 @@ def identify(ext, args, say):
     return job
 
 
-def write_outputs(ext, args, job, files, staging: Path, say) -> list[Path]:
+def compared_settings(ext, args, job):
+    """The core settings of the --compare-preset run: that preset's own options on the shared ones."""
+    import bpy
+
+    primary = job.gathered.settings
+    bound = args.max_order
+    if bound is None and ext.preferences.preferences(bpy.context) is not None:  # as the job resolves it
+        bound = ext.preferences.preferences(bpy.context).max_auto_order
+    shared = {name: getattr(primary, name) for name in SHARED_WITH_COMPARED}
+    own = ext.core.experiment.PRESETS[args.compare_preset]
+    return ext.core.experiment.preset_settings(args.compare_preset, **{**shared, "max_order": bound, **own})
+
+
+def run_compared(ext, args, job, say) -> dict:
+    """{preset: ExperimentResult} of --compare-preset (empty without it), on the job's clips and frames.
+
+    The core alone runs it: its results go into the reports and presets.svg, not into the scene.
+    """
+    if args.compare_preset is None:
+        return {}
+    name = args.compare_preset
+    try:
+        experiment = ext.core.experiment.Experiment(job.gathered.motions, compared_settings(ext, args, job))
+        for done, message in experiment.steps():
+            say(f"[{done:>3}/{experiment.n_steps}] preset {name}: {message}")
+    except ValueError as error:
+        raise ValueError(f"--compare-preset {name}: {error}") from None
+    return {name: experiment.result}
+
+
+def build_report(ext, args, job, compared: dict) -> dict:
+    """The report.json document of the run (with ``presets`` when a preset was compared)."""
+    import bpy
+
+    files = [str(Path(f).resolve()) for f in [*args.bvh, *args.amc]]
+    return ext.core.report.build_report(job.experiment.result, job.experiment.group, blender=bpy.app.version_string,
+                                        files=files, preset=args.preset, compared=compared)
+
+
+def write_outputs(ext, args, job, report: dict, compared: dict, staging: Path, say) -> list[Path]:
     """Every output into ``staging``; returns their paths (moved into --out by the caller)."""
     import bpy
 
     result = job.experiment.result
-    report = ext.core.report.build_report(result, job.experiment.group, blender=bpy.app.version_string,
-                                          files=[str(Path(f).resolve()) for f in files])
     written = {
         "report.json": ext.core.report.report_json(report),
         "report.csv": ext.core.report.report_csv(report),
         "rmse.svg": ext.core.figures.rmse_figure(result),
         "inputs.svg": ext.core.figures.inputs_figure(result) if ext.core.figures.has_input_channels(result) else None,
+        "presets.svg": ext.core.figures.presets_figure({args.preset: result, **compared}) if compared else None,
     }
     paths = []
     for name, text in written.items():
@@ -547,10 +599,12 @@ def run(args, say) -> int:
             configure(ext, args, objects, group_name)
         loaded = load_models(ext, args)
         job = identify(ext, args, say)
+        compared = run_compared(ext, args, job, say)
         generated = generate_clips(ext, args, job, loaded, staging, say)
         models = model_sources(ext, job) if args.save_models else []
         with writing_into(out), silenced(args.quiet):
-            paths = write_outputs(ext, args, job, [*args.bvh, *args.amc], staging, say)
+            report = build_report(ext, args, job, compared)
+            paths = write_outputs(ext, args, job, report, compared, staging, say)
         with writing_into(out):
             published = publish(generated + paths, out)
         if models:
@@ -561,6 +615,11 @@ def run(args, say) -> int:
     result = job.experiment.result
     print(f"\n{group_name}: mean rotation RMSE per clip and input (medoid {result.medoid})")
     print("\n\n".join(result.format_table(evaluation) for evaluation in result.settings.evaluate))
+    for name, other in compared.items():
+        print(f"\npreset {name}: mean rotation RMSE per clip and input (medoid {other.medoid})")
+        print("\n\n".join(other.format_table(evaluation) for evaluation in other.settings.evaluate))
+    if compared:
+        print("\n" + ext.core.report.presets_table(report))
     return 0
 
 

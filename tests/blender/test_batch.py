@@ -5,7 +5,9 @@ venv's bpy module). With BLENDER_USER_RESOURCES pointing at the test profile it 
 the installed extension; with an empty profile it loads the checkout.
 """
 
+import csv
 import importlib.util
+import io
 import json
 import os
 import subprocess
@@ -152,6 +154,53 @@ def test_generation_is_reported_beside_the_baselines(extension, samples, tmp_pat
     assert sum(",generation,baseline:" in row for row in rows) == 3 * len(samples)
     panels = ElementTree.parse(out / "rmse.svg").getroot().findall(f".//{SVG}g[@class='panel']")
     assert sum(p.get("data-title").endswith("(generation, held-out)") for p in panels) == len(samples)
+
+
+def test_compare_preset_puts_both_presets_in_one_report(extension, samples, tmp_path):
+    out = tmp_path / "compare"
+    completed = run_batch(["--bvh", *samples, "--out", out, "--inputs", "median,pose_distance", "--order", "2",
+                           "--normalize", "max", "--compare-preset", "paper"], extension.profile)
+    assert completed.returncode == 0, completed.stderr
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["report.json", "report.csv", "rmse.svg", "inputs.svg", "presets.svg", "result.blend"])
+    report = json.loads((out / "report.json").read_text())
+    jsonschema.validate(report, SCHEMA)
+    default, paper = report["presets"]["default"], report["presets"]["paper"]
+    assert (default["primary"], paper["primary"]) == (True, False) and default["settings"] == report["settings"]
+    assert (default["settings"]["normalize"], default["settings"]["order"]) == ("max", 2)  # the user's flags
+    assert {key: paper["settings"][key] for key in ("normalize", "order", "max_order", "feedthrough", "unwrap")} == {
+        "normalize": "none", "order": "hankel", "max_order": 10, "feedthrough": False, "unwrap": False}
+    for shared in ("inputs", "blocks", "evaluate", "band", "horizon"):
+        assert paper["settings"][shared] == report["settings"][shared]
+    for section in (default, paper):
+        part = section["evaluations"]["reconstruction"]
+        assert part["in_sample"] is True and list(section["evaluations"]) == ["reconstruction"]
+        assert [clip["name"] for clip in part["clips"]] == [p.stem for p in samples]
+        for clip, top in zip(part["clips"], report["clips"]):
+            assert all(len(scores["per_frame_rotation_rmse_deg"]) == top["frames"] for scores in clip["inputs"].values())
+    for clip, top in zip(default["evaluations"]["reconstruction"]["clips"], report["clips"]):
+        for kind, scores in clip["inputs"].items():
+            assert scores["rotation_rmse_deg"] == top["inputs"][kind]["rotation_rmse_deg"]
+    rows = list(csv.DictReader(io.StringIO((out / "report.csv").read_text())))
+    assert [(r["preset"], r["clip"], r["input"]) for r in rows] == [
+        (name, p.stem, kind) for name in ("default", "paper") for p in samples for kind in ("median", "pose_distance")]
+    paper_rows = {(r["clip"], r["input"]): float(r["rotation_rmse_deg"]) for r in rows if r["preset"] == "paper"}
+    for clip in paper["evaluations"]["reconstruction"]["clips"]:
+        for kind, scores in clip["inputs"].items():
+            assert paper_rows[(clip["name"], kind)] == pytest.approx(scores["rotation_rmse_deg"], abs=1e-6)
+    panels = ElementTree.parse(out / "presets.svg").getroot().findall(f".//{SVG}g[@class='panel']")
+    assert [p.get("data-title") for p in panels] == [
+        f"{path.stem}: {name}, reconstruction (in-sample)" for path in samples for name in ("default", "paper")]
+    assert "mean rotation RMSE [deg] per preset" in completed.stdout
+    table = completed.stdout.split("per preset\n", 1)[1].splitlines()
+    assert [line.split()[0] for line in table[1:3]] == ["default", "paper"]
+
+
+def test_compare_preset_must_differ_from_the_preset(extension, samples, tmp_path):
+    completed = run_batch(["--bvh", *samples, "--out", tmp_path / "out", "--preset", "paper",
+                           "--compare-preset", "paper"], extension.profile)
+    assert completed.returncode == 2 and "--compare-preset paper is the --preset already" in completed.stderr
+    assert len(completed.stderr.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
 
 
 @pytest.mark.parametrize("arguments, words", [
