@@ -14,7 +14,7 @@ import numpy as np
 
 PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f")
 PANEL_WIDTH, PANEL_HEIGHT = 520, 240
-MARGIN_LEFT, MARGIN_RIGHT, MARGIN_TOP, MARGIN_BOTTOM = 64, 150, 34, 46
+MARGIN_LEFT, MARGIN_RIGHT, MARGIN_TOP, MARGIN_BOTTOM = 64, 175, 34, 46  # right: the legend
 
 
 @dataclass(frozen=True)
@@ -65,7 +65,7 @@ def _panel_svg(panel: Panel, x0: float, y0: float) -> list[str]:
     to_x = lambda x: left + (np.asarray(x) - x_lo) / (x_hi - x_lo) * plot_w  # noqa: E731
     to_y = lambda y: top + plot_h - (np.asarray(y) - y_lo) / (y_hi - y_lo) * plot_h  # noqa: E731
     out = [f'<g class="panel" data-title="{escape(panel.title)}">',
-           f'<text x="{left + plot_w / 2:.1f}" y="{y0 + 20:.1f}" text-anchor="middle" '
+           f'<text x="{x0 + PANEL_WIDTH / 2:.1f}" y="{y0 + 20:.1f}" text-anchor="middle" '
            f'font-size="14" font-weight="bold">{escape(panel.title)}</text>',
            f'<rect x="{left:.1f}" y="{top:.1f}" width="{plot_w}" height="{plot_h}" fill="none" stroke="#333"/>']
     for tick in x_ticks:
@@ -187,7 +187,7 @@ def _preset_series(result, clip: str, evaluation: str) -> tuple[Series, ...]:
         item = result.get(clip, kind, evaluation)
         frames = item.reconstruction.frame_start + np.arange(item.reconstruction.n_frames)
         series.append(Series(kind, frames, item.per_frame_rotation_rmse_deg,
-                             legend=f"{kind} ({item.rotation_rmse_deg:.3g}°)"))
+                             legend=f"{kind} ({item.rotation_rmse_deg:.2f}°)"))
     return tuple(series)
 
 

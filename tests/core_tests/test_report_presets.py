@@ -142,7 +142,7 @@ def test_presets_figure_puts_the_presets_side_by_side(runs):
             assert len(curve.get("points").split()) == runs[name].get(clip, kind).reconstruction.n_frames
         legends = [t.text for t in panel.iter(f"{SVG}text")]
         for kind in KINDS:
-            assert f"{kind} ({runs[name].get(clip, kind).rotation_rmse_deg:.3g}°)" in legends
+            assert f"{kind} ({runs[name].get(clip, kind).rotation_rmse_deg:.2f}°)" in legends
 
 
 def test_presets_figure_refuses_runs_that_do_not_match(runs, group):
