@@ -52,6 +52,12 @@ def _format_tick(value: float) -> str:
     return f"{value:.4g}"
 
 
+def _title_size(title: str) -> str:
+    """Font size [px] of a panel title: 14, smaller when a long title (e.g. HDM05 clip names) would
+    overflow the panel (bold sans-serif glyphs are about 0.62 em wide)."""
+    return f"{min(14.0, (PANEL_WIDTH - 12) / (0.62 * max(len(title), 1))):.1f}"
+
+
 def _panel_svg(panel: Panel, x0: float, y0: float) -> list[str]:
     """SVG elements of one panel whose outer top-left corner is (x0, y0) [px]."""
     plot_w = PANEL_WIDTH - MARGIN_LEFT - MARGIN_RIGHT
@@ -66,7 +72,7 @@ def _panel_svg(panel: Panel, x0: float, y0: float) -> list[str]:
     to_y = lambda y: top + plot_h - (np.asarray(y) - y_lo) / (y_hi - y_lo) * plot_h  # noqa: E731
     out = [f'<g class="panel" data-title="{escape(panel.title)}">',
            f'<text x="{x0 + PANEL_WIDTH / 2:.1f}" y="{y0 + 20:.1f}" text-anchor="middle" '
-           f'font-size="14" font-weight="bold">{escape(panel.title)}</text>',
+           f'font-size="{_title_size(panel.title)}" font-weight="bold">{escape(panel.title)}</text>',
            f'<rect x="{left:.1f}" y="{top:.1f}" width="{plot_w}" height="{plot_h}" fill="none" stroke="#333"/>']
     for tick in x_ticks:
         x = to_x(tick)

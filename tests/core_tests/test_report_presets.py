@@ -151,3 +151,12 @@ def test_presets_figure_refuses_runs_that_do_not_match(runs, group):
         figures.presets_figure({"default": runs["default"], "paper": other})
     with pytest.raises(ValueError, match="no preset results"):
         figures.presets_figure({})
+
+
+def test_long_panel_titles_shrink_to_fit_their_panel():
+    series = (figures.Series("s", np.arange(3.0), np.ones(3)),)
+    short, long = "walk: paper", "HDM_bd_jogLeftCircle4StepsRstart_001_120: default, reconstruction (in-sample)"
+    root = ElementTree.fromstring(figures.render_svg([figures.Panel(short, series), figures.Panel(long, series)]))
+    sizes = {t.text: float(t.get("font-size")) for t in root.iter(f"{SVG}text") if t.get("font-weight") == "bold"}
+    assert sizes[short] == 14.0 and sizes[long] < 14.0
+    assert sizes[long] * 0.62 * len(long) <= figures.PANEL_WIDTH - 12 + 1e-9
