@@ -183,9 +183,8 @@ def script_arguments() -> list[str]:
 
 
 SUBMODULES = ("core.bvh", "core.acclaim", "core.experiment", "core.group_files", "core.signals", "core.report",
-              "core.figures",
-              "core.generate", "core.model_file", "operators.action_io", "operators.bridge", "operators.identify",
-              "operators.import_acclaim", "operators.sheet", "operators.generate")
+              "core.figures", "core.generate", "core.model_file", "operators.action_io", "operators.bridge",
+              "operators.identify", "operators.import_acclaim", "operators.sheet", "operators.generate")
 
 
 def load_extension(say):
@@ -393,7 +392,7 @@ def run_compared(ext, args, job, say) -> dict:
     return {name: experiment.result}
 
 
-def build_report(ext, args, job, compared: dict) -> dict:
+def report_document(ext, args, job, compared: dict) -> dict:
     """The report.json document of the run (with ``presets`` when a preset was compared)."""
     import bpy
 
@@ -603,7 +602,7 @@ def run(args, say) -> int:
         generated = generate_clips(ext, args, job, loaded, staging, say)
         models = model_sources(ext, job) if args.save_models else []
         with writing_into(out), silenced(args.quiet):
-            report = build_report(ext, args, job, compared)
+            report = report_document(ext, args, job, compared)
             paths = write_outputs(ext, args, job, report, compared, staging, say)
         with writing_into(out):
             published = publish(generated + paths, out)

@@ -196,6 +196,13 @@ def test_compare_preset_puts_both_presets_in_one_report(extension, samples, tmp_
     assert [line.split()[0] for line in table[1:3]] == ["default", "paper"]
 
 
+def test_batch_offers_every_core_preset(core):
+    spec = importlib.util.spec_from_file_location("motion_lds_batch_script", SCRIPT)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)  # defines only: main() runs under __main__
+    assert script.PRESET_NAMES == tuple(core.experiment.PRESETS)
+
+
 def test_compare_preset_must_differ_from_the_preset(extension, samples, tmp_path):
     completed = run_batch(["--bvh", *samples, "--out", tmp_path / "out", "--preset", "paper",
                            "--compare-preset", "paper"], extension.profile)
