@@ -69,7 +69,7 @@ def test_presets_section_carries_every_clip_and_input(document, runs, group):
     assert json.loads(report.report_json(document)) == document
 
 
-def test_generation_sections_are_held_out(group):
+def test_generation_sections_are_held_out():
     third = synthetic.make_group("push", 3, n_frames=(90, 100), seed=4)
     settings = dict(SHARED, inputs=("sine",), evaluate=("reconstruction", "generation"), warm_frames=8)
     runs = {name: experiment.run_settings(third, experiment.preset_settings(name, **settings, order=2))
@@ -86,6 +86,10 @@ def test_generation_sections_are_held_out(group):
     assert compared_rows == [(clip.name, evaluation) for clip in third
                              for evaluation in ("reconstruction", "generation")]
     assert sum(r["input"].startswith("baseline:") and r["preset"] == "paper" for r in rows) == 3 * len(third)
+    titles = [p.get("data-title") for p in
+              ElementTree.fromstring(figures.presets_figure(runs)).findall(f"{SVG}g[@class='panel']")]
+    assert titles == [f"{clip.name}: {name}, {label}" for label in ("reconstruction (in-sample)", "generation (held-out)")
+                      for clip in third for name in ("paper", "default")]
 
 
 def test_csv_marks_each_row_with_its_preset(document, runs):
