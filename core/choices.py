@@ -9,3 +9,7 @@ PAPER_INPUTS = ("median", "average", "pose_distance", "sine")  # the paper's fou
 GROUP_INPUTS = ("median", "average", "dba")  # kinds made from the other clips: they need a group
 METHODS = ("moesp", "n4sid", "cva")
 NORMALIZATIONS = ("none", "max", "standard")
+PRIORS = ("auto", "none") + GROUP_INPUTS  # what the model's output is relative to (core.experiment.Settings.prior)
+PERFORMER_OFFSETS = ("none", "warm")  # generation: the performer's posture from the warm frames
+SCALINGS = ("channel", "block", "floor")  # channel weights before the SVD (core.sysid.identify)
+REPRESENTATIONS = ("euler", "rotation_vector")  # rotations of the identified output and inputs

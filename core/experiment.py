@@ -17,7 +17,7 @@ import numpy as np
 from . import baselines
 from . import blocks as body_parts
 from . import limits, metrics, rotations, signals, sysid, validation
-from .choices import GROUP_INPUTS, METHODS, PAPER_INPUTS
+from .choices import GROUP_INPUTS, METHODS, PAPER_INPUTS, PERFORMER_OFFSETS, PRIORS  # noqa: F401
 from .lds import LDS, combine_blocks
 from .motion import Motion, check_group
 
@@ -30,19 +30,17 @@ MODELS = ("auto",) + validation.MODELS
 GROUP_MODEL_MIN_TRAINING = 3
 ORDER_RULES = ("auto", "in-sample", "hankel")  # besides a fixed integer order
 _SYSID_ORDER = {"in-sample": "auto", "hankel": "gap"}  # rules the identification applies itself
-PRIORS = ("auto", "none") + GROUP_INPUTS
 GENERATION_PRIOR = "average"  # what prior "auto" means in generation (measured best, see Settings.prior)
-PERFORMER_OFFSETS = ("none", "warm")
 DEFAULT_WARM_FRAMES = 10
 MIN_GENERATION_CLIPS = 3
 
 
 # The paper's protocol as MATLAB's n4sid runs it by default: D = 0, order from the Hankel singular
-# values in 1..10, x0 estimated; raw Euler channels; inputs unnormalised (the sine and pose
+# values in 1..10, x0 estimated, stability not enforced (n4sidOptions EnforceStability false); raw Euler channels; inputs unnormalised (the sine and pose
 # distance are max 1 by construction); root included; one model per clip.
 PRESETS = {
     "default": {},
-    "paper": {"feedthrough": False, "order": "hankel", "max_order": 10, "unwrap": False, "normalize": "none",
+    "paper": {"feedthrough": False, "stable": False, "order": "hankel", "max_order": 10, "unwrap": False, "normalize": "none",
               "exclude_root": False, "model": "per-clip", "prior": "none", "representation": "euler",
               "performer_offset": "none", "scaling": "channel"},
 }

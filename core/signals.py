@@ -19,11 +19,10 @@ from scipy.optimize import minimize_scalar
 
 from . import dtw, kinematics, rotations
 from .choices import GROUP_INPUTS as GROUP_KINDS  # noqa: F401  (defined once in core.choices)
-from .choices import INPUT_KINDS, NORMALIZATIONS  # noqa: F401
+from .choices import INPUT_KINDS, NORMALIZATIONS, REPRESENTATIONS  # noqa: F401
 from .motion import Motion, check_group
 
 FEATURES = ("rotation_vector", "standard", "degrees")
-REPRESENTATIONS = ("euler", "rotation_vector")
 
 # Options each kind understands; make_input drops the other known ones (band means nothing to a sine).
 _GROUP_OPTIONS = ("band", "normalize", "exclude_root", "channels", "exclude_target", "features", "representation")

@@ -25,7 +25,7 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from .choices import METHODS
+from .choices import METHODS, SCALINGS  # noqa: F401  (SCALINGS: how channels are weighted, _prepare)
 from .lds import LDS, _state_sequence
 from .limits import check_magnitude
 
@@ -40,7 +40,6 @@ ORDER_GRID = (1, 2, 3, 4, 6, 8, 10, 12, 16, 20, 24, 32, 48, 64)
 MODAL_CONDITION_LIMIT = 1.0e8
 STABILISE_SCALINGS = 50
 _CONSTANT_RTOL = 1e-12
-SCALINGS = ("channel", "block", "floor")  # how channels are weighted before the SVD (see _prepare)
 VARIANCE_FLOOR = 0.1  # "floor": no channel's scale below this share of the block's RMS standard deviation
 
 

@@ -92,7 +92,8 @@ def _core_settings(settings, first_object, max_order) -> experiment.Settings:
         exclude_root=settings.exclude_root, references_exclude_clip=settings.references_exclude_clip,
         max_order=max_order, evaluate=tuple(e for e in experiment.EVALUATIONS if e in settings.evaluate),
         warm_frames=settings.warm_frames, model=settings.model,
-        representation=settings.representation, band=_band(settings),
+        representation=settings.representation, prior=settings.prior, performer_offset=settings.performer_offset,
+        scaling=settings.scaling, band=_band(settings),
         horizon="auto" if settings.horizon_auto else settings.horizon)
     return experiment.preset_settings(settings.preset, **{**chosen, **experiment.PRESETS[settings.preset]})
 

@@ -109,10 +109,19 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
                         help="per-clip (the paper), group (one model per body part for all clips), or auto "
                              "(default): per-clip for reconstruction; in generation group when 3 or more clips "
                              "train it, else per-clip")
-    method.add_argument("--representation", default="euler", metavar="euler|rotation_vector",
-                        help="rotations of the identified output and multi-channel inputs: euler (the paper, "
-                             "default) or rotation_vector (per bone, relative to the group's mean orientation; "
-                             "lower held-out error on the HDM05 actions)")
+    method.add_argument("--representation", choices=CHOICES.REPRESENTATIONS,
+                        help="rotations of the identified output and multi-channel inputs: euler (the paper) or "
+                             "rotation_vector (per bone, relative to the group's mean orientation); default: the "
+                             "core's, chosen by generation error")
+    method.add_argument("--prior", choices=CHOICES.PRIORS,
+                        help="a warped group reference the model describes the deviation from: auto (default: none "
+                             "in reconstruction, the average in generation), none (the paper), median, average, dba")
+    method.add_argument("--performer-offset", choices=CHOICES.PERFORMER_OFFSETS,
+                        help="generation: warm (default) adds the performer's posture offset measured on the warm "
+                             "frames to the prior; none is the paper")
+    method.add_argument("--scaling", choices=CHOICES.SCALINGS,
+                        help="channel weights before the SVD: channel (unit variance each, default), block (one "
+                             "scale per body part) or floor (per channel with a variance floor)")
     method.add_argument("--max-order", type=int, metavar="N", help="upper bound of the automatic order per block")
     method.add_argument("--horizon", default="auto", help="block-Hankel horizon [frames]: auto or an integer >= 2")
     method.add_argument("--band", default="auto",
@@ -328,10 +337,9 @@ def configure(ext, args, objects, group_name) -> None:
     settings.method, settings.normalize = args.method, args.normalize
     settings.exclude_root, settings.feedthrough = args.exclude_root, not args.no_feedthrough
     settings.references_exclude_clip = args.references_exclude_clip
-    if args.representation not in ext.core.signals.REPRESENTATIONS:
-        raise BatchError(f"motion_lds_batch: unknown representation {args.representation!r}; "
-                         f"choose from {','.join(ext.core.signals.REPRESENTATIONS)}")
-    settings.representation = args.representation
+    for name in ("representation", "prior", "performer_offset", "scaling"):
+        if getattr(args, name) is not None:  # None: the core's default, which the panel's property holds
+            setattr(settings, name, getattr(args, name))
     settings.use_blocks = args.blocks != "none"
     if args.blocks == "none":
         return

@@ -124,8 +124,11 @@ class MOTION_LDS_PT_options(MotionLDSPanel, bpy.types.Panel):
             row.prop_enum(settings, "evaluate", identifier)
         layout.prop(settings, "model")
         layout.prop(settings, "representation")
+        layout.prop(settings, "prior")
+        layout.prop(settings, "scaling")
         if "generation" in settings.evaluate:
             layout.prop(settings, "warm_frames")
+            layout.prop(settings, "performer_offset")
         _auto_or_value(layout, settings, "Spacing", "auto_spacing", "spacing")
 
 

@@ -5,6 +5,7 @@ from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProp
                        PointerProperty, StringProperty)
 
 from ..core.choices import INPUT_KINDS, METHODS, NORMALIZATIONS, PAPER_INPUTS
+from ..core.experiment import GENERATION_PRIOR, Settings as CoreSettings
 from ..core.limits import AUTO_BAND_FRAMES, auto_band
 from ..core.sysid import MAX_HORIZON
 
@@ -149,7 +150,23 @@ class MotionLDSSettings(bpy.types.PropertyGroup):
         ("per-clip", "Per Clip", "One model per clip and body part (the paper); in generation, the model of the "
                                  "nearest other clip"),
         ("group", "Group", "One model per body part shared by the clips, an initial state per clip")))
-    representation: EnumProperty(name="Rotations", default="euler", items=(
+    prior: EnumProperty(name="Prior", default=CoreSettings.prior, items=(
+        ("auto", "Auto", f"None in reconstruction (the paper); in generation the warped {GENERATION_PRIOR} of the "
+                         "other clips, which generated every shared mocap group best"),
+        ("none", "None", "The model describes the pose itself (the paper)"),
+        ("median", "Median", "The model describes the deviation from the group's medoid warped onto the clip"),
+        ("average", "Average", "The model describes the deviation from the group's average warped onto the clip"),
+        ("dba", "DBA", "The model describes the deviation from the group's DBA barycenter warped onto the clip")))
+    performer_offset: EnumProperty(name="Performer Offset", default=CoreSettings.performer_offset, items=(
+        ("warm", "Warm Frames", "Generation: the performer's constant posture offset from the prior, measured on "
+                                "the warm frames and shrunk by a factor fitted on the training clips"),
+        ("none", "None", "No offset (the paper)")))
+    scaling: EnumProperty(name="Channel Scaling", default=CoreSettings.scaling, items=(
+        ("channel", "Per Channel", "Every channel to unit variance before the SVD"),
+        ("block", "Per Body Part", "One scale per body part: channels keep their relative sizes, so small "
+                                   "jitter weighs little"),
+        ("floor", "Variance Floor", "Per channel, but never below a tenth of the body part's typical spread")))
+    representation: EnumProperty(name="Rotations", default=CoreSettings.representation, items=(
         ("euler", "Euler", "Identify Euler angles, as the paper does"),
         ("rotation_vector", "Rotation Vectors",
          "Identify per-bone rotation vectors relative to the group's mean orientation: "

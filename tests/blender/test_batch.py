@@ -314,11 +314,14 @@ def test_unwritable_output_and_bad_arguments_exit_2(samples, extension, tmp_path
 def test_rotation_vector_representation_reaches_the_report(samples, extension, tmp_path):
     out = tmp_path / "rv"
     completed = run_batch(["--bvh", *samples[:2], "--out", out, "--inputs", "median,pose_distance",
-                           "--representation", "rotation_vector"], extension.profile)
+                           "--representation", "rotation_vector", "--prior", "median", "--scaling", "block",
+                           "--performer-offset", "none"], extension.profile)
     assert completed.returncode == 0, completed.stderr
     report = json.loads((out / "report.json").read_text())
     jsonschema.validate(report, SCHEMA)
     assert report["settings"]["representation"] == "rotation_vector"
+    assert (report["settings"]["prior"], report["settings"]["scaling"]) == ("median", "block")
+    assert report["settings"]["performer_offset"] == "none"
     median = report["clips"][0]["inputs"]["median"]
     assert median["geodesic_rmse_deg"] >= 0 and len(median["per_frame_geodesic_rmse_deg"]) == report["clips"][0]["frames"]
     header = (out / "report.csv").read_text().splitlines()[0].split(",")
