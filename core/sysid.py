@@ -25,7 +25,7 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from .choices import METHODS
+from .choices import METHODS, SCALINGS  # noqa: F401  (SCALINGS: how channels are weighted, _prepare)
 from .lds import LDS, _state_sequence
 from .limits import check_magnitude
 
@@ -40,7 +40,6 @@ ORDER_GRID = (1, 2, 3, 4, 6, 8, 10, 12, 16, 20, 24, 32, 48, 64)
 MODAL_CONDITION_LIMIT = 1.0e8
 STABILISE_SCALINGS = 50
 _CONSTANT_RTOL = 1e-12
-SCALINGS = ("channel", "block", "floor")  # how channels are weighted before the SVD (see _prepare)
 VARIANCE_FLOOR = 0.1  # "floor": no channel's scale below this share of the block's RMS standard deviation
 
 
@@ -876,10 +875,11 @@ def _static_model(prepared: _Prepared, method, feedthrough, dt) -> LDS:
     D = np.zeros((prepared.ys[0].shape[1], n_inputs))
     if feedthrough and n_inputs:
         D = np.linalg.lstsq(np.vstack(prepared.us), np.vstack(prepared.ys), rcond=None)[0].T
+    fit = float(np.mean(_fit_percent(prepared.ys, [u @ D.T for u in prepared.us]))) if D.shape[0] else 100.0
     static = _Candidate(np.zeros((0, 0)), np.zeros((0, n_inputs)), np.zeros((D.shape[0], 0)), D,
-                        np.zeros((len(prepared.ys), 0)), np.zeros(D.shape[0]), float("nan"), False)
+                        np.zeros((len(prepared.ys), 0)), np.zeros(D.shape[0]), fit, False)
     diagnostics = {"method": method, "horizon": 0, "order": 0, "order_rule": "static (no states)",
-                   "singular_values": [], "fit": float("nan"), "candidate_fits": {}, "stabilised": False,
+                   "singular_values": [], "fit": fit, "candidate_fits": {}, "stabilised": False,
                    "n_clips": len(prepared.ys), "n_frames": [clip.shape[0] for clip in prepared.ys], "warnings": []}
     return _to_physical(static, prepared, dt, diagnostics)
 
