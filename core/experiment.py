@@ -281,6 +281,9 @@ class InputResult:
         The clips whose data identified the model.
     chart_reference : (n_bones, 4) float array or None
         The rotation-vector chart's reference orientation of this cell's fold (None for euler).
+    offset_shrink : (n_channels,) float array or None
+        Generation with a performer offset: the factor of the warm offset added to the prior
+        (:meth:`Experiment._offset_shrink`); None otherwise.
     """
 
     clip: str
@@ -303,6 +306,7 @@ class InputResult:
     warm_frames: int = 0
     trained_on: tuple = ()
     chart_reference: np.ndarray | None = None
+    offset_shrink: np.ndarray | None = None
 
     @property
     def order(self) -> int:
@@ -670,7 +674,9 @@ class Experiment:
             root_position_error=float(per_frame_root[start:].mean()), block_orders=block_orders, stable=stable,
             seconds=time.perf_counter() - started, model=combined, evaluation=evaluation,
             order_validation=validations, warm_frames=start, trained_on=trained_on,
-            chart_reference=None if chart is None else chart.reference)
+            chart_reference=None if chart is None else chart.reference,
+            offset_shrink=self._offset_shrink(target) if generation and self.settings.performer_offset != "none"
+            else None)
 
     def _collect_input(self, clip, kind, columns, u, inputs, input_names, n_inputs):
         """Append a block's input to the recombined input; (the block's input columns, new total)."""

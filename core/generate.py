@@ -26,7 +26,7 @@ from typing import Sequence
 import numpy as np
 
 from . import rotations, signals
-from .experiment import MIN_GENERATION_CLIPS, PRIORS, _from_identification_units, _identification_units
+from .experiment import MIN_GENERATION_CLIPS, _from_identification_units, _identification_units
 from .lds import LDS
 from .motion import LOCATION, ROTATION, Channel, Motion, check_group
 
@@ -37,6 +37,7 @@ MIN_CYCLES_SEEN = 2.0  # a period is measured only when the input shows at least
 DOUBLE_PERIOD_MARGIN = 0.1  # autocorrelation a doubled period must gain to replace the fitted one
 MIN_GENERATED_FRAMES = 2
 UNIT_QUATERNION_TOLERANCE = 1e-6  # |norm - 1| a chart reference quaternion may have
+MODEL_PRIORS = ("none",) + signals.GROUP_KINDS  # what a model's output is relative to (the experiment's "auto" resolved)
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,8 +67,8 @@ class SourceModel:
     order_rule : str or int
         The order setting the model was identified with.
     prior : str
-        The experiment's prior reference (:data:`core.experiment.PRIORS`): the model describes the
-        clip's deviation from it.
+        The prior reference of the model's evaluation (:data:`MODEL_PRIORS`,
+        :meth:`core.experiment.Settings.prior_for`): the model describes the clip's deviation from it.
     unwrap : bool
         The clips' Euler angles were made continuous before identification.
     representation : str
@@ -78,6 +79,9 @@ class SourceModel:
         relative to, one per bone with three Euler channels in channel order; None for ``"euler"``.
     references_exclude_clip : bool
         Reconstruction models: the clip's references (inputs, prior) came from the other clips.
+    offset_shrink : (n_outputs,) float array or None
+        Generation models with a performer offset: the prior also moves by this factor times the
+        mean of the start poses less the prior over the warm frames; None without an offset.
     """
 
     clip: str
@@ -95,17 +99,29 @@ class SourceModel:
     representation: str = "euler"
     chart_reference: np.ndarray | None = None
     references_exclude_clip: bool = False
+    offset_shrink: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         for what, value, choices in (("representation", self.representation, signals.REPRESENTATIONS),
-                                     ("prior", self.prior, PRIORS)):
+                                     ("prior", self.prior, MODEL_PRIORS)):
             if value not in choices:
                 raise ValueError(f"model of clip '{self.clip}': unknown {what} {value!r}; expected one of {choices}")
+        if self.offset_shrink is not None:
+            object.__setattr__(self, "offset_shrink", self._checked_shrink())
         if self.representation == "euler":
             if self.chart_reference is not None:
                 raise ValueError(f"model of clip '{self.clip}': an euler model has no chart reference")
             return
         object.__setattr__(self, "chart_reference", self._checked_reference())
+
+    def _checked_shrink(self) -> np.ndarray:
+        """The offset shrink as a read-only (n_outputs,) array of factors in [0, 1], or ValueError."""
+        shrink = np.array(self.offset_shrink, dtype=np.float64)
+        if shrink.shape != (len(self.channels),) or not np.all((shrink >= 0.0) & (shrink <= 1.0)):
+            raise ValueError(f"model of clip '{self.clip}': the performer offset shrink must be {len(self.channels)} "
+                             f"factors in [0, 1], one per output channel")
+        shrink.setflags(write=False)
+        return shrink
 
     def _checked_reference(self) -> np.ndarray:
         """The chart reference as a read-only (n_bones, 4) array of unit quaternions, or ValueError."""
@@ -156,23 +172,15 @@ def rotated_bones(channels: Sequence[Channel]) -> tuple:
 
 
 def source_model(result, clip: str, kind: str, evaluation: str = "reconstruction") -> SourceModel:
-    """The :class:`SourceModel` of one cell of a :class:`core.experiment.ExperimentResult`.
-
-    Raises
-    ------
-    ValueError
-        A generation model with a performer offset: the offset's shrink factor is not kept.
-    """
+    """The :class:`SourceModel` of one cell of a :class:`core.experiment.ExperimentResult`."""
     item = result.get(clip, kind, evaluation)
     s = result.settings
-    if evaluation == "generation" and s.performer_offset != "none":
-        raise ValueError(f"the generation model of clip '{clip}' ({kind}) is relative to a performer offset "
-                         f"({s.performer_offset!r}); generating from such models is not supported")
     return SourceModel(clip=clip, kind=kind, evaluation=evaluation, model=item.model,
                        channels=item.reconstruction.channels, input_names=tuple(item.input_names),
                        normalize=s.normalize, warm_frames=s.warm_frames, blocks=dict(result.blocks),
-                       order_rule=s.order, prior=s.prior, unwrap=s.unwrap, representation=s.representation,
-                       chart_reference=item.chart_reference, references_exclude_clip=s.references_exclude_clip)
+                       order_rule=s.order, prior=s.prior_for(evaluation), unwrap=s.unwrap,
+                       representation=s.representation, chart_reference=item.chart_reference,
+                       references_exclude_clip=s.references_exclude_clip, offset_shrink=item.offset_shrink)
 
 
 @dataclass(frozen=True, eq=False)
@@ -649,7 +657,9 @@ def generate(source: SourceModel, driving: DrivingInput, group: Sequence[Motion]
 
     Notes
     -----
-    The start poses are converted into the model's units (:func:`model_units`); the simulated
+    The start poses are converted into the model's units (:func:`model_units`); a performer offset
+    (``offset_shrink`` times their mean deviation from the prior over the warm frames) joins the
+    prior; the simulated
     output plus the prior is converted back to Euler angles
     (:func:`core.experiment._from_identification_units` with the model's chart): frame by frame
     nearest the start poses when they cover the generated frames, else continuous over frames.
@@ -668,6 +678,8 @@ def generate(source: SourceModel, driving: DrivingInput, group: Sequence[Motion]
     model = source.model
     u_model = u if model.n_inputs else None
     warm = source.warm_frames
+    if source.offset_shrink is not None:  # the performer's posture, from the warm frames as in the experiment
+        prior = prior + source.offset_shrink * (start[:warm] - prior[:warm]).mean(axis=0)
     x0 = model.x0 if use_model_x0 else warm_state(model, start[:warm] - prior[:warm],
                                                    None if u_model is None else u[:warm])
     y = model.simulate(u_model, x0, n_frames=u.shape[0]) + prior

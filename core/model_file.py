@@ -3,8 +3,8 @@
 A file holds ``"format": "motion_lds.models"``, ``"schema": 2``, the clip, evaluation, output
 channels, body-part block map, the input (kind, normalisation, the channel each column copies),
 warm frames, order rule, prior, unwrapping, the rotation representation with its chart reference
-(one unit quaternion per bone, or null for euler), whether the clip's references excluded it, and
-the LDS as :func:`core.lds.to_document` writes it (``docs/model.schema.json``). Schema 1 files (the
+(one unit quaternion per bone, or null for euler), whether the clip's references excluded it, the
+performer offset's shrink factors (null without one), and the LDS as :func:`core.lds.to_document` writes it (``docs/model.schema.json``). Schema 1 files (the
 first release: euler models, no representation keys) are still read. Loading checks all of it
 (format, schema, shapes, finiteness, names, unit quaternions) and raises one ``ValueError``
 naming the file.
@@ -33,8 +33,9 @@ READABLE_SCHEMAS = (1, SCHEMA)
 SUFFIX = ".json"
 _KEYS = ("format", "schema", "clip", "evaluation", "channels", "blocks", "input", "warm_frames", "order_rule",
          "prior", "unwrap", "lds")
-_SCHEMA_2_KEYS = ("representation", "chart_reference", "references_exclude_clip")
-_SCHEMA_1_DEFAULTS = {"representation": "euler", "chart_reference": None, "references_exclude_clip": False}
+_SCHEMA_2_KEYS = ("representation", "chart_reference", "references_exclude_clip", "offset_shrink")
+_SCHEMA_1_DEFAULTS = {"representation": "euler", "chart_reference": None, "references_exclude_clip": False,
+                      "offset_shrink": None}
 _INPUT_KEYS = ("kind", "normalize", "names")
 
 
@@ -47,7 +48,9 @@ def to_document(source: SourceModel) -> dict:
             "warm_frames": int(source.warm_frames), "order_rule": source.order_rule, "prior": source.prior,
             "unwrap": bool(source.unwrap), "representation": source.representation,
             "chart_reference": None if source.chart_reference is None else source.chart_reference.tolist(),
-            "references_exclude_clip": bool(source.references_exclude_clip), "lds": lds_io.to_document(source.model)}
+            "references_exclude_clip": bool(source.references_exclude_clip),
+            "offset_shrink": None if source.offset_shrink is None else source.offset_shrink.tolist(),
+            "lds": lds_io.to_document(source.model)}
 
 
 def from_document(document, name: str) -> SourceModel:
@@ -92,7 +95,8 @@ def from_document(document, name: str) -> SourceModel:
                            order_rule=document["order_rule"], prior=document["prior"],
                            unwrap=bool(document["unwrap"]), representation=document["representation"],
                            chart_reference=_quaternions(name, document["chart_reference"]),
-                           references_exclude_clip=document["references_exclude_clip"])
+                           references_exclude_clip=document["references_exclude_clip"],
+                           offset_shrink=_numbers(name, "offset_shrink", document["offset_shrink"]))
     except ValueError as error:  # shapes, unit quaternions and choices are checked by SourceModel itself
         raise ValueError(f"'{name}': {error}") from None
 
@@ -113,6 +117,16 @@ def _quaternions(name: str, rows):
     if not np.isfinite(reference).all():
         raise ValueError(f"'{name}': chart_reference contains NaN or infinity")
     return reference
+
+
+def _numbers(name: str, what: str, values):
+    """A list of finite numbers as a float array (None stays None); ValueError naming the file otherwise."""
+    if values is None:
+        return None
+    if not (isinstance(values, list) and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                             for v in values)) or not np.isfinite(values).all():
+        raise ValueError(f"'{name}': {what} must be null or a list of finite numbers")
+    return np.array(values, dtype=np.float64)
 
 
 def _strings(name: str, what: str, values) -> tuple:

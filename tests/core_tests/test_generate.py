@@ -49,7 +49,8 @@ def test_own_input_with_a_warm_start_reproduces_the_experiments_generation(walk)
     for clip in walk:
         source = gen.source_model(result, clip.name, "sine", "generation")
         item = result.get(clip.name, "sine", "generation")
-        driving = gen.DrivingInput(item.input, gen._start(source, walk, clip.name), "own")
+        driving = gen.DrivingInput(item.input, gen._start(source, walk, clip.name), "own",
+                                   gen.clip_prior(source, walk, clip.name))  # generation's default prior and offset
         generated = gen.generate(source, driving, walk)
         np.testing.assert_allclose(generated.values, item.reconstruction.values, atol=1e-9)
 

@@ -221,10 +221,11 @@ def test_inputs_on_another_group_stay_in_the_models_chart(walk):
     np.testing.assert_allclose(gen.clip_input(source, changed, medoid.name), expected, atol=1e-9)
 
 
-def test_a_generation_model_with_a_performer_offset_is_refused_by_name(walk):
-    result = experiment.run(walk, inputs=("sine",), order=2, evaluate=("reconstruction", "generation"),
-                            prior="median", performer_offset="warm")
-    assert gen.source_model(result, walk[0].name, "sine").prior == "median"  # reconstruction has no offset
-    with pytest.raises(ValueError, match=f"generation model of clip '{walk[0].name}' \\(sine\\) is relative to a "
-                                         "performer offset \\('warm'\\)"):
-        gen.source_model(result, walk[0].name, "sine", "generation")
+def test_the_models_prior_and_offset_are_those_of_its_evaluation(walk, prior_result):
+    automatic = experiment.run(walk, inputs=("sine",), order=2, evaluate=("reconstruction", "generation"))
+    reconstruction = gen.source_model(automatic, walk[0].name, "sine")
+    generation = gen.source_model(automatic, walk[0].name, "sine", "generation")
+    assert (reconstruction.prior, reconstruction.offset_shrink) == ("none", None)  # prior "auto": the paper's
+    assert generation.prior == experiment.GENERATION_PRIOR and generation.offset_shrink is not None
+    offset = gen.source_model(prior_result, walk[0].name, "sine", "generation").offset_shrink
+    assert offset.shape == (walk[0].n_channels,) and np.all((offset >= 0) & (offset <= 1))

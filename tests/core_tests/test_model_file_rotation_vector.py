@@ -17,13 +17,14 @@ def group():
 @pytest.fixture(scope="module")
 def result(group):
     return experiment.run(group, inputs=("average", "sine"), order=2, representation="rotation_vector",
-                          evaluate=("reconstruction", "generation"), warm_frames=6)
+                          evaluate=("reconstruction", "generation"), warm_frames=6, prior="none",
+                          performer_offset="none")
 
 
 @pytest.fixture(scope="module")
 def prior_result(group):
     return experiment.run(group, inputs=("sine",), order=2, representation="rotation_vector", prior="average",
-                          references_exclude_clip=True)
+                          references_exclude_clip=True, evaluate=("reconstruction", "generation"))
 
 
 def _generations(source, group, result):
@@ -69,11 +70,27 @@ def test_a_prior_model_round_trips_with_its_prior_and_reference_exclusion(prior_
                                prior_result.get(source.clip, "sine").reconstruction.values, atol=1e-9)
 
 
+def test_a_performer_offset_round_trips_and_generates_the_same(prior_result, group, tmp_path):
+    source = gen.source_model(prior_result, group[1].name, "sine", "generation")
+    assert source.offset_shrink.shape == (group[1].n_channels,)  # the default warm offset of generation
+    back = model_file.load(model_file.save(source, tmp_path / "offset.json"))
+    np.testing.assert_array_equal(back.offset_shrink, source.offset_shrink)
+    item = prior_result.get(source.clip, "sine", "generation")
+    for model in (source, back):
+        driving = gen.DrivingInput(item.input, gen._start(model, group, model.clip), "own",
+                                   gen.clip_prior(model, group, model.clip))
+        values = gen.generate(model, driving, group).values
+        np.testing.assert_allclose(values, item.reconstruction.values, atol=1e-9)  # the experiment's generation
+        if model is source:
+            expected = values
+    np.testing.assert_array_equal(values, expected)
+
+
 def test_a_schema_1_file_still_loads_as_an_euler_model_without_prior(group, tmp_path):
     euler = experiment.run(group, inputs=("sine",), order=2)
     source = gen.source_model(euler, group[0].name, "sine")
     document = model_file.to_document(source)
-    for key in ("representation", "chart_reference", "references_exclude_clip"):
+    for key in ("representation", "chart_reference", "references_exclude_clip", "offset_shrink"):
         del document[key]
     document["schema"] = 1
     path = tmp_path / "first_release.json"
@@ -116,6 +133,8 @@ def _scaled_first(document, factor):
     (lambda d: d.update(prior="mean"), "unknown prior 'mean'"),
     (lambda d: d.update(references_exclude_clip="yes"), "references_exclude_clip must be true or false"),
     (lambda d: d.pop("representation"), "missing representation"),
+    (lambda d: d.update(offset_shrink=[0.5]), "performer offset shrink must be"),
+    (lambda d: d.update(offset_shrink="half"), "offset_shrink must be null or a list of finite numbers"),
 ])
 def test_a_corrupt_chart_or_representation_is_refused_naming_the_file(result, group, tmp_path, edit, message):
     path = _edited(_saved(result, group, tmp_path), edit)
