@@ -4,16 +4,17 @@ Usage::
 
     ./dev bench generation                          # the shared CMU walks and the HDM05 actions
     ./dev bench generation --groups cmu --orders auto,8 --models group
-    ./dev bench generation --quick                  # auto order, group model only
+    ./dev bench generation --quick                  # auto order and the auto model only
 
 For every group (the four CMU walks in ``../shared/mocap/cmu``, read with ``--skip-frames 1``;
-each HDM05 action in ``../shared/mocap/hdm05/bvh``) and every model (per-clip, group) and order
-rule (auto = validated, and the fixed orders), it prints the mean rotation RMSE [deg] per input
+each HDM05 action in ``../shared/mocap/hdm05/bvh``) and every model (auto, per-clip, group) and
+order rule (auto = validated, and the fixed orders), with the core's default settings unless a
+flag says otherwise, it prints the mean rotation RMSE [deg] per input
 of reconstruction (each clip's own model: in-sample) and of generation (leave one performer out,
 x0 from the first ``--warm-frames`` frames, which are not scored), beside the no-model baselines
 (the other clips' mean pose, warped medoid, warped average), and the wall time of each evaluation.
-The last table compares auto against the best fixed order per input, and today's ``in-sample``
-order rule (the first release's default) against auto.
+The summary gives each group's best input against its best baseline, auto against the best
+fixed order per input, and the first release's ``in-sample`` order rule against auto.
 """
 
 from __future__ import annotations
@@ -52,11 +53,11 @@ def run_case(group, options: dict, evaluation: str):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--groups", default="", help="comma-separated substrings of group names (default: all)")
-    parser.add_argument("--inputs", default="median,average,pose_distance,sine")
-    parser.add_argument("--models", default="per-clip,group")
+    parser.add_argument("--inputs", default="median,average,pose_distance,sine,zero")
+    parser.add_argument("--models", default="auto,per-clip,group")
     parser.add_argument("--orders", default="auto," + ",".join(map(str, FIXED_ORDERS)) + ",in-sample")
     parser.add_argument("--warm-frames", type=int, default=experiment.DEFAULT_WARM_FRAMES)
-    parser.add_argument("--prior", default="none", choices=experiment.PRIORS)
+    parser.add_argument("--prior", default=experiment.Settings.prior, choices=experiment.PRIORS)
     parser.add_argument("--performer-offset", default=experiment.Settings.performer_offset,
                         choices=experiment.PERFORMER_OFFSETS)
     parser.add_argument("--scaling", default=experiment.Settings.scaling, choices=experiment.sysid.SCALINGS)
@@ -72,7 +73,7 @@ def main(argv=None) -> int:
         print(f"bench generation: no shared mocap groups found under {MOCAP}", file=sys.stderr)
         return 2
     inputs = tuple(args.inputs.split(","))
-    models = ("group",) if args.quick else tuple(args.models.split(","))
+    models = ("auto",) if args.quick else tuple(args.models.split(","))
     orders = ["auto"] if args.quick else [int(o) if o.isdigit() else o for o in args.orders.split(",")]
     evaluations = ("generation",) if args.no_reconstruction else ("reconstruction", "generation")
     print(f"mean rotation RMSE [deg]; reconstruction is in-sample, generation is held-out performer "
@@ -107,24 +108,37 @@ def main(argv=None) -> int:
 
 
 def _print_summary(summary, inputs, orders) -> None:
-    """Auto against the best fixed order (generation), and the cost of generation against reconstruction."""
+    """The best input against the best baseline, auto against the best fixed order (generation), and the
+    cost of generation against reconstruction."""
     fixed = [o for o in orders if isinstance(o, int)]
-    print("\nauto order against the best fixed order in", fixed, "(generation, held-out):")
+    baselines = {name: values for name, model, values in summary if model == "baselines"}
+    print("\nbest input (auto order) against the best no-model baseline (generation, held-out):")
+    for name, model, table in summary:
+        if model == "baselines" or ("auto", "generation") not in table or name not in baselines:
+            continue
+        auto = table[("auto", "generation")][0]
+        kind = min(inputs, key=lambda k: auto[k])
+        baseline = min(baselines[name], key=baselines[name].get)
+        bar = baselines[name][baseline]
+        print(f"{name:28} {model:9} {kind} {auto[kind]:.2f} vs {baseline} {bar:.2f}: "
+              f"{100 * (1 - auto[kind] / bar):+.1f} % better")
+    if fixed:
+        print("\nauto order against the best fixed order in", fixed, "(generation, held-out):")
     for name, model, table in summary:
         if model == "baselines" or ("auto", "generation") not in table:
             continue
         auto, auto_seconds = table[("auto", "generation")]
         line = f"{name:28} {model:9}"
-        for kind in inputs:
-            best = min((table[(o, "generation")][0][kind] for o in fixed if (o, "generation") in table),
-                       default=np.nan)
+        for kind in inputs if fixed else ():
+            best = min(table[(o, "generation")][0][kind] for o in fixed if (o, "generation") in table)
             line += f" {kind}: {auto[kind]:.2f} vs {best:.2f} ({100 * (auto[kind] / best - 1):+.0f} %)"
         if ("in-sample", "generation") in table:
             old = table[("in-sample", "generation")][0]
             line += "; in-sample rule / auto: " + ", ".join(f"{old[k] / auto[k]:.1f}x" for k in inputs)
         if ("auto", "reconstruction") in table:
             line += f"; time generation / reconstruction {auto_seconds / table[('auto', 'reconstruction')][1]:.2f}"
-        print(line)
+        if line.strip() != f"{name:28} {model:9}".strip():
+            print(line)
 
 
 if __name__ == "__main__":

@@ -113,9 +113,11 @@ class Settings:
     representation : str
         Rotations of the identified output y, the multi-channel inputs and the prior, one of
         :data:`core.signals.REPRESENTATIONS`: ``"euler"`` (the paper: Euler angles [deg]) or
-        ``"rotation_vector"`` (per bone, the rotation vector [deg] relative to the group's
-        mean orientation, free of Euler branches and gimbal lock; the simulated output goes
-        back to Euler angles frame by frame nearest the clip's own).
+        ``"rotation_vector"`` (default: per bone, the rotation vector [deg] relative to the
+        mean orientation of the clips the model is identified on, free of Euler branches and
+        gimbal lock; the simulated output goes back to Euler angles frame by frame nearest the
+        clip's own). Rotation vectors generated every shared mocap group better than Euler
+        angles did (README, "Generation against the no-model baselines").
     performer_offset : {"none", "warm"}
         Generation only. ``"warm"`` (default, measured best): a constant per-channel offset of the performer from the
         prior, measured on the held-out clip's warm-start frames (the only frames of it a
@@ -146,7 +148,7 @@ class Settings:
     model: str = "auto"
     prior: str = "auto"
     unwrap: bool = True
-    representation: str = "euler"
+    representation: str = "rotation_vector"
     performer_offset: str = "warm"
     scaling: str = "channel"
 

@@ -49,19 +49,22 @@ def test_input_shapes_and_names(group, result):
 def test_recombined_model_reproduces_the_reconstruction(group, result):
     clip = group[2]
     item = result.get(clip.name, "median")
-    simulated = item.model.simulate(item.input)  # rotations in degrees, as identified
-    rotations = clip.rotation_mask
+    simulated = item.model.simulate(item.input)  # identification units: rotation vectors [deg], as identified
+    mask = clip.rotation_mask
+    layout = rotations.EulerLayout.of(clip)  # reconstruction's chart: the whole group's mean orientation
+    chart = rotations.RotationVectorChart(layout, signals.group_orientation(group, layout))
+    euler = experiment._from_identification_units(clip, simulated, chart)
     # the same systems summed in another order: agreement to rounding amplified by near-defective A's
-    np.testing.assert_allclose(np.deg2rad(simulated[:, rotations]), item.reconstruction.values[:, rotations],
-                               atol=1e-6)
-    np.testing.assert_allclose(simulated[:, ~rotations], item.reconstruction.values[:, ~rotations], atol=1e-4)
+    np.testing.assert_allclose(euler[:, mask], item.reconstruction.values[:, mask], atol=1e-6)
+    np.testing.assert_allclose(simulated[:, ~mask], item.reconstruction.values[:, ~mask], atol=1e-4)
 
 
 def test_group_inputs_beat_the_baselines_and_the_medoid_reproduces_itself(group, result):
     mean = {kind: np.mean([result.get(c.name, kind).rotation_rmse_deg for c in group]) for kind in KINDS}
     assert mean["median"] < mean["sine"] and mean["average"] < mean["zero"]
     assert result.medoid in result.clips
-    assert result.get(result.medoid, "median").rotation_rmse_deg < 1e-6  # the paper: input = the clip itself
+    # the paper: input = the clip itself (up to the rotation-vector round trip)
+    assert result.get(result.medoid, "median").rotation_rmse_deg < 1e-4
 
 
 def test_references_exclude_clip_takes_the_clip_out_of_its_own_input(group, result):
@@ -185,7 +188,7 @@ def test_rotation_vector_representation_is_branch_independent(push_pair):
 def test_euler_representation_counts_the_other_branch_as_an_error(push_pair):
     """The paper's representation identifies the branch jump itself: a worse fit on the same poses."""
     plain, flipped = push_pair
-    options = dict(inputs=("pose_distance",), order="in-sample", max_order=12)
+    options = dict(inputs=("pose_distance",), order="in-sample", max_order=12, representation="euler")
     a = experiment.run(plain, **options).get(plain[0].name, "pose_distance")
     b = experiment.run(flipped, **options).get(plain[0].name, "pose_distance")
     assert b.geodesic_rmse_deg > a.geodesic_rmse_deg + 0.5
