@@ -68,7 +68,7 @@ def test_the_bvh_files_hold_the_generated_armatures_of_the_blend(generated, core
                                    atol=1e-3)  # [cm] six decimals in the file, float32 keys
 
 
-def test_every_model_is_saved_and_the_blend_holds_the_generated_armatures(generated):
+def test_every_model_is_saved_and_the_blend_holds_the_generated_armatures(generated, core):
     names = sorted(p.name for p in (generated / "models").iterdir())
     assert names == sorted(f"walk_performer{k}__{kind}__reconstruction.json" for k in (1, 2, 3)
                            for kind in ("pose_distance", "sine"))
@@ -76,7 +76,7 @@ def test_every_model_is_saved_and_the_blend_holds_the_generated_armatures(genera
     for name in names:
         document = json.loads((generated / "models" / name).read_text())
         jsonschema.validate(document, schema)
-        assert document["schema"] == 2 and document["representation"] == "euler"
+        assert document["schema"] == 2 and document["representation"] == core.experiment.Settings.representation
     assert (generated / "out" / "result.blend").stat().st_size > 0
 
 

@@ -1,4 +1,7 @@
-"""core.generate: driving identified models with new inputs, on synthetic walks and pushes read back from BVH."""
+"""core.generate: driving identified Euler models with new inputs, on synthetic walks and pushes read back from BVH.
+
+Rotation-vector models and priors: test_generate_rotation_vector.py.
+"""
 
 import re
 
@@ -24,7 +27,7 @@ def walk(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def walk_result(walk):
-    return experiment.run(walk, inputs=KINDS, order="auto", max_order=8)  # per-clip models, validated orders
+    return experiment.run(walk, inputs=KINDS, order="auto", max_order=8, representation="euler")  # per-clip models, validated orders
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +48,8 @@ def test_own_input_is_rebuilt_exactly_as_the_experiment_made_it(walk, walk_resul
 
 
 def test_own_input_with_a_warm_start_reproduces_the_experiments_generation(walk):
-    result = experiment.run(walk, inputs=("sine",), order=2, model="group", evaluate=("generation",), warm_frames=8)
+    result = experiment.run(walk, inputs=("sine",), order=2, model="group", evaluate=("generation",), warm_frames=8,
+                            representation="euler")
     for clip in walk:
         source = gen.source_model(result, clip.name, "sine", "generation")
         item = result.get(clip.name, "sine", "generation")
@@ -87,7 +91,7 @@ def test_extension_continues_the_input_by_whole_cycles(walk, walk_result):
 
 
 def test_a_push_is_not_periodic_and_is_not_extended(push):
-    result = experiment.run(push, inputs=("pose_distance",), order=2)
+    result = experiment.run(push, inputs=("pose_distance",), order=2, representation="euler")
     source = gen.source_model(result, push[0].name, "pose_distance")
     assert not gen.measure_period(result.get(push[0].name, "pose_distance").input).periodic
     with pytest.raises(ValueError, match=f"pose_distance input of clip '{push[0].name}' is not periodic"):
@@ -146,7 +150,7 @@ def test_sine_and_pose_distance_shapes_have_the_chosen_period_cycles_and_amplitu
 
 
 def test_group_reference_is_stretched_to_the_chosen_length(walk):
-    result = experiment.run(walk, inputs=("average",), order=2)  # per-block inputs: short clips suffice
+    result = experiment.run(walk, inputs=("average",), order=2, representation="euler")  # per-block inputs: short clips suffice
     source = gen.source_model(result, walk[0].name, "average")
     driving = gen.reference(source, walk, "median", 300)
     alignment = signals.GroupAlignment([clip.unwrapped() for clip in walk])
@@ -178,7 +182,7 @@ def test_bad_generation_requests_get_one_clear_error(walk, walk_result):
     fewer_channels = walk[1].select(np.arange(walk[1].n_channels - 3))
     with pytest.raises(ValueError, match=re.escape(f"clip '{walk[1].name}' lacks channel {walk[1].channels[-3]}")):
         gen.transfer(source, [walk[0], fewer_channels, walk[2]], walk[1].name)
-    zero = experiment.run(walk, inputs=("zero",), order=2, blocks="none")
+    zero = experiment.run(walk, inputs=("zero",), order=2, blocks="none", representation="euler")
     with pytest.raises(ValueError, match="has no input to drive"):
         gen.scaled(gen.source_model(zero, walk[0].name, "zero"), walk, 2.0)
 

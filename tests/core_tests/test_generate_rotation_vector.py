@@ -46,7 +46,8 @@ def test_a_rotation_vector_model_carries_the_chart_of_its_fold_and_an_euler_mode
         held_out = gen.source_model(prior_result, clip.name, "sine", "generation")
         others = unwrapped[:k] + unwrapped[k + 1:]
         np.testing.assert_array_equal(held_out.chart_reference, signals.group_orientation(others, layout))
-    euler = gen.source_model(experiment.run(walk, inputs=("sine",), order=2), walk[0].name, "sine")
+    euler = gen.source_model(experiment.run(walk, inputs=("sine",), order=2, representation="euler"), walk[0].name,
+                             "sine")
     assert euler.representation == "euler" and euler.chart_reference is None and euler.chart_for(walk[0]) is None
 
 

@@ -18,7 +18,7 @@ def group():
 @pytest.fixture(scope="module")
 def result(group):
     return experiment.run(group, inputs=("median", "sine"), order=2, evaluate=("reconstruction", "generation"),
-                          warm_frames=6)
+                          representation="euler", warm_frames=6)
 
 
 @pytest.fixture

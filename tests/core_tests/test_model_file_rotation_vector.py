@@ -87,7 +87,7 @@ def test_a_performer_offset_round_trips_and_generates_the_same(prior_result, gro
 
 
 def test_a_schema_1_file_still_loads_as_an_euler_model_without_prior(group, tmp_path):
-    euler = experiment.run(group, inputs=("sine",), order=2)
+    euler = experiment.run(group, inputs=("sine",), order=2, representation="euler")
     source = gen.source_model(euler, group[0].name, "sine")
     document = model_file.to_document(source)
     for key in ("representation", "chart_reference", "references_exclude_clip", "offset_shrink"):
