@@ -125,7 +125,6 @@ class MOTION_LDS_PT_options(MotionLDSPanel, bpy.types.Panel):
         layout.prop(settings, "model")
         layout.prop(settings, "representation")
         layout.prop(settings, "prior")
-        layout.prop(settings, "scaling")
         if "generation" in settings.evaluate:
             layout.prop(settings, "warm_frames")
             layout.prop(settings, "performer_offset")
@@ -179,6 +178,7 @@ class MOTION_LDS_PT_advanced(MotionLDSPanel, bpy.types.Panel):
         radius.active = settings.band_mode == "radius"
         radius.prop(settings, "band_radius", text="")
         _auto_or_value(layout, settings, "Horizon", "horizon_auto", "horizon")
+        layout.prop(settings, "scaling")
 
 
 class MOTION_LDS_PT_results(MotionLDSPanel, bpy.types.Panel):

@@ -474,7 +474,7 @@ def test_empty_group(draw):
         "reconstruction", "generation"]
     assert [c.params["property"] for c in calls_of(options, "prop")] == [
         "preset", "method", "order_auto", "order", "feedthrough", "stable", "normalize", "exclude_root",
-        "references_exclude_clip", "model", "representation", "auto_spacing", "spacing"]
+        "references_exclude_clip", "model", "representation", "prior", "auto_spacing", "spacing"]
     assert options.attributes == {"use_property_split": True, "use_property_decorate": False}
     order_row = calls_of(options, "row")[0]
     assert order_row.params["heading"] == "Order" and order_row.layout.calls[1].layout.attributes == {"active": False}
@@ -489,7 +489,7 @@ def test_empty_group(draw):
 
     advanced = layouts["MOTION_LDS_PT_advanced"]
     assert [c.params["property"] for c in calls_of(advanced, "prop")] == [
-        "band_mode", "band_radius", "horizon_auto", "horizon"]
+        "band_mode", "band_radius", "horizon_auto", "horizon", "scaling"]
     assert advanced.attributes == {"use_property_split": True, "use_property_decorate": False}
     assert _value_rows_active(advanced) == {"DTW Band": False, "Horizon": False}  # Auto and Auto
 
@@ -512,10 +512,11 @@ def test_advanced_settings_in_every_state(draw, group, band_mode, horizon_auto):
     settings.horizon_auto, settings.horizon = horizon_auto, 5
     advanced = draw("MOTION_LDS_PT_advanced")
     assert _value_rows_active(advanced) == {"DTW Band": band_mode == "radius", "Horizon": not horizon_auto}
-    band, radius, auto, horizon = calls_of(advanced, "prop")
+    band, radius, auto, horizon, scaling = calls_of(advanced, "prop")
     assert (band.params["property"], band.text, radius.text, auto.text, horizon.text) == (
         "band_mode", "", "", "Auto", "")
-    assert all(call.params["data"] == settings for call in (band, radius, auto, horizon))
+    assert scaling.params["property"] == "scaling"
+    assert all(call.params["data"] == settings for call in (band, radius, auto, horizon, scaling))
 
 
 def test_frame_range_in_every_state(draw, group):
@@ -647,6 +648,8 @@ def test_results_table_shows_generation_beside_the_baselines(draw, group):
         assert len(settings.results) == 2 * N_CLIPS * len(INPUTS)
         generated = [row for row in settings.results if row.evaluation == "generation"]
         assert all(row.object.name.startswith(f"{row.clip} generated {row.kind}") for row in generated)
+        options = [c.params["property"] for c in calls_of(draw("MOTION_LDS_PT_options"), "prop")]
+        assert options[options.index("prior") + 1:][:2] == ["warm_frames", "performer_offset"]
         results = draw("MOTION_LDS_PT_results")
         assert len(calls_of(results, "grid_flow")) == 2
         texts = labels(results)
