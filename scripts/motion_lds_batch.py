@@ -445,9 +445,11 @@ def render_sheet(ext, args, job, path: Path) -> Path:
     clip = result.medoid or result.clips[0]
     labels = ["original"] + [label for label, _ in ext.operators.bridge.result_rows(result, clip)]
     rows = [(label, [job.created[(clip, label)]]) for label in labels]
-    # render_sheet gives every armature without one its stick figure
+    # render_sheet gives every armature without one its stick figure; a --frame-range run shows the
+    # frames its results cover, as the panel's Render Comparison Sheet does
     return ext.operators.sheet.render_sheet(bpy.context, rows, every=args.every, filepath=path,
-                                            group_name=settings.results_owner)
+                                            group_name=settings.results_owner,
+                                            frames=ext.operators.sheet.result_frames(settings, clip))
 
 
 def load_models(ext, args) -> dict:

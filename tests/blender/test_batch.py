@@ -373,7 +373,8 @@ def test_clips_at_different_frame_rates_exit_2(samples, extension, tmp_path):
 def test_band_horizon_and_frame_range_reach_the_core(samples, extension, tmp_path):
     out = tmp_path / "out"
     completed = run_batch(["--bvh", *samples[:2], "--out", out, "--inputs", "median,pose_distance", "--quiet",
-                           "--band", "3", "--horizon", "2", "--frame-range", "5", "54"], extension.profile)
+                           "--band", "3", "--horizon", "2", "--frame-range", "5", "54", "--sheet", "--every", "10"],
+                          extension.profile)
     assert completed.returncode == 0, completed.stderr
     report = json.loads((out / "report.json").read_text())
     jsonschema.validate(report, SCHEMA)
@@ -381,6 +382,13 @@ def test_band_horizon_and_frame_range_reach_the_core(samples, extension, tmp_pat
     assert [clip["frames"] for clip in report["clips"]] == [50, 50]
     assert all(len(entry["per_frame_rotation_rmse_deg"]) == 50 for clip in report["clips"]
                for entry in clip["inputs"].values())
+    # the sheet shows the frames the results cover (5 columns of 5..54 every 10), not the whole clips
+    whole = tmp_path / "whole"
+    completed = run_batch(["--bvh", *samples[:2], "--out", whole, "--inputs", "sine", "--quiet", "--sheet",
+                           "--every", "10"], extension.profile)
+    assert completed.returncode == 0, completed.stderr
+    ranged_width, whole_width = (bpy.data.images.load(str(folder / "sheet.png")).size[0] for folder in (out, whole))
+    assert ranged_width < whole_width
     completed = run_batch(["--bvh", samples[0], "--out", tmp_path / "x", "--inputs", "sine",
                            "--frame-range", "5", "5000"], extension.profile)
     assert completed.returncode == 2 and "frame range 5..5000 is not within" in completed.stderr, completed.stderr
