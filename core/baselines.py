@@ -14,47 +14,29 @@ from . import rotations, signals
 BASELINES = ("mean_pose", "warped_median", "warped_average")
 
 
-def predict(name: str, alignment: "signals.GroupAlignment", target: int) -> np.ndarray:
-    """The ``name`` baseline's prediction of clip ``target`` from the group's other clips.
+def predict_onto(name: str, others: "signals.GroupAlignment", clip) -> np.ndarray:
+    """The ``name`` baseline's prediction of a held-out ``clip`` from ``others``, the DTW work of the other clips.
 
     Parameters
     ----------
     name : {"mean_pose", "warped_median", "warped_average"}
-    alignment : core.signals.GroupAlignment
-        The DTW work of the whole group (at least three clips).
-    target : int
-        Index of the held-out clip in the group.
-
-    Returns
-    -------
-    (n_frames_target, n_channels) float array
-        In identification units: rotations [deg] on the target's 2*pi branch, locations
-        [scene units].
-
-    Notes
-    -----
-    ``warped_median`` and ``warped_average`` align the other clips' reference to the target by
-    DTW against the target's own features, so they know its timing: like the median/average
-    inputs of generation, they are a timing-aware prior. ``mean_pose`` knows nothing of the clip.
-    The DTW features are standardised over the whole group here; :func:`predict_onto` keeps
-    every statistic to the other clips.
-    """
-    _check_name(name)
-    if name == "mean_pose":
-        return mean_pose(alignment.group, target)
-    return alignment.warped(_REFERENCES[name], target, exclude_target=True).copy()
-
-
-def predict_onto(name: str, others: "signals.GroupAlignment", clip) -> np.ndarray:
-    """The ``name`` baseline's prediction of a held-out ``clip`` from ``others``, the DTW work of the other clips.
-
-    As :func:`predict`, but nothing of ``clip`` but its own timing enters: the references, the DTW
-    feature map and the rotation-vector orientation all come from ``others.group``.
+    others : core.signals.GroupAlignment
+        The DTW work of the other clips (at least two).
+    clip : Motion
+        The held-out clip, with the same channels.
 
     Returns
     -------
     (n_frames_clip, n_channels) float array
-        Identification units, as :func:`predict`.
+        In identification units: rotations [deg] on the clip's 2*pi branch, locations [scene units].
+
+    Notes
+    -----
+    ``warped_median`` and ``warped_average`` align the other clips' reference to the clip by DTW
+    against the clip's own features, so they know its timing: like the median/average inputs of
+    generation, they are a timing-aware prior. ``mean_pose`` knows nothing of the clip. Nothing
+    else of ``clip`` enters: the references, the DTW feature map and the rotation-vector
+    orientation all come from ``others.group``.
     """
     _check_name(name)
     if name == "mean_pose":

@@ -36,12 +36,13 @@ MIN_GENERATION_CLIPS = 3
 
 
 # The paper's protocol as MATLAB's n4sid runs it by default: D = 0, order from the Hankel singular
-# values in 1..10, x0 estimated, stability not enforced (n4sidOptions EnforceStability false); raw Euler channels; inputs unnormalised (the sine and pose
-# distance are max 1 by construction); root included; one model per clip.
+# values in 1..10, x0 estimated, stability not enforced (n4sidOptions EnforceStability false);
+# raw Euler channels; inputs unnormalised (the sine and pose distance are max 1 by construction);
+# root included; one model per clip.
 PRESETS = {
     "default": {},
-    "paper": {"feedthrough": False, "stable": False, "order": "hankel", "max_order": 10, "unwrap": False, "normalize": "none",
-              "exclude_root": False, "model": "per-clip", "prior": "none", "representation": "euler",
+    "paper": {"feedthrough": False, "stable": False, "order": "hankel", "max_order": 10, "unwrap": False,
+              "normalize": "none", "exclude_root": False, "model": "per-clip", "prior": "none", "representation": "euler",
               "performer_offset": "none", "scaling": "channel"},
 }
 
@@ -119,8 +120,8 @@ class Settings:
         clip's own). Rotation vectors generated every shared mocap group better than Euler
         angles did (README, "Generation against the no-model baselines").
     performer_offset : {"none", "warm"}
-        Generation only. ``"warm"`` (default, measured best): a constant per-channel offset of the performer from the
-        prior, measured on the held-out clip's warm-start frames (the only frames of it a
+        Generation only. ``"warm"`` (default, measured best): a constant per-channel offset of
+        the performer from the prior, measured on the held-out clip's warm-start frames (the only frames of it a
         generator may see) and shrunk towards zero by a factor fitted on the training clips
         (:meth:`Experiment._offset_shrink`), is added to the prior, so the states model the
         deviation from the performer's own posture. Performers differ most by posture (the
@@ -570,12 +571,12 @@ class Experiment:
         reference = self._reference_prior(scope, target, clip)
         if self.settings.performer_offset == "none" or scope == "paper":
             return reference
-        return reference + self._offset_shrink(target) * self._warm_offset(scope, target, clip, reference)
+        warm = self._deviation(scope, target, clip, reference)[:self.settings.warm_frames].mean(axis=0)
+        return reference + self._offset_shrink(target) * warm
 
-    def _warm_offset(self, scope: str, target: int, clip: int, reference: np.ndarray) -> np.ndarray:
-        """(n_channels,) mean of ``clip`` minus ``reference`` over its warm-start frames."""
-        units = self._fold(scope, target)[1][clip]
-        return (units[:self.settings.warm_frames] - reference[:self.settings.warm_frames]).mean(axis=0)
+    def _deviation(self, scope: str, target: int, clip: int, reference: np.ndarray) -> np.ndarray:
+        """(n_frames, n_channels) ``clip`` minus ``reference`` in the scope's identification units."""
+        return self._fold(scope, target)[1][clip] - reference
 
     def _offset_shrink(self, target: int) -> np.ndarray:
         """(n_channels,) the factor in [0, 1] of generation fold ``target``'s warm offsets.
@@ -588,9 +589,8 @@ class Experiment:
             rotations_mask = self.group[0].rotation_mask
             start, numerator, denominator = self.settings.warm_frames, np.zeros(2), np.zeros(2)
             for k in (k for k in range(len(self.group)) if k != target):
-                reference = self._reference_prior("training", target, k)
-                offset = self._warm_offset("training", target, k, reference)
-                persisting = (self._fold("training", target)[1][k] - reference)[start:]
+                deviation = self._deviation("training", target, k, self._reference_prior("training", target, k))
+                offset, persisting = deviation[:start].mean(axis=0), deviation[start:]
                 for index, mask in enumerate((rotations_mask, ~rotations_mask)):
                     numerator[index] += (persisting[:, mask] @ offset[mask]).sum()
                     denominator[index] += persisting.shape[0] * (offset[mask] @ offset[mask])
@@ -804,7 +804,8 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
         evaluate: Sequence[str] = ("reconstruction",), warm_frames: int = DEFAULT_WARM_FRAMES,
         model: str = Settings.model, prior: str = Settings.prior, representation: str = Settings.representation,
         performer_offset: str = Settings.performer_offset, scaling: str = Settings.scaling,
-        progress: Callable[[int, int, str], None] | None = None, should_cancel: Callable[[], bool] | None = None) -> ExperimentResult:
+        progress: Callable[[int, int, str], None] | None = None,
+        should_cancel: Callable[[], bool] | None = None) -> ExperimentResult:
     """Reconstruct and/or generate every clip of ``group`` with every input kind.
 
     Parameters

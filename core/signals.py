@@ -187,9 +187,8 @@ class GroupAlignment:
         self.layout = rotations.EulerLayout.of(self.group[0])
         self.orientation = (group_orientation(self.group, self.layout) if orientation is None
                             else self._checked_orientation(orientation))
-        first = _input_units(self.group[0])
-        self._values = [self._feature_units(_to_branch(_input_units(clip), first, self._rotations))
-                        for clip in self.group]
+        self._first = _input_units(self.group[0])  # every clip's rotations go onto the first clip's 2*pi branch
+        self._values = [self._feature_values(clip) for clip in self.group]
         self._offset, self._scale = self._feature_map(np.concatenate(self._values))
         self._features = [(v - self._offset) / self._scale for v in self._values]
         self._distances: np.ndarray | None = None
@@ -201,6 +200,10 @@ class GroupAlignment:
             raise ValueError(f"orientation has shape {orientation.shape}, expected ({self.layout.n_bones}, 4): "
                              f"one quaternion per bone of clip '{self.group[0].name}' with three rotation channels")
         return orientation
+
+    def _feature_values(self, clip: Motion) -> np.ndarray:
+        """(n_frames, n_channels) ``clip`` in feature units on the first clip's branch, before standardising."""
+        return self._feature_units(_to_branch(_input_units(clip), self._first, self._rotations))
 
     def _feature_units(self, euler_degrees: np.ndarray) -> np.ndarray:
         """Input units with, for rotation-vector features, every full Euler triple as a rotation vector [deg]."""
@@ -307,11 +310,16 @@ class GroupAlignment:
         key = ("warped", kind, target, exclude_target, iterations if kind == "dba" else None, representation)
         if key not in self._cache:
             reference = self._reference_features(kind, target, exclude_target, iterations)
-            on_target = dtw.warp(reference, self._features[target], band=self.band)
-            values = np.asarray(on_target, dtype=np.float64) * self._scale + self._offset
-            convert = self._euler_units if representation == "euler" else self._rotation_vector_units
-            self._cache[key] = convert(values, self.group[target])
+            self._cache[key] = self._warp(reference, self._features[target], self.group[target], representation)
         return self._cache[key]
+
+    def _warp(self, reference: np.ndarray, features: np.ndarray, clip: Motion, representation: str) -> np.ndarray:
+        """(n_clip_frames, n_channels) reference features DTW-warped onto ``clip``'s ``features``, in
+        ``representation`` units on ``clip``'s own branch (see :meth:`warped`)."""
+        on_clip = dtw.warp(reference, features, band=self.band)
+        values = np.asarray(on_clip, dtype=np.float64) * self._scale + self._offset
+        convert = self._euler_units if representation == "euler" else self._rotation_vector_units
+        return convert(values, clip)
 
     def features_of(self, clip: Motion) -> np.ndarray:
         """(n_frames, n_channels) DTW features of a clip outside the group, in this group's feature map.
@@ -322,9 +330,7 @@ class GroupAlignment:
         key = ("outside features", clip.name, clip.n_frames)
         if key not in self._cache:
             check_group([self.group[0], clip])
-            first = _input_units(self.group[0])
-            values = self._feature_units(_to_branch(_input_units(clip), first, self._rotations))
-            self._cache[key] = (values - self._offset) / self._scale
+            self._cache[key] = (self._feature_values(clip) - self._offset) / self._scale
         return self._cache[key]
 
     def distances_to(self, clip: Motion) -> np.ndarray:
@@ -344,10 +350,7 @@ class GroupAlignment:
         key = ("warped onto", kind, clip.name, clip.n_frames, iterations if kind == "dba" else None, representation)
         if key not in self._cache:
             reference = self._reference_features(kind, None, False, iterations)
-            on_clip = dtw.warp(reference, self.features_of(clip), band=self.band)
-            values = np.asarray(on_clip, dtype=np.float64) * self._scale + self._offset
-            convert = self._euler_units if representation == "euler" else self._rotation_vector_units
-            self._cache[key] = convert(values, clip)
+            self._cache[key] = self._warp(reference, self.features_of(clip), clip, representation)
         return self._cache[key]
 
     def input_onto(self, kind: str, clip: Motion, *, normalize: str = "none", exclude_root: bool = False,

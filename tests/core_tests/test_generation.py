@@ -76,11 +76,12 @@ def test_mean_pose_baseline_is_the_other_clips_mean(group):
 def test_warped_baselines_come_from_the_other_clips(group):
     alignment = signals.GroupAlignment(group)
     for target in range(len(group)):
-        median = baselines.predict("warped_median", alignment, target)
-        np.testing.assert_allclose(median, alignment.warped("median", target, exclude_target=True))
+        others = signals.GroupAlignment([clip for k, clip in enumerate(group) if k != target])
+        median = baselines.predict_onto("warped_median", others, group[target])
+        np.testing.assert_allclose(median, others.warped_onto("median", group[target]))
         assert alignment.medoid_for(target, exclude_target=True) != target
     with pytest.raises(ValueError, match="unknown baseline 'copy'"):
-        baselines.predict("copy", alignment, 0)
+        baselines.predict_onto("copy", signals.GroupAlignment(group[1:]), group[0])
 
 
 def test_baselines_onto_a_held_out_clip_use_only_the_other_clips(group):
