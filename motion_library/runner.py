@@ -59,6 +59,13 @@ def connect(scheduler: str | None = None, workers: int | None = None):
         yield client
 
 
+def _quiet_shutdown() -> None:
+    """After Ctrl-C, Dask's client loop may log its own half-run callbacks as tracebacks while it
+    cancels; the run reports the interruption in one line, so those loggers say only criticals."""
+    for name in ("tornado.application", "asyncio", "distributed"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
 def check_workers(client, scheduler: str) -> None:
     """Workers exist and can import this project (they need the checkout on their PYTHONPATH)."""
     try:
@@ -152,6 +159,7 @@ def run_library(client, jobs: list[GroupJob], kept: list[dict], options: GroupOp
             bar.advance(entry["status"])
     except KeyboardInterrupt:
         interrupted = True
+        _quiet_shutdown()
         client.cancel(list(futures))
     finally:
         bar.close()
