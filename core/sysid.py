@@ -33,6 +33,10 @@ ORDER_RULES = ("auto", "gap")  # simulation fit on the data / largest Hankel sin
 DEFAULT_MAX_ORDER = 24
 MAX_HORIZON = 30
 MAX_HANKEL_ROWS = 1200
+LQ_CHUNK_COLUMNS = 2048  # data-matrix columns per QR update (lq_factor_of_clips): ~20 MB at 1200 rows
+_QR_BLOCK = 32  # LAPACK tpqrt's block size
+_RANK_RTOL = 1e-10  # singular values below this share of the largest are rounding (rank of data-matrix blocks)
+_RESPONSE_CELLS = 1 << 21  # entries of the unit responses propagated at a time (_normal_equations_direct): 16 MB
 FIT_TOLERANCE = 0.5
 STABLE_RADIUS = 0.9999
 CANDIDATE_BUDGET = 4.0e9
@@ -268,7 +272,7 @@ def _subspace(prepared: _Prepared, n_cap: int, horizon, method: str):
     lengths = [clip.shape[0] for clip in prepared.ys]
     n_outputs, n_inputs = prepared.ys[0].shape[1], prepared.us[0].shape[1]
     i = choose_horizon(lengths, n_outputs, n_inputs, n_cap) if horizon == "auto" else int(horizon)
-    lq = lq_factor(data_matrix(prepared.ys, prepared.us, i), 1 + i * n_inputs, i * (n_inputs + n_outputs))
+    lq = lq_factor_of_clips(prepared.ys, prepared.us, i)
     U1, s, w1_inverse = weighted_svd(lq, method)
     n_allowed = min((i - 1) * n_outputs, s.size, sum(lengths) - 1, _data_order_bound(lengths, n_inputs, i))
     return i, s, (w1_inverse @ U1) * np.sqrt(s), n_allowed, _posedness_notes(lengths, n_outputs, n_inputs, i)
@@ -533,14 +537,88 @@ class LQ:
 
     ``L1`` (rows, r) are the coordinates of every row of H on an orthonormal basis of the
     row space of block 1 (rank r, found by SVD, so rank-deficient inputs such as a sine
-    are handled exactly); ``L2`` (rows of blocks 2-3, rows of blocks 2-3) is the
-    lower-triangular LQ factor of blocks 2 and 3 after projecting out block 1.
+    are handled exactly); ``L2`` (rows of blocks 2-3, rows of blocks 2-3) is the factor of
+    blocks 2 and 3 after projecting out block 1 on orthonormal rows, the first of them spanning
+    W_p (``L22``, ``L32``: the first columns; ``L33`` lower-triangular), rank-revealing too.
     """
 
     L1: np.ndarray
     L2: np.ndarray
     n_first: int
     n_past: int
+
+
+def lq_factor_of_clips(ys, us, i: int) -> LQ:
+    """:func:`lq_factor` of ``data_matrix(ys, us, i)`` without forming the data matrix.
+
+    The R factor of ``H^T`` is updated chunk by chunk of about ``LQ_CHUNK_COLUMNS`` columns
+    (``R <- qr([R; chunk^T])`` by LAPACK's triangular-pentagonal QR, which costs what one QR of
+    ``H^T`` costs), each chunk's windows written straight into a Fortran-ordered buffer, so memory
+    stays at one chunk plus the (n_rows, n_rows) factor whatever the clips' length. Block 1 is then
+    projected out in the coordinates of ``H = R^T Q``: equal to :func:`lq_factor` up to the signs and
+    the choice of orthonormal basis, which no later step depends on.
+    """
+    n_outputs, n_inputs = ys[0].shape[1], us[0].shape[1]
+    n_rows = 1 + 2 * i * (n_inputs + n_outputs)
+    R = np.zeros((n_rows, n_rows), order="F")  # a zero R is the factor of no columns
+    tpqrt, = scipy.linalg.get_lapack_funcs(("tpqrt",), (R,))
+    buffer = np.empty((max(LQ_CHUNK_COLUMNS, n_rows), n_rows), order="F")
+    for y, u in zip(ys, us):
+        n_columns = y.shape[0] - 2 * i + 1
+        for start in range(0, n_columns, len(buffer)):
+            width = min(len(buffer), n_columns - start)
+            # LAPACK needs a contiguous chunk: a shorter last one is the buffer's first cells reshaped
+            chunk = buffer.reshape(-1, order="F")[:width * n_rows].reshape((width, n_rows), order="F")
+            _write_windows(chunk.T, y, u, i, start, width)
+            R, _, _, info = tpqrt(0, min(n_rows, _QR_BLOCK), R, chunk, overwrite_a=True, overwrite_b=True)
+            if info != 0:
+                raise np.linalg.LinAlgError(f"QR of the data matrix failed (LAPACK tpqrt info {info})")
+    del buffer, chunk
+    R[np.tri(n_rows, k=-1, dtype=bool)] = 0.0  # below the diagonal LAPACK leaves its reflectors
+    return _lq_from_factor(R.T, 1 + i * n_inputs, i * (n_inputs + n_outputs))
+
+
+def _write_windows(out: np.ndarray, y: np.ndarray, u: np.ndarray, i: int, start: int, width: int) -> None:
+    """Columns ``start .. start + width - 1`` of one clip's :func:`data_matrix` into ``out`` (n_rows, width)."""
+    m, p = u.shape[1], y.shape[1]
+    out[0] = 1.0
+    row = 1
+    for x, lags in ((u, range(i, 2 * i)), (u, range(i)), (y, range(i)), (y, range(i, 2 * i))):
+        for lag in lags:  # block row ``lag`` of the clip's block Hankel matrix: x[lag + j]
+            out[row:row + x.shape[1]] = x[start + lag:start + lag + width].T
+            row += x.shape[1]
+    assert row == out.shape[0] == 1 + 2 * i * (m + p)
+
+
+def _lq_from_factor(L: np.ndarray, n_first: int, n_past: int) -> LQ:
+    """:class:`LQ` from any ``H = L Q`` with orthonormal rows of Q (``L = H``, ``Q = I`` included).
+
+    Rank-revealing twice (relative tolerance ``_RANK_RTOL``): block 1's row space by SVD of its
+    coefficients, then, off it, the row space of W_p. A W_p row that block 1 already explains
+    (the past of a sine input lies in the span of its future) leaves only rounding noise; a QR
+    would make that noise a direction of its own, and Y_f's component along it, arbitrary, would
+    enter L32. Here only W_p's genuine directions carry L22 and L32; the rest of Y_f is L33.
+    """
+    basis = _row_space(L[:n_first]).T  # (k, r): block 1's rows span these directions of Q's rows
+    coordinates = L @ basis
+    rest = L[n_first:] - coordinates[n_first:] @ basis.T
+    past, future = rest[:n_past], rest[n_past:]
+    directions = _row_space(past)  # (r_past, k)
+    L2 = np.zeros((rest.shape[0], rest.shape[0]))
+    L2[:n_past, :len(directions)] = past @ directions.T
+    L2[n_past:, :len(directions)] = future @ directions.T
+    R = np.linalg.qr((future - L2[n_past:, :len(directions)] @ directions).T, mode="r")
+    L2[n_past:, n_past:n_past + R.shape[0]] = R.T
+    return LQ(coordinates, L2, n_first, n_past)
+
+
+def _row_space(rows: np.ndarray) -> np.ndarray:
+    """(r, k) orthonormal basis of the row space of ``rows`` (n, k), singular values above
+    ``_RANK_RTOL`` times the largest."""
+    if rows.size == 0:
+        return np.zeros((0, rows.shape[1]))
+    _, s, vt = np.linalg.svd(rows, full_matrices=False)
+    return vt[s > _RANK_RTOL * s[0]] if s[0] > 0 else vt[:0]
 
 
 def lq_factor(H: np.ndarray, n_first: int, n_past: int) -> LQ:
@@ -553,15 +631,7 @@ def lq_factor(H: np.ndarray, n_first: int, n_past: int) -> LQ:
     n_first, n_past : int
         Rows of block 1 ([1; U_f]) and block 2 (W_p).
     """
-    first = H[:n_first]
-    basis, s, _ = np.linalg.svd(first.T, full_matrices=False)
-    basis = basis[:, s > 1e-10 * s[0]]
-    rest = H[n_first:]
-    coordinates = rest @ basis
-    R = np.linalg.qr((rest - coordinates @ basis.T).T, mode="r")
-    L2 = np.zeros((rest.shape[0], rest.shape[0]))
-    L2[:, : R.shape[0]] = R.T
-    return LQ(np.vstack([first @ basis, coordinates]), L2, n_first, n_past)
+    return _lq_from_factor(H, n_first, n_past)  # H = H I: the identity's rows are orthonormal
 
 
 def weighted_svd(lq: LQ, method: str):
@@ -746,59 +816,110 @@ def _modal_series(eigenvalues, u, n_extra, clip_index):
 
 
 def _normal_equations_modal(A, C, ys, us, n_extra, basis_u, modal):
+    """Normal equations of B and x0 in the real modal basis ``V`` of A: (gram, rhs, V).
+
+    One clip's modal series at a time; the projection off ``basis_u`` enters through
+    :class:`_ProjectedProducts`, so no projected copy of the series is made.
+    """
     eigenvalues, V, source, column, sign = modal
     n = A.shape[0]
-    series = np.concatenate([_modal_series(eigenvalues, u, n_extra, k) for k, u in enumerate(us)])
-    series = _project_out(series, basis_u)
-    width = series.shape[2]
-    flat = series.reshape(series.shape[0], -1)
-    temporal = (flat.T @ flat).reshape(n, width, n, width)
     W = C @ V
+    products = _ProjectedProducts(basis_u)
+    for k, (y, u) in enumerate(zip(ys, us)):
+        series = _modal_series(eigenvalues, u, n_extra, k)
+        products.add(series.reshape(series.shape[0], -1), y @ W)
+    width = us[0].shape[1] + n_extra
+    temporal = products.gram().reshape(n, width, n, width)
+    projected = products.cross().reshape(n, n, width)  # (output mode w, mode i, column j)
     spatial = W.T @ W
     gram = np.zeros((n, width, n, width))
     for c in (0, 1):
         for c2 in (0, 1):
             weight = np.outer(sign[:, c], sign[:, c2]) * spatial[np.ix_(column[:, c], column[:, c2])]
             gram += weight[:, None, :, None] * temporal[source[:, c]][:, :, source[:, c2], :]
-    projected = np.einsum("tw,tij->wij", np.vstack(ys) @ W, series)
     rhs = sum(sign[:, c, None] * projected[column[:, c], source[:, c], :] for c in (0, 1))
     return gram.reshape(n * width, n * width), rhs.ravel(), V
 
 
 def _normal_equations_direct(A, C, ys, us, n_extra, basis_u):
-    """Normal equations from the state responses to unit entries of B and x0 (any A)."""
+    """Normal equations from the state responses to unit entries of B and x0 (any A).
+
+    The responses (frames, n, n * width) are propagated ``_RESPONSE_CELLS`` entries at a time
+    and folded into the products at once, so memory does not grow with the clips' length.
+    """
     n = A.shape[0]
-    responses = np.concatenate([_unit_responses(A, u, n_extra, k) for k, u in enumerate(us)])
-    responses = _project_out(responses.reshape(responses.shape[0], n, -1), basis_u)  # (T, n, n*width)
     values, vectors = np.linalg.eigh(C.T @ C)
     factor = np.sqrt(np.maximum(values, 0.0))[:, None] * vectors.T
-    weighted = np.einsum("ab,tbk->tak", factor, responses).reshape(-1, responses.shape[2])
-    rhs = np.einsum("ta,tak->k", np.vstack(ys) @ C, responses)
-    return weighted.T @ weighted, rhs, np.eye(n)
+    weighted = _ProjectedProducts(basis_u)  # rows (frame, state) of factor @ responses: the Gram
+    responses = _ProjectedProducts(basis_u)  # rows frame of the responses, against y C: the rhs
+    for k, (y, u) in enumerate(zip(ys, us)):
+        for start, chunk in _unit_responses(A, u, n_extra, k):
+            frames = slice(start, start + len(chunk))
+            weighted.add(np.einsum("ab,tbk->tak", factor, chunk), per_row=n)
+            responses.add(chunk.reshape(len(chunk), -1), (y[frames] @ C))
+    K = n * (us[0].shape[1] + n_extra)
+    rhs = np.einsum("ak->k", responses.cross().reshape(n, n, K).diagonal(axis1=0, axis2=1).T)
+    return weighted.gram(), rhs, np.eye(n)
 
 
 def _unit_responses(A, u, n_extra, clip_index):
-    """State responses P[t, :, q, j] to e_q u_j (and to x0 = e_q for this clip's x0 column)."""
+    """State responses P[t, :, q, j] to e_q u_j (and to x0 = e_q for this clip's x0 column).
+
+    Yields (first frame, (frames, n, n * width) chunk) of about ``_RESPONSE_CELLS`` entries each.
+    """
     T, m, n = u.shape[0], u.shape[1], A.shape[0]
     width = m + n_extra
-    responses = np.empty((T, n, n, width))
     current = np.zeros((n, n, width))
     if n_extra:
         current[:, :, m + clip_index] = np.eye(n)
     identity = np.eye(n)[:, :, None]
-    for t in range(T):  # sequential state recursion, vectorised over all unit entries
-        responses[t] = current
-        current = (A @ current.reshape(n, -1)).reshape(n, n, width)
-        current[:, :, :m] += identity * u[t]
-    return responses
+    step = max(1, _RESPONSE_CELLS // current.size)
+    for start in range(0, T, step):
+        responses = np.empty((min(step, T - start), n, n, width))
+        for offset in range(len(responses)):  # sequential state recursion, vectorised over all unit entries
+            responses[offset] = current
+            current = (A @ current.reshape(n, -1)).reshape(n, n, width)
+            current[:, :, :m] += identity * u[start + offset]
+        yield start, responses.reshape(len(responses), n, -1)
 
 
-def _project_out(series: np.ndarray, basis: np.ndarray) -> np.ndarray:
-    """series (T, ...) minus its projection onto the columns of basis (T, r) along time."""
-    if basis.shape[1] == 0:
-        return series
-    flat = series.reshape(series.shape[0], -1)
-    return (flat - basis @ (basis.T @ flat)).reshape(series.shape)
+class _ProjectedProducts:
+    """``F^T F`` and ``G^T F`` of regressors F and targets G, both projected off ``basis``'s
+    columns along time (``P = I - B B^T``, B (T, r) orthonormal), accumulated block by block.
+
+    ``(P F)^T P F = F^T F - (B^T F)^T B^T F`` and likewise for G, so neither projected array is
+    formed. Blocks are added in time order; a block of ``per_row`` rows per frame (F (t, rows, K))
+    projects each row position along time on its own.
+    """
+
+    def __init__(self, basis: np.ndarray) -> None:
+        self.basis, self.frame = basis, 0
+        self.ff = self.gf = self.bf = self.bg = 0.0
+
+    def add(self, F: np.ndarray, G: np.ndarray | None = None, per_row: int = 0) -> None:
+        b = self.basis[self.frame:self.frame + F.shape[0]]
+        self.frame += F.shape[0]
+        if per_row:  # F (t, rows, K): row position a of every frame is one regressor series
+            flat = F.reshape(-1, F.shape[-1])
+            self.ff = self.ff + flat.T @ flat
+            self.bf = self.bf + np.einsum("tr,tak->rak", b, F)
+            return
+        self.ff = self.ff + F.T @ F
+        self.bf = self.bf + b.T @ F
+        if G is not None:
+            self.gf = self.gf + G.T @ F
+            self.bg = self.bg + b.T @ G
+
+    def gram(self) -> np.ndarray:
+        if self.basis.shape[1] == 0:
+            return self.ff
+        bf = np.reshape(self.bf, (-1, np.shape(self.ff)[-1]))
+        return self.ff - bf.T @ bf
+
+    def cross(self) -> np.ndarray:
+        if self.basis.shape[1] == 0:
+            return self.gf
+        return self.gf - np.transpose(self.bg) @ self.bf
 
 
 def _solve_symmetric(gram: np.ndarray, rhs: np.ndarray, notes=None) -> np.ndarray:

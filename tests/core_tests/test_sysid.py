@@ -391,3 +391,70 @@ def test_scalings_weigh_channels_before_the_svd():
     np.testing.assert_allclose(a.simulate(u), b.simulate(u), atol=1e-6)
     with pytest.raises(ValueError, match="unknown scaling 'max'"):
         sysid.identify(y, u, order=2, scaling="max")
+
+
+def _factor_invariants(lq):
+    """What every later step reads of an LQ: the Gram matrices of L1 and L2 (its bases and signs are free)."""
+    return lq.L1 @ lq.L1.T, lq.L2 @ lq.L2.T
+
+
+def test_streamed_lq_equals_the_data_matrix_factor(monkeypatch):
+    rng = np.random.default_rng(140)
+    lengths, p, m, i = (230, 171, 95), 3, 2, 4
+    ys = [rng.normal(size=(n, p)).cumsum(0) for n in lengths]
+    us = [np.c_[np.sin(np.arange(n) / 7.0), rng.normal(size=(n, m - 1))] for n in lengths]
+    whole = sysid.lq_factor(sysid.data_matrix(ys, us, i), 1 + i * m, i * (m + p))
+    for chunk in (16, 50, 4096):  # several chunks per clip, a partial last one, one chunk per clip
+        monkeypatch.setattr(sysid, "LQ_CHUNK_COLUMNS", chunk)
+        streamed = sysid.lq_factor_of_clips(ys, us, i)
+        scale = np.abs(whole.L1).max() ** 2
+        for a, b in zip(_factor_invariants(whole), _factor_invariants(streamed)):
+            np.testing.assert_allclose(a, b, atol=1e-12 * scale)
+
+
+def test_a_sine_inputs_past_adds_no_rounding_directions():
+    # The past of a sine lies in the span of its future: after projecting off [1; U_f] its rows are
+    # rounding noise. Reordering the data matrix's columns changes only that noise, so the weighted
+    # SVD must not change (a QR made the noise directions of its own and Y_f's part along them moved L32).
+    rng = np.random.default_rng(150)
+    t = np.arange(400)
+    u = np.sin(0.1 * t)[:, None]
+    y = np.column_stack([30.0 * np.sin(0.1 * t + 0.5), 0.05 * rng.normal(size=t.size)])
+    i = 10
+    H = sysid.data_matrix([y], [u], i)
+    order = rng.permutation(H.shape[1])
+    for method in sysid.METHODS:
+        s = sysid.weighted_svd(sysid.lq_factor(H, 1 + i, 3 * i), method)[1]
+        shuffled = sysid.weighted_svd(sysid.lq_factor(H[:, order], 1 + i, 3 * i), method)[1]
+        np.testing.assert_allclose(s[:4], shuffled[:4], rtol=1e-6, err_msg=method)
+
+
+def test_chunked_unit_responses_give_the_same_normal_equations(monkeypatch):
+    rng = np.random.default_rng(160)
+    true = known_system(rng, EIGENVALUES, 2, 3)
+    us = [rng.standard_normal((60, 2)), rng.standard_normal((41, 2))]
+    ys = [rng.standard_normal((60, 3)), rng.standard_normal((41, 3))]
+    basis = sysid._column_basis(np.vstack(us))
+    whole = sysid._normal_equations_direct(true.A, true.C, ys, us, 2, basis)
+    monkeypatch.setattr(sysid, "_RESPONSE_CELLS", 7 * 4 * 4 * 4)  # 7 frames at a time
+    chunked = sysid._normal_equations_direct(true.A, true.C, ys, us, 2, basis)
+    np.testing.assert_allclose(chunked[0], whole[0], rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(chunked[1], whole[1], rtol=1e-10, atol=1e-10)
+
+
+def test_identification_memory_does_not_hold_the_data_matrix():
+    import tracemalloc
+    rng = np.random.default_rng(170)
+    n, p = 12000, 12
+    t = np.arange(n) / 120.0
+    y = np.stack([np.sin(2 * np.pi * (1 + 0.1 * k) * t + k) for k in range(p)], 1) + 0.05 * rng.normal(size=(n, p))
+    u = np.stack([np.sin(2 * np.pi * (1 + 0.1 * k) * t + k + 0.3) for k in range(p)], 1)
+    tracemalloc.start()
+    try:
+        model = sysid.identify(y, u, order=6, horizon=20)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    data_matrix_bytes = (1 + 2 * 20 * 2 * p) * (n - 39) * 8  # 92 MB: what forming H alone would take
+    assert model.n_states == 6
+    assert peak < 0.5 * data_matrix_bytes, f"peak {peak / 2 ** 20:.0f} MiB"
