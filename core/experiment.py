@@ -476,6 +476,17 @@ class Experiment:
                     table[(clip.name, kind)] = self._evaluate(evaluation, target, kind)
                     done += 1
                     yield done, f"{evaluation}: {clip.name}: {kind}"
+                self._release(evaluation, target)
+
+    def _release(self, evaluation: str, target: int) -> None:
+        """Free what only clip ``target``'s cells of ``evaluation`` read: its fold (the training
+        clips' alignment and units) in generation, the references warped onto it in reconstruction.
+        Every cell keeps its own input; a long group then holds one fold at a time, not all."""
+        if evaluation == "generation":
+            self._training_alignments.pop(target, None)
+            self._folds.pop(target, None)
+        elif self._alignment is not None:
+            self._alignment.forget(target)
 
     def _needs_alignment(self) -> bool:
         s = self.settings

@@ -203,9 +203,12 @@ class Motion:
 
     def unwrapped(self) -> "Motion":
         """Rotation channels made continuous over time (no 2*pi jumps between frames)."""
-        values = self.values.copy()
         rotations = self.rotation_mask
-        values[:, rotations] = np.unwrap(values[:, rotations], axis=0)
+        continuous = np.unwrap(self.values[:, rotations], axis=0)
+        if np.array_equal(continuous, self.values[:, rotations]):
+            return self  # nothing to unwrap: the clip is immutable, so no copy is needed
+        values = self.values.copy()
+        values[:, rotations] = continuous
         return self.with_values(values)
 
     def without_root(self) -> "Motion":

@@ -188,9 +188,11 @@ class GroupAlignment:
         self.orientation = (group_orientation(self.group, self.layout) if orientation is None
                             else self._checked_orientation(orientation))
         self._first = _input_units(self.group[0])  # every clip's rotations go onto the first clip's 2*pi branch
-        self._values = [self._feature_values(clip) for clip in self.group]
-        self._offset, self._scale = self._feature_map(np.concatenate(self._values))
-        self._features = [(v - self._offset) / self._scale for v in self._values]
+        self._features = [self._feature_values(clip) for clip in self.group]
+        self._offset, self._scale = self._feature_map(self._features)
+        for values in self._features:  # standardised in place: no second copy of the group
+            values -= self._offset
+            values /= self._scale
         self._distances: np.ndarray | None = None
         self._cache: dict = {}
 
@@ -229,13 +231,19 @@ class GroupAlignment:
         return _degrees(rotations.to_rotation_vector_values(_radians(euler_degrees, self._rotations), self.layout,
                                                             self.orientation), self._rotations)
 
-    def _feature_map(self, pooled: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Per-channel offset and scale: features = (values - offset) / scale."""
-        n_channels = pooled.shape[1]
+    def _feature_map(self, values: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """Per-channel offset and scale of the clips' pooled frames: features = (values - offset) / scale.
+
+        Two passes over the clips (mean, then spread about it), so the pool is never concatenated.
+        """
+        n_channels = values[0].shape[1]
         if self.features == "degrees":
             return np.zeros(n_channels), np.ones(n_channels)
-        mean, spread = pooled.mean(axis=0), pooled.std(axis=0)
-        constant = spread <= 1e-12 * np.maximum(np.abs(pooled).max(axis=0), 1.0)
+        n_frames = sum(len(v) for v in values)
+        mean = sum(v.sum(axis=0) for v in values) / n_frames
+        spread = np.sqrt(sum(np.square(v - mean).sum(axis=0) for v in values) / n_frames)
+        largest = np.max([np.abs(v).max(axis=0) for v in values], axis=0)
+        constant = spread <= 1e-12 * np.maximum(largest, 1.0)
         return mean, np.where(constant, 1.0, spread)
 
     @property
@@ -312,6 +320,12 @@ class GroupAlignment:
             reference = self._reference_features(kind, target, exclude_target, iterations)
             self._cache[key] = self._warp(reference, self._features[target], self.group[target], representation)
         return self._cache[key]
+
+    def forget(self, target: int) -> None:
+        """Drop the cached references warped onto clip ``target`` (long groups: a caller done with a
+        clip frees its (n_frames, n_channels) arrays; asking again recomputes them)."""
+        for key in [key for key in self._cache if key[0] == "warped" and key[2] == target]:
+            del self._cache[key]
 
     def _warp(self, reference: np.ndarray, features: np.ndarray, clip: Motion, representation: str) -> np.ndarray:
         """(n_clip_frames, n_channels) reference features DTW-warped onto ``clip``'s ``features``, in

@@ -270,3 +270,22 @@ def test_band_auto_is_the_default_and_resolved_per_group(group, monkeypatch):
     assert bands[-1] is None
     with pytest.raises(ValueError, match="band must be 'auto', None or a non-negative integer"):
         experiment.Settings(band=-1)
+
+
+def test_a_finished_clip_leaves_no_fold_or_warped_reference_behind(group):
+    # long groups: the run holds one generation fold at a time and drops references once used
+    settings = experiment.Settings(inputs=("median", "average"), evaluate=("reconstruction", "generation"),
+                                   order=2, warm_frames=5)
+    run = experiment.Experiment(group, settings)
+    folds_held = []
+    for _, message in run.steps():
+        if message.startswith("generation"):
+            folds_held.append(len(run._training_alignments))
+    assert max(folds_held) == 1
+    assert run._training_alignments == {} and run._folds == {}
+    assert not [key for key in run._get_alignment()._cache if key[0] == "warped"]
+    again = experiment.run_settings(group, settings)
+    for key, item in run.result.results.items():
+        np.testing.assert_array_equal(item.reconstruction.values, again.results[key].reconstruction.values)
+    for key, item in run.result.generated.items():
+        np.testing.assert_array_equal(item.reconstruction.values, again.generated[key].reconstruction.values)

@@ -343,3 +343,24 @@ def test_rotation_vector_inputs_are_relative_to_the_group_orientation():
     np.testing.assert_allclose(u, expected, atol=1e-9)
     with pytest.raises(ValueError, match="representation"):
         alignment.input_for("median", 0, representation="quaternion")
+
+
+def test_forget_frees_a_targets_warped_references_and_they_come_back_equal():
+    alignment = signals.GroupAlignment(offset_group())
+    first = {kind: alignment.warped(kind, 1).copy() for kind in ("median", "average")}
+    other = alignment.warped("average", 3)
+    alignment.forget(1)
+    assert not [key for key in alignment._cache if key[0] == "warped" and key[2] == 1]
+    assert alignment.warped("average", 3) is other  # other clips keep theirs
+    for kind, values in first.items():
+        np.testing.assert_array_equal(alignment.warped(kind, 1), values)
+
+
+def test_features_are_standardised_over_the_pooled_frames():
+    group = offset_group()
+    alignment = signals.GroupAlignment(group)
+    pooled = np.concatenate([alignment._feature_values(c) for c in group])
+    mean, spread = pooled.mean(axis=0), pooled.std(axis=0)
+    np.testing.assert_allclose(alignment._offset, mean, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(alignment._scale, np.where(spread > 1e-9, spread, 1.0), rtol=1e-10)
+    np.testing.assert_allclose(np.concatenate(alignment._features), (pooled - mean) / alignment._scale, atol=1e-12)
