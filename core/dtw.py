@@ -23,18 +23,23 @@ _MIN_BAND_CHUNK_ROWS = 32
 # Path cells whose cost is summed at once (bounds the temporary to ~1 MB at 93 channels).
 _PATH_BLOCK = 1024
 # Pairs with more cells run alone on the row kernel: their rows are long enough that the call
-# overhead the stacked kernel saves no longer matters.
+# overhead the wavefront saves no longer matters.
 _STACK_PAIR_CELLS = 1 << 19
-# Pairs with more channels run alone on the row kernel: there the GEMM, not the call overhead,
-# dominates, and the stack's small chunks make it slower (groups of 8 clips of 150-300 frames,
-# CPU time against the row kernel: 1.2-1.4x faster at 9 channels, even at 20-45, 0.8x at 93).
-_STACK_MAX_CHANNELS = 64
-# DP cells per chunk of the stacked kernel (per buffer), so its three buffers stay in a core's L2
-# cache, but at least _STACK_MIN_ROWS rows (64 rows: ~1.2x slower at 9 channels; 4: ~1.3x).
-_STACK_CHUNK_CELLS = 1 << 15
-_STACK_MIN_ROWS = 16
-# Cells per stack of pairs: bounds its direction codes (one uint8 per padded cell) to a few MB.
-_STACK_CELLS = 1 << 22
+# Cells per stack of pairs: bounds the wavefront's block costs (8 bytes per cell and per empty
+# position, ~1.5 positions per cell) and direction codes (1 byte per position) to ~30 MB.
+_STACK_CELLS = 1 << 21
+# Pairs run back to back per block of lanes in the wavefront, at most: longer chains make fewer
+# lanes (less work) but more steps (more calls); the layout takes the chain length that minimises
+# steps * _STEP_LANES + lane-steps of work (each step's three calls cost about as much as that
+# many lanes: ~1.4 us against ~2.5 ns per lane, measured on 1-32 pairs of 2-200 x 600-3000 cells).
+_CHAINS = (1, 2, 3, 4, 6, 8)
+_STEP_LANES = 600
+# Cost rows written into the wavefront's skewed layout per copy: with all rows at once the target
+# lines (one per step and lane) leave the cache before they are full (groups of 8 clips of
+# 150-300 frames: 64 rows ~1.9x faster than all, 8 rows slower again).
+_SCATTER_ROWS = 64
+# Wavefront steps per chunk: its buffers (a few hundred KB for groups of 8 clips) stay in L2.
+_WAVE_CHUNK = 32
 # Direction codes, one uint8 per cell: the step that reaches the cell; 3 (vertical beats diagonal,
 # horizontal beats both) also means horizontal.
 _DIAGONAL, _VERTICAL, _HORIZONTAL = 0, 1, 2
@@ -212,6 +217,22 @@ def _workspace(grid: _Grid) -> _Workspace:
     return _Workspace(rows, d, u, product, tuple(list(view) for view in views))
 
 
+def _centre(sequences: list[np.ndarray]) -> np.ndarray:
+    """(n_channels,) point to centre sequences on before a GEMM of costs: their mean, rounded to a
+    multiple of the power of two at most each channel's spread (its value if constant).
+
+    Centring leaves the costs unchanged and keeps the cancellation error of
+    ``|x|^2 + |y|^2 - 2 x.y`` small for clips far from the origin; the rounding keeps integer-valued
+    data integer, so their costs, sums and ties are exact.
+    """
+    low = np.min([s.min(axis=0) for s in sequences], axis=0)
+    high = np.max([s.max(axis=0) for s in sequences], axis=0)
+    mean = sum(s.sum(axis=0) for s in sequences) / sum(len(s) for s in sequences)
+    spread = high - low
+    step = np.exp2(np.floor(np.log2(np.where(spread > 0, spread, 1.0))))
+    return np.where(spread > 0, np.round(mean / step) * step, low)
+
+
 def _prefix_operands(x: np.ndarray, y: np.ndarray, grid: _Grid, rows: int) -> tuple[np.ndarray, np.ndarray]:
     """(n, d+2) and (n_prefixes, d+2) arrays whose product is half the row prefix sums of the costs.
 
@@ -219,13 +240,11 @@ def _prefix_operands(x: np.ndarray, y: np.ndarray, grid: _Grid, rows: int) -> tu
     |x_i - y_k|^2``, with ``Y_q``, ``Q_q`` the prefix sums of ``y_k`` and ``|y_k|^2``: one GEMM gives
     what the scan needs without forming the cost matrix. The factor 1/2 is exact (a power of two),
     so the DP runs on exactly half the costs (bit for bit; ``_accumulate`` doubles the result)
-    and x needs no scaling pass. Both sequences are centred on their joint mean, which leaves the
-    costs unchanged and keeps the cancellation error small for clips far from the origin. With a
-    band the columns get ``offset`` phantoms on the left and enough on the right for the last
+    and x needs no scaling pass. Both sequences are centred on :func:`_centre`. With a band the columns get ``offset`` phantoms on the left and enough on the right for the last
     chunk's full rectangle; phantoms add 0.
     """
     n, channels = x.shape
-    centre = (x.sum(axis=0) + y.sum(axis=0)) / (n + grid.m)
+    centre = _centre([x, y])
     xa = np.empty((n, channels + 2))
     centred = np.subtract(centre, x, out=xa[:, 1:-1])
     np.einsum("ij,ij->i", centred, centred, out=xa[:, 0])
@@ -362,116 +381,270 @@ def _group_mean(values: np.ndarray, keys: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 # ---------------------------------------------------------------------------------------------
-# Stacked kernel: the rows of many small pairs in lock-step, so each numpy call serves every pair
-# (for small pairs the per-call overhead of the row scan, not the arithmetic, is what costs)
+# Wavefront kernel: the anti-diagonals of many small pairs in lock-step, three numpy calls per
+# step for all of them (for small pairs the per-call overhead and the row kernel's non-SIMD scan,
+# not the arithmetic, are what cost)
 
 @dataclass(frozen=True, eq=False)
-class _Stack:
-    """Pairs that run together, pair p at index p of the middle axis of every buffer.
+class _Layout:
+    """Where every pair's cells sit in the wavefront grid of (step, lane).
 
-    Columns past a pair's m are phantoms of cost 0, right of its cells (never read by them); rows
-    past its n compute values that nothing reads. ``operands`` per pair as
-    :func:`_prefix_operands`, the y side padded to ``width`` columns with zero-cost phantoms.
+    Cell (i, j) of pair p is at step ``starts[p] + i + j``, lane ``lanes[p] + i``: a lane runs one
+    row of the pair's cost matrix, one cell per step, the next lane one step later. A step is then
+    one anti-diagonal of every pair, and a cell reads only the two steps before it, at its own lane
+    and the lane before: ``D[s, l] = c[s, l] + min(D[s-1, l-1], D[s-1, l], D[s-2, l-1])`` (up,
+    left, diagonal). Pairs sit in blocks of lanes, each block led by an empty lane; a block runs
+    its pairs back to back, the next pair's row i starting one step after the previous pair's row i
+    ends. Every grid position no pair owns costs inf, so no pair reads another's cells.
+
+    Blocks are ordered by their last step, latest first: the lanes still running at step s are
+    ``[0, active[s])``.
     """
 
     rows: np.ndarray  # (n_pairs,) n of each pair
     columns: np.ndarray  # (n_pairs,) m of each pair
-    operands: list
-    width: int
+    lanes: np.ndarray  # (n_pairs,) lane of each pair's row 0
+    starts: np.ndarray  # (n_pairs,) step of each pair's cell (0, 0)
+    blocks: tuple  # per block (first lane (the empty one), end lane, number of steps, member pairs)
+    n_lanes: int
+    n_steps: int
+    active: np.ndarray  # (n_steps,) end lane of the blocks still running at each step
+
+    @property
+    def ends(self) -> np.ndarray:
+        """(n_pairs,) step of each pair's last cell (n-1, m-1)."""
+        return self.starts + self.rows + self.columns - 2
 
 
-def _stack(pairs: list[tuple[np.ndarray, np.ndarray]]) -> _Stack:
-    width = max(len(y) for _, y in pairs)
-    operands = []
-    for x, y in pairs:
-        xa, ya = _prefix_operands(x, y, _grid(len(x), len(y), None), 1)
-        padded = np.empty((width + 1, ya.shape[1]))
-        padded[:len(ya)] = ya
-        padded[len(ya):] = ya[-1]  # phantoms add nothing to the prefix sums
-        operands.append((xa, padded))
-    return _Stack(np.array([len(x) for x, _ in pairs]), np.array([len(y) for _, y in pairs]), operands, width)
+def _layout(shapes: np.ndarray) -> _Layout:
+    """The cheapest layout of (n_pairs, 2) shapes (n, m) among chains of ``_CHAINS`` pairs."""
+    by_height = np.argsort(-shapes[:, 0], kind="stable")
+    best = None
+    for chain in _CHAINS:
+        if chain > 1 and chain >= len(shapes):
+            break
+        members, widths, durations = _blocks(shapes, by_height, chain)
+        cost = int(durations.max()) * _STEP_LANES + int(widths @ durations)  # a block runs until its end
+        if best is None or cost < best[0]:
+            best = cost, members, widths, durations
+    return _placed(shapes, *best[1:])
 
 
-def _stacked_accumulate(stack: _Stack, codes: np.ndarray | None) -> np.ndarray:
-    """(n_pairs,) accumulated costs ``D[n-1, m-1]`` of every pair; direction codes into ``codes``
-    (n_rows, n_pairs, width) when given.
+def _blocks(shapes: np.ndarray, order: np.ndarray, chain: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pairs in ``order`` cut into blocks of ``chain``: (n_blocks, chain) members (-1: none),
+    (n_blocks,) widths in lanes (with the leading empty lane) and durations in steps."""
+    members = np.full(-(-len(order) // chain) * chain, -1)
+    members[:len(order)] = order
+    members = members.reshape(-1, chain)
+    rows, columns = (np.where(members >= 0, shapes[members, k], 0) for k in (0, 1))
+    starts = np.cumsum(columns + 1, axis=1) - (columns + 1)
+    ends = np.where(members >= 0, starts + rows + columns - 1, 0)  # a short last pair may end first
+    return members, rows.max(axis=1) + 1, ends.max(axis=1)
 
-    The recurrence and scan of :func:`_accumulate`, one row of all pairs per call. A row of the
-    buffers is flat over the pairs, each pair's ``width + 2`` columns framed by the inf columns of
-    :class:`_Workspace`, so the elementwise steps run over one contiguous run; only the scan goes
-    pair by pair (one 2-D call). Left of column 0 the minimum reads the previous pair's closing inf
-    column, so the frame stays inf; the closing column is reset after each row.
+
+def _placed(shapes: np.ndarray, members: np.ndarray, widths: np.ndarray, durations: np.ndarray) -> _Layout:
+    """Blocks side by side, latest-ending first; each block's pairs back to back."""
+    rows, columns = shapes[:, 0], shapes[:, 1]
+    lanes = np.empty(len(shapes), dtype=np.intp)
+    starts = np.empty(len(shapes), dtype=np.intp)
+    order = np.argsort(durations, kind="stable")[::-1]
+    blocks, lane = [], 0
+    for b in order:
+        step = 0
+        block = tuple(int(p) for p in members[b] if p >= 0)
+        for p in block:
+            lanes[p], starts[p] = lane + 1, step
+            step += int(columns[p]) + 1
+        blocks.append((lane, lane + int(widths[b]), int(durations[b]), block))
+        lane += int(widths[b])
+    # the end lane of the last block still running, per step: durations are non-increasing
+    ends, steps = np.cumsum(widths[order]), durations[order]
+    active = np.empty(int(steps[0]), dtype=np.intp)
+    for end, start, stop in zip(ends, np.append(steps[1:], 0), steps):
+        active[start:stop] = end
+    return _Layout(rows, columns, lanes, starts, tuple(blocks), lane, int(steps[0]), active)
+
+
+def _cost_operands(sequences: list[np.ndarray]) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Per distinct sequence (by id) the GEMM operands ``[|s|^2, s, 1]`` and ``[1, -2 s, |s|^2]``:
+    their product is the cost matrix ``|x_i - y_j|^2``; sequences with the same number of channels
+    are centred on one :func:`_centre`."""
+    distinct = list({id(s): s for s in sequences}.values())
+    centres = {}
+    for channels in {s.shape[1] for s in distinct}:
+        centres[channels] = _centre([s for s in distinct if s.shape[1] == channels])
+    operands = {}
+    for sequence in distinct:
+        centre = centres[sequence.shape[1]]
+        left = np.empty((len(sequence), sequence.shape[1] + 2))
+        centred = np.subtract(sequence, centre, out=left[:, 1:-1])
+        np.einsum("ij,ij->i", centred, centred, out=left[:, 0])
+        left[:, -1] = 1.0
+        right = np.empty_like(left)
+        right[:, 0] = 1.0
+        np.multiply(centred, -2.0, out=right[:, 1:-1])
+        right[:, -1] = left[:, 0]
+        operands[id(sequence)] = (left, right)
+    return operands
+
+
+def _block_costs(pairs: list, band: int | None, layout: _Layout) -> list[np.ndarray]:
+    """Per block its (n_steps, n_lanes) costs: inf, and every member pair's cost matrix (one GEMM per
+    pair) written through a skewed view, cell (i, j) to step ``start + i + j``, lane ``i``."""
+    operands = _cost_operands([s for pair in pairs for s in pair])
+    product = np.empty(int((layout.rows * layout.columns).max()))
+    sizes = [steps * (end - first) for first, end, steps, _ in layout.blocks]
+    memory = np.full(sum(sizes), np.inf)  # one allocation: the OS maps it in huge pages
+    blocks = []
+    for (first, end, steps, members), offset in zip(layout.blocks, np.cumsum([0] + sizes)):
+        width = end - first
+        block = memory[offset:offset + steps * width].reshape(steps, width)
+        strides = ((width + 1) * block.itemsize, width * block.itemsize)  # cell (i, j) -> (i+j, i)
+        for p in members:
+            x, y = pairs[p]
+            costs = np.matmul(operands[id(x)][0], operands[id(y)][1].T, out=product[:len(x) * len(y)]
+                              .reshape(len(x), len(y)))
+            _mask_band(costs, band)
+            origin = block.reshape(-1)[layout.starts[p] * width + layout.lanes[p] - first:]
+            skewed = as_strided(origin, costs.shape, strides)
+            for a in range(0, len(x), _SCATTER_ROWS):  # the rows' target cache lines stay in cache
+                np.copyto(skewed[a:a + _SCATTER_ROWS], costs[a:a + _SCATTER_ROWS])
+        blocks.append(block)
+    return blocks
+
+
+def _mask_band(costs: np.ndarray, band: int | None) -> None:
+    """Cells outside the band (see :func:`_grid`) cost inf, so the DP cannot use them."""
+    grid = _grid(*costs.shape, band)
+    if grid.slope:
+        offsets = np.subtract.outer(-np.arange(grid.n), -np.arange(grid.m))  # j - i
+        costs[(offsets < -grid.offset) | (offsets >= grid.width - grid.offset)] = np.inf
+
+
+def _wavefront(pairs: list, band: int | None, with_paths: bool) -> tuple[np.ndarray, np.ndarray | None, _Layout]:
+    """(n_pairs,) accumulated costs ``D[n-1, m-1]`` of every pair, and the (n_steps, n_lanes) uint8
+    direction codes of the grid when ``with_paths``.
+
+    The grid is swept in chunks of ``_WAVE_CHUNK`` steps held in a buffer of two more steps (the
+    two before the chunk), so the DP works in cache; each chunk's costs are copied in from the
+    blocks, one copy per running block.
     """
-    count, width, longest = len(stack.rows), stack.width, int(stack.rows.max())
-    rows = min(longest, max(_STACK_MIN_ROWS, _STACK_CHUNK_CELLS // (count * width)))
-    d = np.full((rows + 1, count, width + 2), np.inf)
-    u = np.empty((rows, count, width + 2))
-    product = np.zeros((rows, count, width + 2))  # finite where a pair has no rows left
-    flat_d, flat_u, flat_product = d.reshape(rows + 1, -1), u.reshape(rows, -1), product.reshape(rows, -1)
-    views = (flat_d[:-1, :-1], flat_d[:-1, 1:], flat_u[:, 1:], flat_product[:, :-1], flat_product[:, 1:],
-             flat_d[1:, 1:], d[1:], flat_d[1:, width + 1::width + 2])
-    row_views = tuple(list(view) for view in views)
-    totals = np.empty(count)
-    for a in range(0, longest, rows):
-        k = min(longest - a, rows)
-        for pair, (xa, ya) in enumerate(stack.operands):
-            live = min(k, len(xa) - a)
-            if live > 0:
-                np.matmul(xa[a:a + live], ya.T, out=product[:live, pair, :width + 1])
-        first = 0
-        if a == 0:  # row 0: D[0, j] = sum of c[0, :j+1], no predecessor above
-            np.subtract(product[0, :, 1:width + 1], product[0, :, :1], out=d[1, :, 1:width + 1])
-            u[0] = np.inf
-            first = 1
-        _scan_stacked_rows(row_views, first, k)
-        if codes is not None:
-            _directions(d[:k + 1], u[:k, :, 1:width + 1], 0, codes[a:a + k])
-        ending = np.flatnonzero((stack.rows > a) & (stack.rows <= a + k))
-        totals[ending] = d[stack.rows[ending] - a, ending, stack.columns[ending]]
-        d[0] = d[k]
-    if codes is not None:
-        codes[0] = _HORIZONTAL  # row 0 is reached from its left only
-    return 2.0 * totals  # the DP ran on half costs
+    layout = _layout(np.array([(len(x), len(y)) for x, y in pairs], dtype=np.intp))
+    blocks = _block_costs(pairs, band, layout)
+    lanes, chunk = layout.n_lanes, _WAVE_CHUNK
+    d = np.full((chunk + 2, lanes), np.inf)
+    codes = np.empty((layout.n_steps, lanes), dtype=np.uint8) if with_paths else None
+    best = np.full((chunk, lanes), np.inf) if with_paths else None  # min(up, diagonal): the codes need it
+    horizontal = np.empty(chunk * lanes, dtype=bool) if with_paths else None
+    restarts = _restarts(layout, blocks)
+    views = {}
+    totals = np.empty(len(pairs))
+    ends = layout.ends
+    for a in range(0, layout.n_steps, chunk):
+        k = min(chunk, layout.n_steps - a)
+        stop = int(layout.active[a])
+        for (first, end, steps, _), block in zip(layout.blocks, blocks):
+            if first >= stop:
+                break
+            d[2:2 + min(k, steps - a), first:end] = block[a:a + k]
+        if stop not in views:
+            views[stop] = _step_views(d, best, stop)
+        _sweep(views[stop][:k], d, a, restarts)
+        if with_paths:
+            _wavefront_directions(d[:k + 2], best[:k], codes[a:a + k], horizontal)
+        ending = np.flatnonzero((ends >= a) & (ends < a + k))
+        totals[ending] = d[ends[ending] - a + 2, layout.lanes[ending] + layout.rows[ending] - 1]
+        d[:2] = d[k:k + 2]
+    return totals, codes, layout
 
 
-def _scan_stacked_rows(row_views: tuple[list, ...], first: int, stop: int) -> None:
-    """Rows ``first:stop`` of a stacked chunk: five calls each, whatever the number of pairs."""
-    minimum, subtract, add, scan = np.minimum, np.subtract, np.add, np.fmin.accumulate
-    for above_left, above, best, before, through, out, by_pair, closing in zip(
-            *(views[first:stop] for views in row_views)):
-        minimum(above_left, above, best)
-        subtract(best, before, out)
-        scan(by_pair, axis=-1, out=by_pair)  # fmin = minimum here (no NaN can occur), and faster
-        add(out, through, out)
-        closing[...] = np.inf
+def _restarts(layout: _Layout, blocks: list[np.ndarray]) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Step -> (lanes, costs) of the cells (0, 0) at that step: they have no predecessor, so after
+    their step their D is set to their cost."""
+    cells = {}
+    for (first, _, _, members), block in zip(layout.blocks, blocks):
+        for p in members:
+            lane, step = int(layout.lanes[p]), int(layout.starts[p])
+            cells.setdefault(step, []).append((lane, block[step, lane - first]))
+    return {step: (np.array([lane for lane, _ in found]), np.array([cost for _, cost in found]))
+            for step, found in cells.items()}
 
 
-def _stacked_backtrack(codes: np.ndarray, stack: _Stack, pair: int) -> np.ndarray:
-    """Optimal path (K, 2) intp of one pair from the stacked codes (as :func:`_backtrack`)."""
-    _, count, width = codes.shape
-    plane = count * width
+def _step_views(d: np.ndarray, best: np.ndarray | None, stop: int) -> list[tuple[np.ndarray, ...]]:
+    """Per chunk row: flat views of lanes ``[1, stop)`` of D one step up one lane back (up), two
+    steps up one lane back (diagonal), one step up (left), the row itself (costs, then D), the
+    row of ``best`` (the scratch row when None) and a scratch row.
+
+    Flat, so that the lane before lane 1 of a block is the previous block's last lane and each
+    call is one contiguous run over every pair (2-D strided views are several times slower)."""
+    lanes = d.shape[1]
+    flat = d.reshape(-1)
+    scratch = np.empty(stop - 1)
+    views = []
+    for r in range(2, len(d)):
+        row = r * lanes
+        views.append((flat[row - lanes:row - lanes + stop - 1], flat[row - 2 * lanes:row - 2 * lanes + stop - 1],
+                      flat[row - lanes + 1:row - lanes + stop], flat[row + 1:row + stop],
+                      scratch if best is None else best[r - 2, 1:stop], scratch))
+    return views
+
+
+def _sweep(views: list, d: np.ndarray, first_step: int, restarts: dict) -> None:
+    """The DP steps of one chunk: three vectorised calls each (positional ``out``: cheaper)."""
+    minimum, add = np.minimum, np.add
+    for r, (up, diagonal, left, out, best, scratch) in enumerate(views):
+        minimum(up, diagonal, best)
+        minimum(best, left, scratch)
+        add(scratch, out, out)
+        if first_step + r in restarts:
+            lanes, costs = restarts[first_step + r]
+            d[r + 2, lanes] = costs
+
+
+def _wavefront_directions(d: np.ndarray, best: np.ndarray, codes: np.ndarray, horizontal: np.ndarray) -> None:
+    """Direction codes of a chunk's k steps, into ``codes`` (k, n_lanes), from its D buffer ``d``
+    (k+2, n_lanes) and the DP's ``best`` = min(up, diagonal) (k, n_lanes); positions no pair owns
+    get meaningless codes, never read.
+
+    As :func:`_directions`: vertical (up) iff ``up < diagonal``, horizontal (left) iff
+    ``left < best``; code = vertical + 2 * horizontal, 3 meaning horizontal.
+    """
+    lanes = d.shape[1]
+    flat, out = d.reshape(-1), codes.reshape(-1)[1:]  # lane 0 is an empty lane: its code is unused
+    size = len(out)
+    up, diagonal, left = flat[lanes:lanes + size], flat[:size], flat[lanes + 1:lanes + 1 + size]
+    np.greater(diagonal, up, out=out.view(bool))
+    np.less(left, best.reshape(-1)[1:], out=horizontal[:size])
+    step = horizontal[:size].view(np.uint8)
+    np.add(out, step, out=out)
+    np.add(out, step, out=out)
+
+
+def _wavefront_backtrack(codes: np.ndarray, layout: _Layout, pair: int) -> np.ndarray:
+    """Optimal path (K, 2) intp of one pair from the grid's codes (as :func:`_backtrack`)."""
+    lanes = layout.n_lanes
     flat = memoryview(codes.reshape(-1))
-    steps = (plane + 1, plane, 1, 1)  # diagonal, vertical, horizontal (2 and 3)
-    cell = ((int(stack.rows[pair]) - 1) * count + pair) * width + int(stack.columns[pair]) - 1
-    stop = pair * width  # cell (0, 0)
+    steps = (2 * lanes + 1, lanes + 1, lanes, lanes)  # diagonal, vertical, horizontal (2 and 3)
+    n, m, lane, start = (int(v[pair]) for v in (layout.rows, layout.columns, layout.lanes, layout.starts))
+    cell = (start + n + m - 2) * lanes + lane + n - 1
+    stop = start * lanes + lane  # cell (0, 0)
     cells = [cell]
     append = cells.append
     while cell > stop:
         cell -= steps[flat[cell]]
         append(cell)
-    rows, rest = np.divmod(np.array(cells[::-1], dtype=np.intp), plane)
-    return np.column_stack([rows, rest - stop])
+    step, position = np.divmod(np.array(cells[::-1], dtype=np.intp), lanes)
+    rows = position - lane
+    return np.column_stack([rows, step - start - rows])
 
 
-def _stack_batches(pairs: list[tuple[np.ndarray, np.ndarray]], band: int | None) -> list[list[int]]:
-    """Pair indices in stacks of at most ``_STACK_CELLS`` cells. A pair alone in its list runs on
-    the row kernel: one with more than ``_STACK_PAIR_CELLS`` cells or ``_STACK_MAX_CHANNELS``
-    channels (call overhead no longer matters) or one that a band constrains (the band kernel
-    does only the band's work)."""
+def _stack_batches(pairs: list[tuple[np.ndarray, np.ndarray]]) -> list[list[int]]:
+    """Pair indices in stacks of at most ``_STACK_CELLS`` cells; a pair with more than
+    ``_STACK_PAIR_CELLS`` cells is alone in its list and runs on the row kernel."""
     batches, current, cells = [], [], 0
     for index, (x, y) in enumerate(pairs):
         size = len(x) * len(y)
-        if size > _STACK_PAIR_CELLS or x.shape[1] > _STACK_MAX_CHANNELS or _grid(len(x), len(y), band).slope:
+        if size > _STACK_PAIR_CELLS:
             batches.append([index])
             continue
         if current and cells + size > _STACK_CELLS:
@@ -487,22 +660,19 @@ def _stack_batches(pairs: list[tuple[np.ndarray, np.ndarray]], band: int | None)
 def _many(pairs: list[tuple[np.ndarray, np.ndarray]], band: int | None, with_paths: bool) -> list:
     """:func:`dtw_distance` (``with_paths`` False) or :func:`dtw` of many pairs, small ones stacked."""
     results = [None] * len(pairs)
-    for batch in _stack_batches(pairs, band):
-        if len(batch) == 1:
+    for batch in _stack_batches(pairs):
+        if len(batch) == 1:  # a lone pair: the row kernel makes fewer calls (n rows, not n + m steps)
             x, y = pairs[batch[0]]
             results[batch[0]] = _dtw(x, y, band) if with_paths else _distance(x, y, band)
             continue
-        stack = _stack([pairs[i] for i in batch])
-        codes = None
-        if with_paths:
-            codes = np.empty((int(stack.rows.max()), len(batch), stack.width), dtype=np.uint8)
-        totals = _stacked_accumulate(stack, codes)
+        stacked = [pairs[i] for i in batch]
+        totals, codes, layout = _wavefront(stacked, band, with_paths)
         for pair, index in enumerate(batch):
             if not with_paths:
                 results[index] = float(np.sqrt(max(totals[pair], 0.0)))
                 continue
-            x, y = pairs[index]
-            path = _stacked_backtrack(codes, stack, pair)
+            x, y = stacked[pair]
+            path = _wavefront_backtrack(codes, layout, pair)
             results[index] = (float(np.sqrt(_path_cost(x, y, path))), path)
     return results
 

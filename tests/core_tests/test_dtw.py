@@ -328,34 +328,131 @@ def random_group(seed, k, d, shortest, longest):
 
 
 @pytest.mark.parametrize("seed, k, d, shortest, longest", [(40, 5, 3, 1, 40), (41, 6, 9, 20, 90), (42, 3, 93, 30, 60)])
-@pytest.mark.parametrize("chunk_rows", [None, 4])
-def test_stacked_pairs_equal_one_by_one(monkeypatch, seed, k, d, shortest, longest, chunk_rows):
-    """All ordered pairs of a group with unequal lengths (1 frame included), stacked in lock-step:
-    paths and distances exactly those of the single-pair kernel, also with a stack spanning many
-    chunks of rows (``chunk_rows`` 4)."""
-    monkeypatch.setattr(dtw_module, "_STACK_MAX_CHANNELS", 100)  # stack the 93-channel case too
-    if chunk_rows is not None:
-        monkeypatch.setattr(dtw_module, "_STACK_MIN_ROWS", chunk_rows)
-        monkeypatch.setattr(dtw_module, "_STACK_CHUNK_CELLS", 1)
+@pytest.mark.parametrize("chunk", [None, 3])
+def test_stacked_pairs_equal_one_by_one(monkeypatch, seed, k, d, shortest, longest, chunk):
+    """All ordered pairs of a group with unequal lengths (1 frame included), in one wavefront
+    stack: paths and distances exactly those of the single-pair row kernel, also with the sweep
+    cut into many chunks of steps (``chunk`` 3)."""
+    if chunk is not None:
+        monkeypatch.setattr(dtw_module, "_WAVE_CHUNK", chunk)
     group = random_group(seed, k, d, shortest, longest)
     pairs = [(a, b) for a in group for b in group]
-    assert dtw_module._stack_batches(pairs, None) == [list(range(len(pairs)))]  # one stack
+    assert dtw_module._stack_batches(pairs) == [list(range(len(pairs)))]  # one stack
     stacked_paths = dtw_module._many(pairs, None, True)
     stacked_distances = dtw_module._many(pairs, None, False)
     for (x, y), (distance, path), dp_distance in zip(pairs, stacked_paths, stacked_distances):
         expected_distance, expected_path = dtw(x, y)
         np.testing.assert_array_equal(path, expected_path)
         assert distance == expected_distance
-        assert dp_distance == pytest.approx(dtw_distance(x, y), rel=1e-12, abs=1e-5)  # 0 comes out ~1e-6
+        assert dp_distance == pytest.approx(dtw_distance(x, y), rel=1e-9, abs=1e-5)  # 0 comes out ~1e-6
 
 
-def test_stacked_pairs_match_the_reference_dp():
-    group = random_group(43, 4, 2, 3, 25)
+@pytest.mark.parametrize("chains", [(1,), (2,), (3,), (8,)])
+@pytest.mark.parametrize("chunk", [1, 4, 32])
+@pytest.mark.parametrize("band", [None, 0, 2, 6])
+def test_wavefront_matches_the_reference_dp(monkeypatch, chains, chunk, band):
+    """Every layout (pairs alone or back to back in blocks of lanes), chunk size and band: paths
+    and distances of a plain DP, on a group with unequal lengths (1 frame included)."""
+    monkeypatch.setattr(dtw_module, "_CHAINS", chains)
+    monkeypatch.setattr(dtw_module, "_WAVE_CHUNK", chunk)
+    group = random_group(43 + chunk + (band or 0), 5, 2, 1, 25)
     pairs = [(a, b) for a in group for b in group if a is not b]
-    for (x, y), (distance, path) in zip(pairs, dtw_module._many(pairs, None, True)):
-        expected_distance, expected_path = reference_dtw(x, y)
+    paths = dtw_module._many(pairs, band, True)
+    distances = dtw_module._many(pairs, band, False)
+    for (x, y), (distance, path), dp_distance in zip(pairs, paths, distances):
+        expected_distance, expected_path = reference_dtw(x, y, band)
         np.testing.assert_array_equal(path, expected_path)
         assert distance == pytest.approx(expected_distance, rel=1e-9)
+        assert dp_distance == pytest.approx(expected_distance, rel=1e-9)
+
+
+def integer_group(seed, k, d, shortest, longest):
+    """Small integers (many exactly tied costs and paths), channel 0 constant, far from the origin."""
+    rng = np.random.default_rng(seed)
+    group = []
+    for _ in range(k):
+        values = rng.integers(-2, 3, size=(int(rng.integers(shortest, longest + 1)), d)).astype(float) + 1000.0
+        values[:, 0] = 7.0
+        group.append(values)
+    return group
+
+
+@pytest.mark.parametrize("band", [None, 3])
+def test_ties_break_as_the_reference_dp_exactly(band):
+    """On integer-valued sequences every cost and sum is exact, so ties are exact ties: both
+    kernels must take the reference's steps (diagonal, then vertical, then horizontal) and give
+    its distances bit for bit."""
+    group = integer_group(60, 5, 3, 4, 30)
+    pairs = [(a, b) for a in group for b in group if a is not b]
+    stacked = dtw_module._many(pairs, band, True)
+    matrix = distance_matrix(group, band=band)
+    for index, ((x, y), (distance, path)) in enumerate(zip(pairs, stacked)):
+        expected_distance, expected_path = reference_dtw(x, y, band)
+        np.testing.assert_array_equal(path, expected_path)
+        assert distance == expected_distance
+        single_distance, single_path = dtw(x, y, band=band)  # the row kernel
+        np.testing.assert_array_equal(single_path, expected_path)
+        assert single_distance == expected_distance
+        assert dtw_distance(x, y, band=band) == expected_distance
+    for a, x in enumerate(group):
+        for b, y in enumerate(group):
+            if a != b:
+                assert matrix[a, b] == reference_dtw(x, y, band)[0]
+
+
+def test_centre_keeps_integers_and_constants_exact():
+    x = np.array([[1000.0, 7.0, 0.25], [1003.0, 7.0, 0.5], [998.0, 7.0, 0.375]])
+    y = np.array([[1001.0, 7.0, 0.3125]])
+    centre = dtw_module._centre([x, y])
+    assert centre[0] == 1000.0  # mean 1000.5 rounded to a multiple of 4 (spread 5)
+    assert centre[1] == 7.0  # a constant channel: its value
+    assert centre[2] == 0.25  # mean 0.359 rounded to a multiple of 0.25 (spread 0.25)
+
+
+@pytest.mark.parametrize("chains", [(1,), (2,), (3,), (1, 2, 3, 4, 6, 8)])
+def test_wavefront_layout_keeps_pairs_apart(monkeypatch, chains):
+    """No grid position belongs to two pairs; every predecessor a pair's cell reads (up, left,
+    diagonal) is that pair's own cell or a position no pair owns (inf); every cell lies in its
+    step's swept lanes."""
+    monkeypatch.setattr(dtw_module, "_CHAINS", chains)
+    rng = np.random.default_rng(61)
+    shapes = rng.integers(1, 30, size=(13, 2))
+    layout = dtw_module._layout(shapes)
+    owner = np.full((layout.n_steps, layout.n_lanes), -1)
+    for p, (n, m) in enumerate(shapes):
+        i, j = np.meshgrid(np.arange(n), np.arange(m), indexing="ij")
+        steps, lanes = layout.starts[p] + i + j, layout.lanes[p] + i
+        assert (owner[steps, lanes] == -1).all()
+        owner[steps, lanes] = p
+        assert (lanes < layout.active[steps]).all() and (lanes >= 1).all()
+    padded = np.pad(owner, ((2, 0), (1, 0)), constant_values=-1)  # steps -2, -1 and lane -1 own nothing
+    for p, (n, m) in enumerate(shapes):
+        i, j = np.meshgrid(np.arange(n), np.arange(m), indexing="ij")
+        steps, lanes = layout.starts[p] + i + j + 2, layout.lanes[p] + i + 1
+        for read in (padded[steps - 1, lanes - 1], padded[steps - 1, lanes], padded[steps - 2, lanes - 1]):
+            assert np.isin(read, (-1, p)).all()
+    np.testing.assert_array_equal(layout.ends, layout.starts + shapes.sum(axis=1) - 2)
+
+
+def test_large_pairs_leave_the_stack_and_a_lone_pair_runs_on_the_row_kernel():
+    short, long = np.zeros((10, 1)), np.zeros((1000, 1))
+    pairs = [(short, short), (long, long), (short, short)]
+    assert dtw_module._stack_batches(pairs) == [[1], [0, 2]]  # 10^6 cells: the row kernel
+    x, y = random_pair(62, 30, 40, 3)
+    (distance, path), = dtw_module._many([(x, y)], 4, True)
+    expected_distance, expected_path = reference_dtw(x, y, 4)
+    np.testing.assert_array_equal(path, expected_path)
+    assert distance == pytest.approx(expected_distance, rel=1e-9)
+
+
+def test_group_memory_is_bounded_by_the_cells():
+    """Paths of all pairs of 8 clips of 150-300 frames: the stack's costs (8 bytes per grid
+    position, ~1.5 positions per cell) and codes, not more."""
+    group = random_group(63, 8, 20, 150, 300)
+    cells = sum(len(a) * len(b) for i, a in enumerate(group) for b in group[i + 1:])
+    pairs = [(a, b) for i, a in enumerate(group) for b in group[i + 1:]]
+    peak = traced_peak(lambda: dtw_pairs(pairs))
+    assert peak < 16 * cells
 
 
 @pytest.mark.parametrize("band", [None, 0, 3, 100])
@@ -374,16 +471,6 @@ def test_group_functions_equal_their_pairwise_definitions(band):
     np.testing.assert_array_equal(average_on_medoid(group, band=band), expected)
     result = barycenter(group, iterations=2, band=band)
     assert result.costs[-1] == pytest.approx(sum(dtw(result.average, y, band=band)[0] ** 2 for y in group), rel=1e-12)
-
-
-def test_large_pairs_and_bands_leave_the_stack():
-    short, long = np.zeros((10, 1)), np.zeros((1000, 1))
-    pairs = [(short, short), (long, long), (short, short)]
-    assert dtw_module._stack_batches(pairs, None) == [[1], [0, 2]]  # 10^6 cells: the row kernel
-    assert dtw_module._stack_batches([(short, short)] * 2, 2) == [[0], [1]]  # a band binds: one by one
-    assert dtw_module._stack_batches([(short, short)] * 2, 9) == [[0, 1]]  # a band that holds every cell
-    wide = np.zeros((10, dtw_module._STACK_MAX_CHANNELS + 1))
-    assert dtw_module._stack_batches([(wide, wide)] * 2, None) == [[0], [1]]  # the GEMM dominates
 
 
 def test_dtw_pairs_is_dtw_of_each_pair():
