@@ -37,6 +37,7 @@ from dtaidistance import dtw_ndim  # noqa: E402
 from tslearn.metrics import dtw as tslearn_dtw, dtw_path as tslearn_dtw_path  # noqa: E402
 
 RELATIVE_TOLERANCE = 1e-6
+GOAL_RATIO = 1.5  # the issue's goal: at least this much faster than dtaidistance (C) on every case
 GROUP_SIZE = 8
 GROUP_FRAMES = (150, 300)
 CLOCKS = {"cpu": time.process_time, "wall": time.perf_counter}
@@ -240,6 +241,18 @@ def print_table(rows):
                         for i, (cell, width) in enumerate(zip(row, widths))))
 
 
+def print_goal(rows):
+    """Per case our speed-up over its fastest dtaidistance entry point, against GOAL_RATIO."""
+    fastest = {}
+    for case, ours, peer, peer_ms, _, _ in rows:
+        if peer.startswith("dtai"):
+            fastest[case] = min(fastest.get(case, (float("inf"), ours))[0], float(peer_ms)), ours
+    print(f"\nagainst the fastest dtaidistance entry point (goal >= {GOAL_RATIO}x):")
+    for case, (peer_ms, ours) in fastest.items():
+        ratio = peer_ms / float(ours)
+        print(f"  {case:<36} {ratio:5.2f}x  {'met' if ratio >= GOAL_RATIO else 'below'}")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small sizes, one repeat (smoke run)")
@@ -258,6 +271,7 @@ def main(argv=None) -> int:
     for label, contenders, repeats in cases(args.quick):
         rows += run_case(label, contenders, repeats, CLOCKS[args.clock])
     print_table(rows)
+    print_goal(rows)
     if not args.quick:
         seconds, peak = memory_case(10_000, 93)
         print(f"\npath of 10000x10000x93 (ours): {seconds:.2f} s, peak traced memory {peak / 2**20:.0f} MiB")

@@ -317,7 +317,7 @@ def _directions(d: np.ndarray, best_above: np.ndarray, left: int, codes: np.ndar
     Ties go to the diagonal, then the vertical, then the horizontal step (tslearn's order):
     vertical iff ``D[i-1, j] < D[i-1, j-1]``, horizontal iff ``D[i, j-1] < u_j``.
     """
-    k, width = len(best_above), best_above.shape[-1]  # (k, width) or stacked (k, n_pairs, width)
+    k, width = best_above.shape
     horizontal = np.less(d[1:, ..., 0:width], best_above).view(np.uint8)
     np.greater(d[:k, ..., left:left + width], d[:k, ..., left + 1:left + 1 + width], out=codes.view(bool))
     np.add(codes, horizontal, out=codes)  # code = vertical + 2 * horizontal: two adds are far
@@ -658,10 +658,11 @@ def _stack_batches(pairs: list[tuple[np.ndarray, np.ndarray]]) -> list[list[int]
 
 
 def _many(pairs: list[tuple[np.ndarray, np.ndarray]], band: int | None, with_paths: bool) -> list:
-    """:func:`dtw_distance` (``with_paths`` False) or :func:`dtw` of many pairs, small ones stacked."""
+    """:func:`dtw_distance` (``with_paths`` False) or :func:`dtw` of many pairs, small ones on the
+    wavefront kernel (a lone pair on the row kernel: it makes n calls' rows, not n + m steps)."""
     results = [None] * len(pairs)
     for batch in _stack_batches(pairs):
-        if len(batch) == 1:  # a lone pair: the row kernel makes fewer calls (n rows, not n + m steps)
+        if len(batch) == 1:
             x, y = pairs[batch[0]]
             results[batch[0]] = _dtw(x, y, band) if with_paths else _distance(x, y, band)
             continue
@@ -741,7 +742,7 @@ def dtw_distance(x, y, band=None) -> float:
 
 
 def dtw_pairs(pairs, band=None) -> list[tuple[float, np.ndarray]]:
-    """:func:`dtw` of many pairs at once: small pairs run stacked, one numpy call per DP row for all.
+    """:func:`dtw` of many pairs at once: small pairs run stacked, three numpy calls per anti-diagonal for all.
 
     Parameters
     ----------
@@ -754,12 +755,26 @@ def dtw_pairs(pairs, band=None) -> list[tuple[float, np.ndarray]]:
     Returns
     -------
     list of (distance, path)
-        Per pair exactly what :func:`dtw` returns for it (same paths, same distances).
+        Per pair :func:`dtw`'s optimal path and its distance, summed along the path. Stacked pairs
+        (each at most ``_STACK_PAIR_CELLS`` = 2^19 cells, two or more per call) get their costs
+        from one GEMM of the cost matrix instead of :func:`dtw`'s row prefix sums, so the DP's
+        rounding differs by a few ulps: only a near-tie within that rounding can pick another,
+        equally optimal, path. On integer-valued data both are exact and agree bit for bit.
 
     Raises
     ------
     ValueError
         As :func:`dtw`, naming the pair.
+
+    Notes
+    -----
+    The wavefront kernel runs all stacked pairs' anti-diagonals in lock-step:
+    ``D[i, j] = c[i, j] + min(D[i-1, j], D[i, j-1], D[i-1, j-1])`` for every cell with
+    ``i + j = s`` of every pair is three numpy calls on one contiguous run (pairs laid out in
+    lanes, see ``_Layout``), so the per-call overhead is paid once per step for all pairs and no
+    (non-SIMD) prefix scan is needed. Memory: about 13 bytes per cell of the stack (8-byte costs
+    and 1-byte direction codes per grid position, ~1.5 positions per cell), so at most ~30 MB
+    for a stack of ``_STACK_CELLS`` = 2^21 cells; groups of 8 clips of 150-300 frames: ~18 MB.
     """
     checked = [_check_pair(x, y, (f"pair {k} x", f"pair {k} y")) for k, (x, y) in enumerate(pairs)]
     return _many(checked, _check_band(band), True)
