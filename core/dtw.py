@@ -240,7 +240,8 @@ def _prefix_operands(x: np.ndarray, y: np.ndarray, grid: _Grid, rows: int) -> tu
     |x_i - y_k|^2``, with ``Y_q``, ``Q_q`` the prefix sums of ``y_k`` and ``|y_k|^2``: one GEMM gives
     what the scan needs without forming the cost matrix. The factor 1/2 is exact (a power of two),
     so the DP runs on exactly half the costs (bit for bit; ``_accumulate`` doubles the result)
-    and x needs no scaling pass. Both sequences are centred on :func:`_centre`. With a band the columns get ``offset`` phantoms on the left and enough on the right for the last
+    and x needs no scaling pass. Both sequences are centred on :func:`_centre`. With a band the
+    columns get ``offset`` phantoms on the left and enough on the right for the last
     chunk's full rectangle; phantoms add 0.
     """
     n, channels = x.shape
