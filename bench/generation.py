@@ -31,7 +31,8 @@ sys.path.insert(0, str(REPO_ROOT))
 
 from core import bvh, experiment  # noqa: E402
 
-MOCAP = REPO_ROOT.parent / "shared" / "mocap"
+MOCAP = next((folder / "shared" / "mocap" for folder in (REPO_ROOT.parent, REPO_ROOT.parent.parent)
+              if (folder / "shared" / "mocap").is_dir()), REPO_ROOT.parent / "shared" / "mocap")  # beside the checkout
 HDM05_ACTIONS = ("grabHighR", "jogLeftCircle4StepsRstart", "squat1Reps")
 FIXED_ORDERS = (2, 4, 8, 12, 16)
 
@@ -63,6 +64,8 @@ def main(argv=None) -> int:
     parser.add_argument("--scaling", default=experiment.Settings.scaling, choices=experiment.sysid.SCALINGS)
     parser.add_argument("--representation", default=experiment.Settings.representation,
                         choices=experiment.signals.REPRESENTATIONS)
+    parser.add_argument("--ridge", default=experiment.Settings.ridge,
+                        help="B and D ridge penalty: none, auto (validated with the order) or a number >= 0")
     parser.add_argument("--no-reconstruction", action="store_true", help="generation only")
     parser.add_argument("--quick", action="store_true", help="auto order and the group model only")
     args = parser.parse_args(argv)
@@ -78,7 +81,8 @@ def main(argv=None) -> int:
     evaluations = ("generation",) if args.no_reconstruction else ("reconstruction", "generation")
     print(f"mean rotation RMSE [deg]; reconstruction is in-sample, generation is held-out performer "
           f"(x0 from {args.warm_frames} warm frames, not scored); prior {args.prior}, "
-          f"representation {args.representation}, performer offset {args.performer_offset}, scaling {args.scaling}")
+          f"representation {args.representation}, performer offset {args.performer_offset}, scaling {args.scaling}, "
+          f"ridge {args.ridge}")
     header = f"{'group':28} {'model':9} {'order':9} {'evaluation':15}" + "".join(f"{k:>14}" for k in inputs)
     summary = []
     for name, (files, skip) in groups.items():
@@ -90,7 +94,8 @@ def main(argv=None) -> int:
             for order in orders:
                 options = dict(inputs=inputs, order=order, model=model, warm_frames=args.warm_frames,
                                prior=args.prior, representation=args.representation,
-                               performer_offset=args.performer_offset, scaling=args.scaling)
+                               performer_offset=args.performer_offset, scaling=args.scaling,
+                               ridge=_ridge(args.ridge))
                 for evaluation in evaluations:
                     result, seconds = run_case(group, options, evaluation)
                     means = result.mean_rotation_rmse(evaluation)
@@ -105,6 +110,11 @@ def main(argv=None) -> int:
             summary.append((name, model, table))
     _print_summary(summary, inputs, orders)
     return 0
+
+
+def _ridge(text: str):
+    """The --ridge value as Settings takes it: "none", "auto" or a float."""
+    return text if text in experiment.RIDGES else float(text)
 
 
 def _print_summary(summary, inputs, orders) -> None:

@@ -7,9 +7,18 @@ them before numpy or scipy are importable (the batch script parses its arguments
 INPUT_KINDS = ("median", "average", "dba", "pose_distance", "sine", "zero")
 PAPER_INPUTS = ("median", "average", "pose_distance", "sine")  # the paper's four (Figs. 3-6)
 GROUP_INPUTS = ("median", "average", "dba")  # kinds made from the other clips: they need a group
+# Kinds the core offers beside the panel's (Settings, the batch core, bench/generation.py): measured for the
+# generation goal, README "Generation against the no-model baselines".
+RESEARCH_INPUTS = ("phase", "principal", "block_pose_distance")
+CORE_INPUT_KINDS = INPUT_KINDS + RESEARCH_INPUTS
+ALIGNED_INPUTS = GROUP_INPUTS + ("phase", "principal")  # kinds read off the DTW alignment to the other clips
+BLOCK_INPUTS = GROUP_INPUTS + ("block_pose_distance",)  # kinds with their own columns per body-part block
 METHODS = ("moesp", "n4sid", "cva")
 NORMALIZATIONS = ("none", "max", "standard")
 PRIORS = ("auto", "none") + GROUP_INPUTS  # what the model's output is relative to (core.experiment.Settings.prior)
-PERFORMER_OFFSETS = ("none", "warm")  # generation: the performer's posture from the warm frames
+# generation: the performer's posture from the warm frames, its persistence fitted on the training clips with
+# one factor for rotations and one for locations ("warm"), per body-part block, per channel, or decaying over time
+PERFORMER_OFFSETS = ("none", "warm", "warm_block", "warm_channel", "warm_decay")
+RIDGES = ("none", "auto")  # B and D ridge penalty: none, or chosen by the order validation (else a number >= 0)
 SCALINGS = ("channel", "block", "floor")  # channel weights before the SVD (core.sysid.identify)
 REPRESENTATIONS = ("euler", "rotation_vector")  # rotations of the identified output and inputs

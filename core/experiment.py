@@ -17,7 +17,8 @@ import numpy as np
 from . import baselines
 from . import blocks as body_parts
 from . import limits, metrics, rotations, signals, sysid, validation
-from .choices import GROUP_INPUTS, METHODS, PAPER_INPUTS, PERFORMER_OFFSETS, PRIORS  # noqa: F401
+from .choices import GROUP_INPUTS, METHODS, PAPER_INPUTS, PERFORMER_OFFSETS, PRIORS, RIDGES  # noqa: F401
+from .choices import ALIGNED_INPUTS, BLOCK_INPUTS, CORE_INPUT_KINDS
 from .lds import LDS, combine_blocks
 from .motion import Motion, check_group
 
@@ -32,6 +33,8 @@ ORDER_RULES = ("auto", "in-sample", "hankel")  # besides a fixed integer order
 _SYSID_ORDER = {"in-sample": "auto", "hankel": "gap"}  # rules the identification applies itself
 GENERATION_PRIOR = "average"  # what prior "auto" means in generation (measured best, see Settings.prior)
 DEFAULT_WARM_FRAMES = 10
+RIDGE_CANDIDATES = (0.0, 0.1, 1.0, 10.0)  # lambdas ridge "auto" validates (relative to unit-variance data)
+OFFSET_DECAYS = (0.25, 0.5, 1.0, 2.0, 4.0, np.inf)  # time constants [s] "warm_decay" tries
 MIN_GENERATION_CLIPS = 3
 
 
@@ -58,7 +61,9 @@ class Settings:
     Attributes
     ----------
     inputs : tuple of str
-        Input kinds from :data:`core.signals.INPUT_KINDS`.
+        Input kinds from :data:`core.signals.INPUT_KINDS` or :data:`core.choices.RESEARCH_INPUTS`
+        (``"phase"``, ``"principal"``: :meth:`core.signals.GroupAlignment.aligned_input_onto`;
+        ``"block_pose_distance"``: :func:`core.signals.block_pose_distance`, one channel per block).
     blocks : "auto", "none" or mapping
         Body-part partition: automatic from bone names, one block for the whole body,
         or ``{block name: bone names}``.
@@ -119,13 +124,20 @@ class Settings:
         gimbal lock; the simulated output goes back to Euler angles frame by frame nearest the
         clip's own). Rotation vectors generated every shared mocap group better than Euler
         angles did (README, "Generation against the no-model baselines").
-    performer_offset : {"none", "warm"}
+    performer_offset : {"none", "warm", "warm_block", "warm_channel", "warm_decay"}
         Generation only. ``"warm"`` (default, measured best): a constant per-channel offset of
         the performer from the prior, measured on the held-out clip's warm-start frames (the only frames of it a
         generator may see) and shrunk towards zero by a factor fitted on the training clips
         (:meth:`Experiment._offset_shrink`), is added to the prior, so the states model the
         deviation from the performer's own posture. Performers differ most by posture (the
-        heading of a circling jog, the depth of a squat); ``"none"``: the paper.
+        heading of a circling jog, the depth of a squat); ``"none"``: the paper. The other kinds fit
+        the factor per body-part block (rotations and locations), per channel, or (``"warm_decay"``)
+        as ``a exp(-t / T)`` over the scored frames with ``T`` from :data:`OFFSET_DECAYS` [s].
+    ridge : "none", "auto" or float
+        Ridge penalty ``lambda * n_frames * (|B|^2 + |D|^2)`` of the input gains in the
+        identification's scaled units (:func:`core.sysid.identify`); ``"auto"`` chooses lambda from
+        :data:`RIDGE_CANDIDATES` with the order by held-out error on the clips the model may see
+        (needs ``order="auto"``).
     scaling : str
         Channel weights of the identification, one of :data:`core.sysid.SCALINGS` (see
         :func:`core.sysid.identify`): ``"channel"`` (unit variance per channel), ``"block"``
@@ -152,12 +164,13 @@ class Settings:
     representation: str = "rotation_vector"
     performer_offset: str = "warm"
     scaling: str = "channel"
+    ridge: object = "none"
 
     def __post_init__(self) -> None:
         for name in ("inputs", "evaluate"):
             value = getattr(self, name)
             object.__setattr__(self, name, (value,) if isinstance(value, str) else tuple(value))
-        _check_choices("input kind", self.inputs, signals.INPUT_KINDS)
+        _check_choices("input kind", self.inputs, CORE_INPUT_KINDS)
         _check_choices("evaluation", self.evaluate, EVALUATIONS)
         if self.method not in METHODS:
             raise ValueError(f"settings: unknown method {self.method!r}; choose from {METHODS}")
@@ -176,6 +189,11 @@ class Settings:
         if self.representation not in signals.REPRESENTATIONS:
             raise ValueError(f"settings: unknown representation {self.representation!r}; "
                              f"choose from {signals.REPRESENTATIONS}")
+        if not (self.ridge in RIDGES or _non_negative_number(self.ridge)):
+            raise ValueError(f"settings: ridge must be one of {RIDGES} or a number >= 0, got {self.ridge!r}")
+        if self.ridge == "auto" and self.order != "auto":
+            raise ValueError(f"settings: ridge 'auto' is chosen with the order; it needs order 'auto', "
+                             f"got {self.order!r}")
         if self.order not in ORDER_RULES and not _positive_int(self.order):
             raise ValueError(f"settings: order must be one of {ORDER_RULES} or a positive integer, got {self.order!r}")
         if self.horizon != "auto" and not _positive_int(self.horizon):
@@ -223,11 +241,22 @@ class Settings:
                 "references_exclude_clip": self.references_exclude_clip, "max_order": self.max_order,
                 "evaluate": list(self.evaluate), "warm_frames": self.warm_frames, "model": self.model,
                 "prior": self.prior, "unwrap": self.unwrap, "representation": self.representation,
-                "performer_offset": self.performer_offset, "scaling": self.scaling}
+                "performer_offset": self.performer_offset, "scaling": self.scaling, "ridge": self.ridge}
+
+    def ridges(self) -> tuple[float, ...]:
+        """The ridge penalties the order validation tries (one unless ``ridge`` is "auto")."""
+        if self.ridge == "auto":
+            return RIDGE_CANDIDATES
+        return (0.0 if self.ridge == "none" else float(self.ridge),)
 
 
 def _positive_int(value) -> bool:
     return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)) and value >= 1
+
+
+def _non_negative_number(value) -> bool:
+    return (isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+            and np.isfinite(value) and value >= 0)
 
 
 def _check_choices(what: str, values: tuple, choices: tuple) -> None:
@@ -428,6 +457,7 @@ class Experiment:
         self._units = [_identification_units(clip, self._chart) for clip in self.group]
         self._folds: dict = {}
         self._shrinks: dict = {}
+        self._decays: dict = {}
         self._alignment = None
         self._training_alignments: dict = {}
         self._orders: dict = {}
@@ -443,7 +473,7 @@ class Experiment:
                              f"least {MIN_GENERATION_CLIPS}")
         minimum = 3 if s.references_exclude_clip else 2
         priors = {s.prior_for(evaluation) for evaluation in s.evaluate}
-        if (priors != {"none"} or any(kind in GROUP_INPUTS for kind in s.inputs)) and len(group) < minimum:
+        if (priors != {"none"} or any(kind in ALIGNED_INPUTS for kind in s.inputs)) and len(group) < minimum:
             raise ValueError(f"group has {len(group)} clip(s); median/average/dba inputs need at least {minimum}"
                              f"{' with references excluding the clip' if s.references_exclude_clip else ''} "
                              "(pose_distance, sine and zero work on one clip)")
@@ -479,7 +509,7 @@ class Experiment:
 
     def _needs_alignment(self) -> bool:
         s = self.settings
-        return (any(kind in GROUP_INPUTS for kind in s.inputs) or "generation" in s.evaluate
+        return (any(kind in ALIGNED_INPUTS for kind in s.inputs) or "generation" in s.evaluate
                 or s.prior_for("reconstruction") != "none")
 
     def _get_alignment(self) -> signals.GroupAlignment:
@@ -556,6 +586,14 @@ class Experiment:
         of the training clip ``clip`` from the group without ``target``).
         """
         options = dict(normalize=self.settings.normalize, exclude_root=self.settings.exclude_root)
+        if kind == "block_pose_distance":
+            return signals.block_pose_distance(self.group[clip], columns, normalize=self.settings.normalize)
+        if kind in ALIGNED_INPUTS and kind not in GROUP_INPUTS:
+            if scope == "held-out":
+                return self._training_alignment(target).aligned_input_onto(kind, self.group[clip],
+                                                                           normalize=options["normalize"])
+            alignment, index, exclude = self._references(scope, target, clip)
+            return alignment.aligned_input(kind, index, exclude_target=exclude, normalize=options["normalize"])
         if kind not in GROUP_INPUTS:
             return signals.make_input(kind, self.group, clip, **options)
         options["representation"] = self.settings.representation
@@ -572,7 +610,7 @@ class Experiment:
         if self.settings.performer_offset == "none" or scope == "paper":
             return reference
         warm = self._deviation(scope, target, clip, reference)[:self.settings.warm_frames].mean(axis=0)
-        return reference + self._offset_shrink(target) * warm
+        return reference + self._offset_shrink(target) * warm * self._offset_decay(target, clip)[:, None]
 
     def _deviation(self, scope: str, target: int, clip: int, reference: np.ndarray) -> np.ndarray:
         """(n_frames, n_channels) ``clip`` minus ``reference`` in the scope's identification units."""
@@ -586,17 +624,53 @@ class Experiment:
         frames (a few warm frames also catch a phase of the motion, which does not persist).
         """
         if target not in self._shrinks:
-            rotations_mask = self.group[0].rotation_mask
-            start, numerator, denominator = self.settings.warm_frames, np.zeros(2), np.zeros(2)
-            for k in (k for k in range(len(self.group)) if k != target):
-                deviation = self._deviation("training", target, k, self._reference_prior("training", target, k))
-                offset, persisting = deviation[:start].mean(axis=0), deviation[start:]
-                for index, mask in enumerate((rotations_mask, ~rotations_mask)):
-                    numerator[index] += (persisting[:, mask] @ offset[mask]).sum()
-                    denominator[index] += persisting.shape[0] * (offset[mask] @ offset[mask])
-            factors = np.clip(numerator / np.where(denominator > 0, denominator, 1.0), 0.0, 1.0)
-            self._shrinks[target] = np.where(rotations_mask, factors[0], factors[1])
+            groups = self._offset_groups()  # (n_groups, n_channels) bool: channels sharing one factor
+            start, best = self.settings.warm_frames, None
+            for decay in self._decay_candidates():
+                numerator, denominator = np.zeros(len(groups)), np.zeros(len(groups))
+                for k in (k for k in range(len(self.group)) if k != target):
+                    deviation = self._deviation("training", target, k, self._reference_prior("training", target, k))
+                    offset, persisting = deviation[:start].mean(axis=0), deviation[start:]
+                    weight = self._decay_weights(decay, k)[start:]
+                    numerator += groups @ ((weight @ persisting) * offset)
+                    denominator += groups @ ((weight @ weight) * offset ** 2)
+                factors = np.clip(numerator / np.where(denominator > 0, denominator, 1.0), 0.0, 1.0)
+                # least squares: the squared residual falls by 2 a num - a^2 den per group, a the factor
+                gain = float(np.sum(2 * factors * numerator - factors ** 2 * denominator))
+                if best is None or gain > best[0]:
+                    best = gain, factors @ groups, decay
+            self._shrinks[target] = best[1]
+            self._decays[target] = best[2]
         return self._shrinks[target]
+
+    def _offset_groups(self) -> np.ndarray:
+        """(n_groups, n_channels) bool: the channels that share one performer-offset factor."""
+        rotations_mask, kind = self.group[0].rotation_mask, self.settings.performer_offset
+        if kind == "warm_channel":
+            return np.eye(rotations_mask.size, dtype=bool)
+        if kind == "warm_block":
+            rows = []
+            for columns in self.block_columns.values():
+                block = np.zeros(rotations_mask.size, dtype=bool)
+                block[columns] = True
+                rows += [block & rotations_mask, block & ~rotations_mask]
+            return np.array([row for row in rows if row.any()])
+        return np.array([rotations_mask, ~rotations_mask])
+
+    def _decay_candidates(self) -> tuple:
+        return OFFSET_DECAYS if self.settings.performer_offset == "warm_decay" else (np.inf,)
+
+    def _decay_weights(self, decay: float, clip: int) -> np.ndarray:
+        """(n_frames,) how much of the warm offset is left at each frame of ``clip``: exp(-(t - W) / T) after W."""
+        frames = np.arange(self.group[clip].n_frames) - self.settings.warm_frames
+        if not np.isfinite(decay):
+            return np.ones(frames.size)
+        return np.exp(-np.maximum(frames, 0) / (decay * self.group[clip].fps))
+
+    def _offset_decay(self, target: int, clip: int) -> np.ndarray:
+        """(n_frames,) the decay weights of fold ``target`` (chosen with its factors) on ``clip``."""
+        self._offset_shrink(target)
+        return self._decay_weights(self._decays[target], clip)
 
     def _reference_prior(self, scope: str, target: int, clip: int) -> np.ndarray:
         """(n_frames, n_channels) the prior reference warped onto ``clip`` (zeros without one)."""
@@ -651,7 +725,7 @@ class Experiment:
                 estimate[:, columns] = validation.warm_start(model, y[:, columns], u_model, self.settings.warm_frames)
             else:
                 estimate[:, columns] = model.simulate(u_model, x0, n_frames=clip.n_frames)
-            block_inputs, n_inputs = self._collect_input(clip, kind, columns, u, inputs, input_names, n_inputs)
+            block_inputs, n_inputs = self._collect_input(clip, kind, name, columns, u, inputs, input_names, n_inputs)
             systems.append(model)
             block_orders[name] = model.n_states
             if choice is not None:
@@ -680,16 +754,17 @@ class Experiment:
             offset_shrink=self._offset_shrink(target) if generation and self.settings.performer_offset != "none"
             else None)
 
-    def _collect_input(self, clip, kind, columns, u, inputs, input_names, n_inputs):
+    def _collect_input(self, clip, kind, block, columns, u, inputs, input_names, n_inputs):
         """Append a block's input to the recombined input; (the block's input columns, new total)."""
-        if kind in GROUP_INPUTS:
+        if kind in BLOCK_INPUTS:
             inputs.append(u)
-            input_names.extend(self._input_channel_names(clip, columns, u.shape[1]))
+            input_names.extend(self._input_channel_names(clip, columns, u.shape[1]) if kind in GROUP_INPUTS
+                               else [f"{kind} {block}"])
             return n_inputs + np.arange(u.shape[1]), n_inputs + u.shape[1]
-        if u.shape[1]:  # one-channel inputs are the same for every block: all blocks read one column
+        if u.shape[1]:  # other inputs are the same for every block: all blocks read the same columns
             if not inputs:
                 inputs.append(u)
-                input_names.append(kind)
+                input_names.extend([kind] if u.shape[1] == 1 else [f"{kind}[{k}]" for k in range(u.shape[1])])
             return np.arange(u.shape[1]), u.shape[1]
         return np.arange(0), n_inputs
 
@@ -700,15 +775,16 @@ class Experiment:
         scope = "training" if generation else "paper"
         choice = self._order_choice(evaluation, target if generation else None, kind, block, columns, pool, scope)
         order = choice.order if choice is not None else self.settings.order
+        ridge = choice.ridge if choice is not None else self.settings.ridges()[0]
         if self.settings.model_for(evaluation, len(self.group)) == "group":
             key = (evaluation, target if generation else None, kind, block)
             if key not in self._group_models:
-                self._group_models[key] = self._identify(pool, kind, block, columns, scope, target, order)
+                self._group_models[key] = self._identify(pool, kind, block, columns, scope, target, order, ridge)
             model = self._group_models[key]
             x0 = None if generation else np.asarray(model.diagnostics["x0_per_clip"][pool.index(target)])
             return model, x0, choice, tuple(self.group[k].name for k in pool)
         source = self._nearest(target, pool) if generation else target
-        model = self._identify([source], kind, block, columns, scope, target, order)
+        model = self._identify([source], kind, block, columns, scope, target, order, ridge)
         return model, None, choice, (self.group[source].name,)
 
     def _nearest(self, target: int, pool: list[int]) -> int:
@@ -723,7 +799,7 @@ class Experiment:
         us = [self._input(kind, scope, target, k, columns) for k in clips]
         return ys, [u if u.shape[1] else None for u in us]
 
-    def _identify(self, clips, kind, block, columns, scope, target, order) -> LDS:
+    def _identify(self, clips, kind, block, columns, scope, target, order, ridge=0.0) -> LDS:
         s = self.settings
         ys, us = self._training_data(clips, kind, columns, scope, target)
         many = len(clips) > 1
@@ -731,7 +807,7 @@ class Experiment:
         try:
             return sysid.identify(ys if many else ys[0], u_arg, order=_SYSID_ORDER.get(order, order),
                                   method=s.method, feedthrough=s.feedthrough, stable=s.stable, estimate_x0=True,
-                                  horizon=s.horizon, max_order=s.max_order, scaling=s.scaling)
+                                  horizon=s.horizon, max_order=s.max_order, scaling=s.scaling, ridge=ridge)
         except ValueError as error:
             names = ", ".join(f"'{self.group[k].name}'" for k in clips)
             raise ValueError(f"clip {names}, block '{block}': {error}") from None
@@ -750,7 +826,7 @@ class Experiment:
             try:
                 self._orders[key] = validation.choose_order(
                     ys, us, model=s.model_for(evaluation, len(self.group)), warm_frames=s.warm_frames, rotation_columns=rotations,
-                    candidates=s.candidate_orders(evaluation), identify_options=options)
+                    candidates=s.candidate_orders(evaluation), identify_options=options, ridges=s.ridges())
             except ValueError as error:
                 names = ", ".join(f"'{self.group[k].name}'" for k in pool)
                 raise ValueError(f"clip {names}, block '{block}', input '{kind}': order selection: {error}") from None
@@ -804,7 +880,7 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
         evaluate: Sequence[str] = ("reconstruction",), warm_frames: int = DEFAULT_WARM_FRAMES,
         model: str = Settings.model, prior: str = Settings.prior, representation: str = Settings.representation,
         performer_offset: str = Settings.performer_offset, scaling: str = Settings.scaling,
-        progress: Callable[[int, int, str], None] | None = None,
+        ridge=Settings.ridge, progress: Callable[[int, int, str], None] | None = None,
         should_cancel: Callable[[], bool] | None = None) -> ExperimentResult:
     """Reconstruct and/or generate every clip of ``group`` with every input kind.
 
@@ -816,7 +892,7 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
         Input kinds (default: the paper's four).
     blocks, order, method, feedthrough, stable, normalize, exclude_root, horizon, band, \
 references_exclude_clip, max_order, evaluate, warm_frames, model, prior, representation, \
-performer_offset, scaling
+performer_offset, scaling, ridge
         As in :class:`Settings`.
     progress : callable(done, total, message), optional
         Called after every step.
@@ -838,7 +914,7 @@ performer_offset, scaling
                         references_exclude_clip=references_exclude_clip, max_order=max_order,
                         evaluate=tuple(evaluate), warm_frames=warm_frames, model=model, prior=prior,
                         representation=representation, performer_offset=performer_offset,
-                        scaling=scaling)
+                        scaling=scaling, ridge=ridge)
     return run_settings(group, settings, progress=progress, should_cancel=should_cancel)
 
 

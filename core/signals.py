@@ -20,9 +20,11 @@ from scipy.optimize import minimize_scalar
 from . import dtw, kinematics, rotations
 from .choices import GROUP_INPUTS as GROUP_KINDS  # noqa: F401  (defined once in core.choices)
 from .choices import INPUT_KINDS, NORMALIZATIONS, REPRESENTATIONS  # noqa: F401
-from .motion import Motion, check_group
+from .motion import LOCATION, ROTATION, Motion, check_group
 
 FEATURES = ("rotation_vector", "standard", "degrees")
+PRINCIPAL_VARIANCE = 0.9  # the "principal" input keeps the fewest components explaining this share ...
+PRINCIPAL_MAX = 8  # ... and at most this many
 
 # Options each kind understands; make_input drops the other known ones (band means nothing to a sine).
 _GROUP_OPTIONS = ("band", "normalize", "exclude_root", "channels", "exclude_target", "features", "representation")
@@ -381,6 +383,76 @@ class GroupAlignment:
                              representation=representation)
         return _normalized(warped[:, columns], normalize)
 
+    def aligned_input(self, kind: str, target: int, *, exclude_target: bool = False,
+                      normalize: str = "none") -> np.ndarray:
+        """(n_target_frames, n_inputs) a ``phase`` or ``principal`` input of a member (see :meth:`aligned_input_onto`).
+
+        With ``exclude_target`` the reference is the other members' (leave-one-out); the principal
+        components are always the whole group's, so every member's input has the same columns.
+        """
+        target = _check_target(self.group, target)
+        members = tuple(self._members(target, exclude_target))
+        return self._aligned(kind, members, self._features[target], normalize)
+
+    def aligned_input_onto(self, kind: str, clip: Motion, *, normalize: str = "none") -> np.ndarray:
+        """(n_clip_frames, n_inputs) a ``phase`` or ``principal`` input of a clip outside the group.
+
+        ``"phase"``: three channels, the clip's progress tau in [0, 1] along the group's average
+        (the mean reference frame its DTW path matches to each frame, over the reference's length)
+        and ``sin``, ``cos`` of ``2 pi cycles tau``, ``cycles`` the number of cycles of a sine fitted
+        to the reference's first principal component (non-root rotations; :func:`fit_sine`).
+        ``"principal"``: the group's average warped onto the clip, projected onto the top ``k``
+        principal components of the members' poses warped onto the medoid's timeline (DTW feature
+        units), ``k`` the fewest explaining :data:`PRINCIPAL_VARIANCE` of their variance, at most
+        :data:`PRINCIPAL_MAX`. Only the clip's DTW timing enters; reference, cycles, components and
+        ``k`` are the group's.
+        """
+        return self._aligned(kind, tuple(range(len(self.group))), self.features_of(clip), normalize)
+
+    def _aligned(self, kind: str, members: tuple, features: np.ndarray, normalize: str) -> np.ndarray:
+        _check_choice("aligned input kind", kind, ("phase", "principal"))
+        _check_choice("normalization", normalize, NORMALIZATIONS)
+        target, exclude = self._left_out(members)
+        reference = self._reference_features("average", target, exclude, 10)
+        path = dtw.dtw(reference, features, band=self.band)[1]
+        if kind == "phase":
+            sums = np.bincount(path[:, 1], weights=path[:, 0], minlength=features.shape[0])
+            tau = sums / np.bincount(path[:, 1], minlength=features.shape[0]) / max(reference.shape[0] - 1, 1)
+            angle = 2.0 * np.pi * self._cycles(members, reference) * tau
+            u = np.column_stack([tau, np.sin(angle), np.cos(angle)])
+        else:
+            mean, components = self._components(tuple(range(len(self.group))))  # one k for every member
+            u = (dtw.warp(reference, features, band=self.band) - mean) @ components
+        return _normalized(u, normalize)
+
+    def _left_out(self, members: tuple) -> tuple[int | None, bool]:
+        """(the member left out of ``members`` or None, whether one is)."""
+        target = next((k for k in range(len(self.group)) if k not in members), None)
+        return target, target is not None
+
+    def _cycles(self, members: tuple, reference: np.ndarray) -> float:
+        """Cycles over the reference of a sine fitted to its first principal component (non-root rotations)."""
+        key = ("cycles", members)
+        if key not in self._cache:
+            keep = self._rotations & ~self.group[0].root_mask
+            centred = reference[:, keep] - reference[:, keep].mean(axis=0)
+            left, singular, _ = np.linalg.svd(centred, full_matrices=False)
+            self._cache[key] = fit_sine(left[:, 0] * singular[0]).cycles
+        return self._cache[key]
+
+    def _components(self, members: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """(mean (n_channels,), components (n_channels, k)) of the members' features warped onto their medoid."""
+        key = ("components", members)
+        if key not in self._cache:
+            medoid = self._features[self.medoid_for(*self._left_out(members))]
+            pooled = np.concatenate([dtw.warp(self._features[k], medoid, band=self.band) for k in members])
+            mean = pooled.mean(axis=0)
+            _, singular, right = np.linalg.svd(pooled - mean, full_matrices=False)
+            explained = np.cumsum(singular ** 2) / max(float(np.sum(singular ** 2)), 1e-300)
+            k = min(int(np.searchsorted(explained, PRINCIPAL_VARIANCE)) + 1, PRINCIPAL_MAX, right.shape[0])
+            self._cache[key] = mean, right[:k].T
+        return self._cache[key]
+
     def median(self, target: int, *, normalize: str = "none", exclude_root: bool = False, channels=None,
                exclude_target: bool = False) -> np.ndarray:
         """The median-motion input: :meth:`input_for` with kind "median"."""
@@ -477,6 +549,54 @@ def pose_distance(group: Sequence[Motion], target: int, *, normalize: str = "non
     group = check_group(group)
     clip = group[_check_target(group, target)]
     return _normalized(kinematics.pose_distance(clip)[:, None], normalize)
+
+
+def block_pose_distance(clip: Motion, channels, *, normalize: str = "none") -> np.ndarray:
+    """Pose distance (paper 3.2.3) of one body-part block, in the block's own frame.
+
+    Parameters
+    ----------
+    clip : Motion
+        A clip with a skeleton.
+    channels : (n_block_channels,) int array
+        The block's channel columns; its bones are the bones of these channels.
+    normalize : {"none", "max", "standard"}
+
+    Returns
+    -------
+    (n_frames, 1) float64 array
+        Per frame the norm, over the heads of the block's bones and of their children, of their
+        difference from the first frame's; positions relative to the head of the block's base (the
+        parent of its topmost bone, or the root) and in its rotating frame, so only the block's own
+        rotations move it (the torso's block, based on the root, is the paper's whole-body
+        measure). Max 1, all zeros for a still block.
+    """
+    _check_choice("normalization", normalize, NORMALIZATIONS)
+    if clip.skeleton is None:
+        raise ValueError(f"clip '{clip.name}' has no skeleton; the block pose distance needs one")
+    skeleton = clip.skeleton
+    names = list(skeleton.bone_names)
+    bones = np.array(sorted({names.index(clip.channels[c].bone) for c in np.asarray(channels, dtype=np.intp)}))
+    moved = np.flatnonzero(np.isin(skeleton.parents, bones) | np.isin(np.arange(len(names)), bones))
+    base = _block_base(skeleton.parents, bones)
+    heads, frames = kinematics.pose_transforms(skeleton, kinematics._bone_channels(clip, LOCATION),
+                                               kinematics._bone_channels(clip, ROTATION))
+    offsets = heads[:, moved] - heads[:, base:base + 1]
+    local = np.einsum("tji,tbj->tbi", frames[:, base], offsets)  # into the base bone's frame: R^T (p - p_base)
+    distance = np.linalg.norm((local - local[0]).reshape(clip.n_frames, -1), axis=1)
+    peak = distance.max(initial=0.0)
+    if peak <= 1e-9 * max(np.abs(local).max(initial=0.0), 1.0):
+        return np.zeros((clip.n_frames, 1))
+    return _normalized((distance / peak)[:, None], normalize)
+
+
+def _block_base(parents: np.ndarray, bones: np.ndarray) -> int:
+    """The bone a block hangs from: the parent of its topmost bone (the root for a block holding it)."""
+    depth = np.zeros(parents.size, dtype=np.intp)
+    for bone, parent in enumerate(parents):  # parents come before children in a Skeleton
+        depth[bone] = 0 if parent < 0 else depth[parent] + 1
+    top = int(bones[np.argmin(depth[bones])])
+    return top if parents[top] < 0 else int(parents[top])
 
 
 @dataclass(frozen=True)

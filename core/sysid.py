@@ -77,7 +77,8 @@ class _Candidate:
 
 
 def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=True,
-             estimate_x0=True, horizon="auto", max_order=None, dt: float = 1.0, scaling: str = "channel") -> LDS:
+             estimate_x0=True, horizon="auto", max_order=None, dt: float = 1.0, scaling: str = "channel",
+             ridge: float = 0.0) -> LDS:
     """Identify ``x[t+1] = A x[t] + B u[t], y[t] = C x[t] + D u[t]`` by subspace identification.
 
     Parameters
@@ -109,6 +110,10 @@ def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=T
         variance (so finger jitter weighs as much as a knee); ``"block"`` divides all outputs
         (and all inputs) by one RMS standard deviation, keeping their relative sizes;
         ``"floor"`` is per channel but never below ``VARIANCE_FLOOR`` of that RMS.
+    ridge : float
+        Ridge penalty ``ridge * n_frames * (|B|^2 + |D|^2)`` on the input gains, in the scaled units
+        of the subspace step (unit-variance inputs and outputs; B in the state basis of Γ); the
+        equilibrium offset and x0 are not penalised. 0 (default): plain least squares.
 
     Returns
     -------
@@ -175,6 +180,7 @@ def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=T
     control", Proc. 29th IEEE CDC, 1990.
     """
     _check_options(order, method, horizon, max_order, feedthrough, stable, estimate_x0)
+    _check_ridge(ridge)
     order = order if order in ORDER_RULES else int(order)
     horizon = horizon if horizon == "auto" else int(horizon)
     max_order = None if max_order is None else int(max_order)
@@ -182,7 +188,7 @@ def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=T
     n_outputs, n_inputs = prepared.ys[0].shape[1], prepared.us[0].shape[1]
     lengths = [clip.shape[0] for clip in prepared.ys]
     if order == 0:
-        return _static_model(prepared, method, feedthrough, dt)
+        return _static_model(prepared, method, feedthrough, dt, ridge)
     check_frames(lengths, max(n_outputs, 1), n_inputs, order, horizon)
     if n_outputs == 0:
         return _constant_model(prepared, method, dt)
@@ -192,7 +198,7 @@ def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=T
         raise ValueError(f"order {order} is larger than allowed: at most {n_allowed} with horizon {i}, "
                          f"{n_outputs} non-constant output channels and {sum(lengths)} frames")
     fit_one = functools.partial(_fit_order, gamma, prepared=prepared, feedthrough=feedthrough,
-                                stable=stable, estimate_x0=estimate_x0)
+                                stable=stable, estimate_x0=estimate_x0, ridge=ridge)
     if isinstance(order, int):
         chosen, fits = fit_one(order), {}
     elif order == "gap":
@@ -206,12 +212,13 @@ def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=T
 
 
 def identify_orders(y, u=None, orders=(1, 2, 4, 8), method="moesp", feedthrough=True, stable=True,
-                    estimate_x0=True, horizon="auto", dt: float = 1.0, scaling: str = "channel") -> dict:
+                    estimate_x0=True, horizon="auto", dt: float = 1.0, scaling: str = "channel",
+                    ridge: float = 0.0) -> dict:
     """Models of several fixed orders from one subspace step (steps 1-5 shared, 6-8 per order).
 
     Parameters
     ----------
-    y, u, method, feedthrough, stable, estimate_x0, horizon, dt, scaling
+    y, u, method, feedthrough, stable, estimate_x0, horizon, dt, scaling, ridge
         As in :func:`identify`.
     orders : sequence of int
         Candidate numbers of states (>= 1). The horizon is sized for the largest.
@@ -232,8 +239,9 @@ def identify_orders(y, u=None, orders=(1, 2, 4, 8), method="moesp", feedthrough=
     if not orders or orders[0] < 0:
         raise ValueError(f"orders must be a non-empty sequence of non-negative integers, got {orders!r}")
     _check_options(orders[-1], method, horizon, None, feedthrough, stable, estimate_x0)
+    _check_ridge(ridge)
     prepared = _prepare(*_as_clips(y, u), scaling=scaling)
-    static = {0: _static_model(prepared, method, feedthrough, dt)} if orders[0] == 0 else {}
+    static = {0: _static_model(prepared, method, feedthrough, dt, ridge)} if orders[0] == 0 else {}
     orders = [n for n in orders if n > 0]
     if not orders:
         return static
@@ -246,7 +254,7 @@ def identify_orders(y, u=None, orders=(1, 2, 4, 8), method="moesp", feedthrough=
     models = dict(static)
     for n in (n for n in orders if n <= n_allowed):
         chosen = _fit_order(gamma, n, prepared=prepared, feedthrough=feedthrough, stable=stable,
-                            estimate_x0=estimate_x0)
+                            estimate_x0=estimate_x0, ridge=ridge)
         diagnostics = _diagnostics(chosen, method, i, "fixed", s, {}, feedthrough, lengths, notes)
         models[n] = _to_physical(chosen, prepared, dt, diagnostics)
     return models
@@ -356,7 +364,7 @@ def _posedness_notes(lengths, n_outputs: int, n_inputs: int, i: int) -> list[str
             "its own clip well but generalise badly"]
 
 
-def _fit_order(gamma, n, *, prepared, feedthrough, stable, estimate_x0) -> _Candidate:
+def _fit_order(gamma, n, *, prepared, feedthrough, stable, estimate_x0, ridge=0.0) -> _Candidate:
     """Steps 6-8 for one order n, in scaled units.
 
     B, D, x0 and C, D are estimated with a constant extra input (ones): it absorbs the
@@ -364,7 +372,8 @@ def _fit_order(gamma, n, *, prepared, feedthrough, stable, estimate_x0) -> _Cand
     then folded into an equilibrium state ``x_c = (I - A)⁻¹ b_c``, shifting the output
     offset by ``C x_c + d_c`` and each x0 by ``-x_c``; when I - A is (nearly) singular the
     model is refitted without it. Without x0 estimation the clips start at rest and the
-    constant input only has feedthrough (an output offset).
+    constant input only has feedthrough (an output offset). ``ridge`` penalises the gains of the
+    real inputs (not of the constant one, nor x0).
     """
     n_outputs, n_inputs = prepared.ys[0].shape[1], prepared.us[0].shape[1]
     A, C = realise_ac(gamma[:, :n], n_outputs)
@@ -373,9 +382,11 @@ def _fit_order(gamma, n, *, prepared, feedthrough, stable, estimate_x0) -> _Cand
         us = [np.hstack([u, np.ones((u.shape[0], 1))]) for u in prepared.us] if constant else list(prepared.us)
         direct = np.r_[np.full(n_inputs, bool(feedthrough)), [True] if constant else []].astype(bool)
         dynamic = np.r_[np.ones(n_inputs, bool), [estimate_x0] if constant else []].astype(bool)
+        penalty = ridge * sum(u.shape[0] for u in us) * np.r_[np.ones(n_inputs), [0.0] if constant else []]
         solve_notes = []  # of the attempt kept only
-        B, D, x0s = estimate_bdx0(A, C, prepared.ys, us, direct, estimate_x0, dynamic, notes=solve_notes)
-        C_fit, D = refit_cd(A, B, x0s, prepared.ys, us, direct)
+        B, D, x0s = estimate_bdx0(A, C, prepared.ys, us, direct, estimate_x0, dynamic, notes=solve_notes,
+                                  penalty=penalty)
+        C_fit, D = refit_cd(A, B, x0s, prepared.ys, us, direct, penalty=penalty)
         offset = np.zeros(n_outputs)
         if not constant:
             break
@@ -635,7 +646,7 @@ def stabilise(A: np.ndarray, radius: float = STABLE_RADIUS) -> np.ndarray:
     return stabilised
 
 
-def estimate_bdx0(A, C, ys, us, direct, estimate_x0: bool, dynamic=None, *, notes=None):
+def estimate_bdx0(A, C, ys, us, direct, estimate_x0: bool, dynamic=None, *, notes=None, penalty=None):
     """B, D and per-clip x0 minimising the simulation error, A and C fixed.
 
     Parameters
@@ -649,6 +660,9 @@ def estimate_bdx0(A, C, ys, us, direct, estimate_x0: bool, dynamic=None, *, note
         Input columns that drive the state (default all); B is zero in the other columns.
     notes : list, optional
         Receives a warning text when the normal equations were not positive definite.
+    penalty : (m,) float array, optional
+        Ridge weight per input column, added to the normal equations of its B entries (in the
+        modal coordinates of B) and of its D column; default none.
 
     Returns
     -------
@@ -680,13 +694,27 @@ def estimate_bdx0(A, C, ys, us, direct, estimate_x0: bool, dynamic=None, *, note
             gram, rhs, V = _normal_equations_modal(A, C, ys, drives, n_extra, basis_u, modal)
         else:
             gram, rhs, V = _normal_equations_direct(A, C, ys, drives, n_extra, basis_u)
+        if penalty is not None:  # theta is (n, m_dynamic + n_extra) row-major: B's columns first
+            ridge = np.zeros((n, m_dynamic + n_extra))
+            ridge[:, :m_dynamic] = np.asarray(penalty)[dynamic]
+            gram = gram + np.diag(ridge.ravel())
         theta = _solve_symmetric(gram, rhs, notes).reshape(n, m_dynamic + n_extra)
         B[:, dynamic] = V @ theta[:, :m_dynamic]
         x0s = (V @ theta[:, m_dynamic:]).T if estimate_x0 else x0s
     if direct.any():
         states = np.vstack([_state_sequence(A, u @ B.T, x0) for u, x0 in zip(us, x0s)])
-        D[:, direct] = np.linalg.lstsq(u_all[:, direct], np.vstack(ys) - states @ C.T, rcond=None)[0].T
+        weights = None if penalty is None else np.asarray(penalty)[direct]
+        D[:, direct] = _ridge_lstsq(u_all[:, direct], np.vstack(ys) - states @ C.T, weights).T
     return B, D, x0s
+
+
+def _ridge_lstsq(regressor: np.ndarray, target: np.ndarray, penalty=None) -> np.ndarray:
+    """argmin_X |regressor X - target|^2 + sum_j penalty[j] |X[j]|^2; plain least squares without penalty."""
+    if penalty is None or not np.any(penalty):
+        return np.linalg.lstsq(regressor, target, rcond=None)[0]
+    root = np.sqrt(np.asarray(penalty, dtype=np.float64))
+    stacked = np.vstack([regressor, np.diag(root)])
+    return np.linalg.lstsq(stacked, np.vstack([target, np.zeros((root.size, target.shape[1]))]), rcond=None)[0]
 
 
 def _column_basis(u_all: np.ndarray) -> np.ndarray:
@@ -821,17 +849,19 @@ def _solve_symmetric(gram: np.ndarray, rhs: np.ndarray, notes=None) -> np.ndarra
     return solution / scale
 
 
-def refit_cd(A, B, x0s, ys, us, direct):
+def refit_cd(A, B, x0s, ys, us, direct, penalty=None):
     """C and D by least squares on the simulated state ``[X U_d] [C D_d]ᵀ ≈ Y`` (A, B, x0 fixed).
 
-    ``direct`` (m,) bool marks the input columns with feedthrough.
+    ``direct`` (m,) bool marks the input columns with feedthrough; ``penalty`` (m,), optional, the
+    ridge weight of each input column's D (C is not penalised).
     """
     n, m = A.shape[0], B.shape[1]
     states = np.vstack([_state_sequence(A, u @ B.T, x0) for u, x0 in zip(us, x0s)])
     regressor = np.hstack([states, np.vstack(us)[:, direct]])
     C, D = np.zeros((ys[0].shape[1], n)), np.zeros((ys[0].shape[1], m))
     if regressor.shape[1]:
-        solution = np.linalg.lstsq(regressor, np.vstack(ys), rcond=None)[0].T
+        weights = None if penalty is None else np.r_[np.zeros(n), np.asarray(penalty)[direct]]
+        solution = _ridge_lstsq(regressor, np.vstack(ys), weights).T
         C, D[:, direct] = solution[:, :n], solution[:, n:]
     return C, D
 
@@ -865,7 +895,7 @@ def _to_physical(model: _Candidate, prepared: _Prepared, dt, diagnostics) -> LDS
     return LDS(model.A, B, C, D, model.x0s[0], output_offset, prepared.input_offset, dt, diagnostics)
 
 
-def _static_model(prepared: _Prepared, method, feedthrough, dt) -> LDS:
+def _static_model(prepared: _Prepared, method, feedthrough, dt, ridge=0.0) -> LDS:
     """Order 0: no states, ``y = offset + D (u - input offset)`` with D by least squares over every clip.
 
     The model that says the pose is the input's instantaneous image; with no (or a zero) input
@@ -874,7 +904,8 @@ def _static_model(prepared: _Prepared, method, feedthrough, dt) -> LDS:
     n_inputs = prepared.us[0].shape[1]
     D = np.zeros((prepared.ys[0].shape[1], n_inputs))
     if feedthrough and n_inputs:
-        D = np.linalg.lstsq(np.vstack(prepared.us), np.vstack(prepared.ys), rcond=None)[0].T
+        u_all = np.vstack(prepared.us)
+        D = _ridge_lstsq(u_all, np.vstack(prepared.ys), np.full(n_inputs, ridge * u_all.shape[0])).T
     fit = float(np.mean(_fit_percent(prepared.ys, [u @ D.T for u in prepared.us]))) if D.shape[0] else 100.0
     static = _Candidate(np.zeros((0, 0)), np.zeros((0, n_inputs)), np.zeros((D.shape[0], 0)), D,
                         np.zeros((len(prepared.ys), 0)), np.zeros(D.shape[0]), fit, False)
@@ -940,6 +971,12 @@ def _check_options(order, method, horizon, max_order, feedthrough, stable, estim
     for name, value in (("feedthrough", feedthrough), ("stable", stable), ("estimate_x0", estimate_x0)):
         if not isinstance(value, (bool, np.bool_)):
             raise ValueError(f"{name} must be True or False, got {value!r}")
+
+
+def _check_ridge(ridge) -> None:
+    if isinstance(ridge, (bool, np.bool_)) or not isinstance(ridge, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(ridge) or ridge < 0:
+        raise ValueError(f"ridge must be a finite number >= 0, got {ridge!r}")
 
 
 def _is_int(value) -> bool:

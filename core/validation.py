@@ -8,7 +8,7 @@ frames only, and scored on the frames after them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
@@ -42,10 +42,16 @@ class OrderChoice:
     order: int
     curve: dict
     rule: str
+    ridge: float = 0.0
+    ridge_curve: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
-        return {"order": int(self.order), "rule": self.rule,
-                "curve": {str(n): float(error) for n, error in sorted(self.curve.items())}}
+        out = {"order": int(self.order), "rule": self.rule,
+               "curve": {str(n): float(error) for n, error in sorted(self.curve.items())}}
+        if self.ridge_curve:  # only when several ridge penalties were validated
+            out["ridge"] = float(self.ridge)
+            out["ridge_curve"] = {str(r): float(error) for r, error in sorted(self.ridge_curve.items())}
+        return out
 
 
 def warm_start(model: LDS, y: np.ndarray, u: np.ndarray | None, warm_frames: int) -> np.ndarray:
@@ -95,7 +101,7 @@ def _folds(n_clips: int, model: str) -> tuple[str, list[tuple[list[int], list[in
 
 def choose_order(ys: Sequence[np.ndarray], us: Sequence[np.ndarray | None], *, model: str, warm_frames: int,
                  rotation_columns: np.ndarray, candidates: Sequence[int] = ORDER_CANDIDATES,
-                 identify_options: dict | None = None) -> OrderChoice:
+                 identify_options: dict | None = None, ridges: Sequence[float] = (0.0,)) -> OrderChoice:
     """The order whose models generate held-out clips best (see Notes).
 
     Parameters
@@ -114,6 +120,9 @@ def choose_order(ys: Sequence[np.ndarray], us: Sequence[np.ndarray | None], *, m
         Orders to try; those the data do not allow are left out.
     identify_options : dict, optional
         Keyword arguments of :func:`core.sysid.identify_orders` (method, feedthrough, ...).
+    ridges : sequence of float
+        Ridge penalties of B and D (:func:`core.sysid.identify`) validated with the order: the
+        penalty of the least held-out error (the smaller within ``ORDER_TOLERANCE``), then its order.
 
     Returns
     -------
@@ -136,7 +145,20 @@ def choose_order(ys: Sequence[np.ndarray], us: Sequence[np.ndarray | None], *, m
     """
     if model not in MODELS:
         raise ValueError(f"unknown model {model!r}; choose from {MODELS}")
-    options = dict(identify_options or {})
+    ridges = sorted(float(r) for r in ridges)
+    choices = [_choose_order_at(ys, us, model, warm_frames, rotation_columns, candidates,
+                                {**(identify_options or {}), "ridge": ridge}) for ridge in ridges]
+    if len(choices) == 1:
+        return choices[0]
+    errors = {ridge: min(choice.curve.values()) for ridge, choice in zip(ridges, choices)}
+    best = min(errors.values())
+    ridge = min(r for r, error in errors.items() if error <= best * (1.0 + ORDER_TOLERANCE))
+    chosen = choices[ridges.index(ridge)]
+    return OrderChoice(chosen.order, chosen.curve, chosen.rule, ridge, errors)
+
+
+def _choose_order_at(ys, us, model, warm_frames, rotation_columns, candidates, options) -> OrderChoice:
+    """:func:`choose_order` at one ridge penalty (in ``options``)."""
     rule, folds = _folds(len(ys), model)
     if not folds:
         cut = [int(round(y.shape[0] * (1.0 - TAIL_FRACTION))) for y in ys]
@@ -159,7 +181,7 @@ def choose_order(ys: Sequence[np.ndarray], us: Sequence[np.ndarray | None], *, m
         raise ValueError(f"no order of {tuple(candidates)} is allowed in every fold; the clips are too short")
     best = min(curve.values())
     order = min(n for n, error in curve.items() if error <= best * (1.0 + ORDER_TOLERANCE))
-    return OrderChoice(order, curve, rule)
+    return OrderChoice(order, curve, rule, float(options.get("ridge", 0.0)))
 
 
 def _inputs(us):

@@ -1,0 +1,131 @@
+"""The research options measured for the generation goal: phase, principal and per-block pose-distance inputs,
+ridge-regularised B and D, and the performer-offset variants."""
+
+import numpy as np
+import pytest
+
+from core import experiment, signals, synthetic, sysid, validation
+
+WARM = 6
+
+
+@pytest.fixture(scope="module")
+def group():
+    return synthetic.make_group("walk", 4, n_frames=(60, 72), seed=5)
+
+
+@pytest.fixture(scope="module")
+def others(group):
+    return signals.GroupAlignment(group[1:])
+
+
+def test_phase_is_the_progress_along_the_reference_and_its_cycles(group, others):
+    u = others.aligned_input_onto("phase", group[0])
+    tau = u[:, 0]
+    assert u.shape == (group[0].n_frames, 3)
+    assert tau[0] == pytest.approx(0.0) and 0.9 < tau[-1] <= 1.0  # DTW paths run corner to corner
+    assert np.all(np.diff(tau) >= 0.0)  # a path never goes back along the reference
+    cycles = others._cycles((0, 1, 2), others._reference_features("average", None, False, 10))
+    np.testing.assert_allclose(u[:, 1:], np.column_stack([np.sin(2 * np.pi * cycles * tau),
+                                                          np.cos(2 * np.pi * cycles * tau)]))
+    assert cycles > 1.0  # the synthetic walk has several steps
+
+
+def test_principal_input_has_one_width_for_every_member_and_outside_clip(group, others):
+    widths = {others.aligned_input("principal", k, exclude_target=True).shape[1] for k in range(3)}
+    outside = others.aligned_input_onto("principal", group[0])
+    assert widths == {outside.shape[1]} and 1 <= outside.shape[1] <= signals.PRINCIPAL_MAX
+    assert outside.shape[0] == group[0].n_frames
+    mean, components = others._components((0, 1, 2))
+    np.testing.assert_allclose(components.T @ components, np.eye(components.shape[1]), atol=1e-10)
+    warped = signals.dtw.warp(others._reference_features("average", None, False, 10), others.features_of(group[0]))
+    np.testing.assert_allclose(outside, (warped - mean) @ components)
+
+
+def test_block_pose_distance_moves_with_its_own_block_only(group):
+    clip = group[0]
+    columns = experiment.Experiment(group, experiment.Settings())._block_columns()
+    arm, leg = columns["Left Arm"], columns["Left Leg"]
+    u_arm = signals.block_pose_distance(clip, arm)
+    assert u_arm.shape == (clip.n_frames, 1) and u_arm[0, 0] == 0.0 and u_arm.max() == pytest.approx(1.0)
+    still = clip.values.copy()
+    still[:, arm] = still[:1, arm]  # freeze the arm: its own distance is zero, the leg's unchanged
+    frozen = clip.with_values(still)
+    np.testing.assert_allclose(signals.block_pose_distance(frozen, arm), 0.0, atol=1e-9)
+    np.testing.assert_allclose(signals.block_pose_distance(frozen, leg), signals.block_pose_distance(clip, leg))
+
+
+def test_research_inputs_run_through_both_evaluations(group):
+    kinds = ("phase", "principal", "block_pose_distance")
+    result = experiment.run(group, kinds, order=2, evaluate=("reconstruction", "generation"), warm_frames=WARM)
+    n_blocks = len(result.blocks)
+    for clip in group:
+        assert result.get(clip.name, "phase", "generation").input.shape == (clip.n_frames, 3)
+        per_block = result.get(clip.name, "block_pose_distance", "generation")
+        assert per_block.input.shape == (clip.n_frames, n_blocks) and per_block.model.n_inputs == n_blocks
+        assert all(np.isfinite(result.get(clip.name, k, e).rotation_rmse_deg) for k in kinds
+                   for e in ("reconstruction", "generation"))
+
+
+def test_ridge_shrinks_the_feedthrough_towards_zero():
+    rng = np.random.default_rng(3)
+    u = rng.standard_normal((200, 2))
+    y = u @ np.array([[2.0, -1.0], [0.5, 1.0]]).T + 0.1 * rng.standard_normal((200, 2))
+    plain, default = sysid.identify(y, u, order=0), sysid.identify(y, u, order=0, ridge=0.0)
+    np.testing.assert_allclose(plain.D, default.D)
+    norms = [np.linalg.norm(sysid.identify(y, u, order=0, ridge=r).D) for r in (0.0, 0.1, 1.0, 10.0)]
+    assert all(a > b for a, b in zip(norms, norms[1:])) and norms[-1] < 0.2 * norms[0]
+    dynamic = [np.linalg.norm(sysid.identify(y, u, order=2, ridge=r).D) for r in (0.0, 10.0)]
+    assert dynamic[1] < dynamic[0]
+    with pytest.raises(ValueError, match="ridge"):
+        sysid.identify(y, u, order=0, ridge=-1.0)
+
+
+def test_validation_chooses_a_ridge_for_an_input_that_does_not_generalise():
+    """Inputs that are noise drive nothing in the held-out clips: a penalised D generates them better."""
+    rng = np.random.default_rng(4)
+    ys = [np.sin(np.arange(120)[:, None] * 0.1 + k) * 10 + rng.standard_normal((120, 3)) for k in range(4)]
+    us = [rng.standard_normal((120, 40)) for _ in ys]
+    choice = validation.choose_order(ys, us, model="group", warm_frames=WARM, rotation_columns=np.arange(3),
+                                     candidates=(0,), ridges=(0.0, 10.0))
+    assert choice.ridge == 10.0 and set(choice.ridge_curve) == {0.0, 10.0}
+    assert choice.ridge_curve[10.0] < choice.ridge_curve[0.0]
+    assert choice.as_dict()["ridge"] == 10.0
+
+
+def test_settings_refuse_bad_ridges():
+    with pytest.raises(ValueError, match="needs order 'auto'"):
+        experiment.Settings(ridge="auto", order=4)
+    with pytest.raises(ValueError, match="ridge"):
+        experiment.Settings(ridge=-0.5)
+    assert experiment.Settings(ridge="auto").ridges() == experiment.RIDGE_CANDIDATES
+    assert experiment.Settings().ridges() == (0.0,)
+
+
+@pytest.mark.parametrize("kind", ["warm_block", "warm_channel", "warm_decay"])
+def test_performer_offset_variants_fit_their_factors_on_the_training_clips(group, kind):
+    settings = experiment.Settings(inputs=("zero",), order=2, evaluate=("generation",), warm_frames=WARM,
+                                   performer_offset=kind)
+    run = experiment.Experiment(group, settings)
+    factors = run._offset_shrink(0)
+    assert factors.shape == (group[0].n_channels,) and np.all((factors >= 0) & (factors <= 1))
+    groups = run._offset_groups()
+    assert groups.sum(axis=0).tolist() == [1] * group[0].n_channels  # each channel in one group
+    distinct = np.unique(factors).size
+    if kind == "warm_channel":
+        assert groups.shape[0] == group[0].n_channels and distinct > 2
+    if kind == "warm_block":
+        assert groups.shape[0] > 2 and distinct > 2
+    if kind == "warm_decay":
+        assert run._decays[0] in experiment.OFFSET_DECAYS
+        weights = run._offset_decay(0, 0)
+        assert np.all(weights[:WARM] == 1.0) and np.all(np.diff(weights) <= 0)
+
+
+def test_decay_weights_fall_by_e_after_one_time_constant(group):
+    run = experiment.Experiment(group, experiment.Settings(evaluate=("generation",), warm_frames=WARM,
+                                                           performer_offset="warm_decay"))
+    weights = run._decay_weights(1.0, 0)
+    fps = int(group[0].fps)
+    assert weights[WARM + fps] == pytest.approx(np.exp(-1.0))
+    np.testing.assert_allclose(run._decay_weights(np.inf, 0), 1.0)
