@@ -35,6 +35,7 @@ GENERATION_PRIOR = "average"  # what prior "auto" means in generation (measured 
 DEFAULT_WARM_FRAMES = 10
 RIDGE_CANDIDATES = (0.0, 0.1, 1.0, 10.0)  # lambdas ridge "auto" validates (relative to unit-variance data)
 OFFSET_DECAYS = (0.25, 0.5, 1.0, 2.0, 4.0, np.inf)  # time constants [s] "warm_decay" tries
+OFFSET_GROUPINGS = ("warm", "warm_block", "warm_channel")  # what "warm_auto" chooses from (held-out on training)
 MIN_GENERATION_CLIPS = 3
 
 
@@ -124,7 +125,7 @@ class Settings:
         gimbal lock; the simulated output goes back to Euler angles frame by frame nearest the
         clip's own). Rotation vectors generated every shared mocap group better than Euler
         angles did (README, "Generation against the no-model baselines").
-    performer_offset : {"none", "warm", "warm_block", "warm_channel", "warm_decay"}
+    performer_offset : {"none", "warm", "warm_block", "warm_channel", "warm_decay", "warm_auto"}
         Generation only. ``"warm"`` (default, measured best): a constant per-channel offset of
         the performer from the prior, measured on the held-out clip's warm-start frames (the only frames of it a
         generator may see) and shrunk towards zero by a factor fitted on the training clips
@@ -132,7 +133,9 @@ class Settings:
         deviation from the performer's own posture. Performers differ most by posture (the
         heading of a circling jog, the depth of a squat); ``"none"``: the paper. The other kinds fit
         the factor per body-part block (rotations and locations), per channel, or (``"warm_decay"``)
-        as ``a exp(-t / T)`` over the scored frames with ``T`` from :data:`OFFSET_DECAYS` [s].
+        as ``a exp(-t / T)`` over the scored frames with ``T`` from :data:`OFFSET_DECAYS` [s];
+        ``"warm_auto"`` takes the grouping of :data:`OFFSET_GROUPINGS` that predicts each training
+        clip best from factors fitted on the other training clips.
     ridge : "none", "auto" or float
         Ridge penalty ``lambda * n_frames * (|B|^2 + |D|^2)`` of the input gains in the
         identification's scaled units (:func:`core.sysid.identify`); ``"auto"`` chooses lambda from
@@ -458,6 +461,7 @@ class Experiment:
         self._folds: dict = {}
         self._shrinks: dict = {}
         self._decays: dict = {}
+        self._offset_sums: dict = {}
         self._alignment = None
         self._training_alignments: dict = {}
         self._orders: dict = {}
@@ -619,33 +623,53 @@ class Experiment:
     def _offset_shrink(self, target: int) -> np.ndarray:
         """(n_channels,) the factor in [0, 1] of generation fold ``target``'s warm offsets.
 
-        One factor for the rotation channels and one for the locations, each the least-squares
-        fit on the training clips of how much of a clip's warm offset persists over its scored
-        frames (a few warm frames also catch a phase of the motion, which does not persist).
+        Per group of channels (:meth:`_offset_groups`: by default one for the rotations and one for
+        the locations), the least-squares fit on the training clips of how much of a clip's warm
+        offset persists over its scored frames (a few warm frames also catch a phase of the motion,
+        which does not persist). ``"warm_decay"`` also chooses the time constant this way;
+        ``"warm_auto"`` chooses the grouping by leaving each training clip out of the fit in turn.
         """
         if target not in self._shrinks:
-            groups = self._offset_groups()  # (n_groups, n_channels) bool: channels sharing one factor
-            start, best = self.settings.warm_frames, None
-            for decay in self._decay_candidates():
-                numerator, denominator = np.zeros(len(groups)), np.zeros(len(groups))
-                for k in (k for k in range(len(self.group)) if k != target):
-                    deviation = self._deviation("training", target, k, self._reference_prior("training", target, k))
-                    offset, persisting = deviation[:start].mean(axis=0), deviation[start:]
-                    weight = self._decay_weights(decay, k)[start:]
-                    numerator += groups @ ((weight @ persisting) * offset)
-                    denominator += groups @ ((weight @ weight) * offset ** 2)
-                factors = np.clip(numerator / np.where(denominator > 0, denominator, 1.0), 0.0, 1.0)
-                # least squares: the squared residual falls by 2 a num - a^2 den per group, a the factor
-                gain = float(np.sum(2 * factors * numerator - factors ** 2 * denominator))
-                if best is None or gain > best[0]:
-                    best = gain, factors @ groups, decay
-            self._shrinks[target] = best[1]
-            self._decays[target] = best[2]
+            kind = self.settings.performer_offset
+            candidates = [(grouping, decay) for grouping in (OFFSET_GROUPINGS if kind == "warm_auto" else (kind,))
+                          for decay in self._decay_candidates()]
+            scores = [self._offset_score(target, self._offset_groups(grouping), decay, kind == "warm_auto")
+                      for grouping, decay in candidates]
+            grouping, decay = candidates[int(np.argmax(scores))]
+            groups = self._offset_groups(grouping)
+            numerator, denominator = self._offset_statistics(target, decay)
+            self._shrinks[target] = _offset_factors(groups, numerator.sum(axis=0), denominator.sum(axis=0)) @ groups
+            self._decays[target] = decay
         return self._shrinks[target]
 
-    def _offset_groups(self) -> np.ndarray:
+    def _offset_statistics(self, target: int, decay: float) -> tuple[np.ndarray, np.ndarray]:
+        """Per training clip of fold ``target`` and channel, (sum_t w p offset, sum_t w^2 offset^2): the normal
+        equations of the persisting deviation p against the decaying warm offset; (n_training, n_channels) each."""
+        key = (target, decay)
+        if key not in self._offset_sums:
+            start, numerators, denominators = self.settings.warm_frames, [], []
+            for k in (k for k in range(len(self.group)) if k != target):
+                deviation = self._deviation("training", target, k, self._reference_prior("training", target, k))
+                offset, persisting = deviation[:start].mean(axis=0), deviation[start:]
+                weight = self._decay_weights(decay, k)[start:]
+                numerators.append((weight @ persisting) * offset)
+                denominators.append((weight @ weight) * offset ** 2)
+            self._offset_sums[key] = np.array(numerators), np.array(denominators)
+        return self._offset_sums[key]
+
+    def _offset_score(self, target: int, groups: np.ndarray, decay: float, held_out: bool) -> float:
+        """How much the offset lowers the training clips' squared deviation (in-sample, or each clip left out
+        of the factors' fit when ``held_out``); larger is better."""
+        numerator, denominator = self._offset_statistics(target, decay)
+        if not held_out:
+            return _offset_gain(groups, numerator.sum(axis=0), denominator.sum(axis=0))
+        total_numerator, total_denominator = numerator.sum(axis=0), denominator.sum(axis=0)
+        return sum(_offset_gain(groups, n, d, _offset_factors(groups, total_numerator - n, total_denominator - d))
+                   for n, d in zip(numerator, denominator))
+
+    def _offset_groups(self, kind: str) -> np.ndarray:
         """(n_groups, n_channels) bool: the channels that share one performer-offset factor."""
-        rotations_mask, kind = self.group[0].rotation_mask, self.settings.performer_offset
+        rotations_mask = self.group[0].rotation_mask
         if kind == "warm_channel":
             return np.eye(rotations_mask.size, dtype=bool)
         if kind == "warm_block":
@@ -844,6 +868,18 @@ class Experiment:
             out[name] = BaselineResult(clip.name, name, prediction, per_frame, float(per_frame[start:].mean()),
                                        geodesic, float(geodesic[start:].mean()))
         return out
+
+
+def _offset_factors(groups: np.ndarray, numerator: np.ndarray, denominator: np.ndarray) -> np.ndarray:
+    """(n_groups,) least-squares offset factors in [0, 1] from per-channel normal equations (n_channels,)."""
+    numerator, denominator = groups @ numerator, groups @ denominator
+    return np.clip(numerator / np.where(denominator > 0, denominator, 1.0), 0.0, 1.0)
+
+
+def _offset_gain(groups: np.ndarray, numerator: np.ndarray, denominator: np.ndarray, factors=None) -> float:
+    """Fall of the squared residual, sum over groups of 2 a num - a^2 den, with factors a (default the fit's)."""
+    factors = _offset_factors(groups, numerator, denominator) if factors is None else factors
+    return float(np.sum(2 * factors * (groups @ numerator) - factors ** 2 * (groups @ denominator)))
 
 
 def _identification_units(clip: Motion, chart: rotations.RotationVectorChart | None = None) -> np.ndarray:

@@ -109,7 +109,7 @@ def test_performer_offset_variants_fit_their_factors_on_the_training_clips(group
     run = experiment.Experiment(group, settings)
     factors = run._offset_shrink(0)
     assert factors.shape == (group[0].n_channels,) and np.all((factors >= 0) & (factors <= 1))
-    groups = run._offset_groups()
+    groups = run._offset_groups(kind)
     assert groups.sum(axis=0).tolist() == [1] * group[0].n_channels  # each channel in one group
     distinct = np.unique(factors).size
     if kind == "warm_channel":
@@ -129,3 +129,15 @@ def test_decay_weights_fall_by_e_after_one_time_constant(group):
     fps = int(group[0].fps)
     assert weights[WARM + fps] == pytest.approx(np.exp(-1.0))
     np.testing.assert_allclose(run._decay_weights(np.inf, 0), 1.0)
+
+
+def test_warm_auto_takes_the_grouping_that_predicts_left_out_training_clips_best(group):
+    run = experiment.Experiment(group, experiment.Settings(inputs=("zero",), evaluate=("generation",),
+                                                           warm_frames=WARM, performer_offset="warm_auto"))
+    scores = {grouping: run._offset_score(0, run._offset_groups(grouping), np.inf, True)
+              for grouping in experiment.OFFSET_GROUPINGS}
+    best = max(scores, key=scores.get)
+    single = experiment.Experiment(group, experiment.Settings(inputs=("zero",), evaluate=("generation",),
+                                                              warm_frames=WARM, performer_offset=best))
+    np.testing.assert_allclose(run._offset_shrink(0), single._offset_shrink(0))
+    assert len(set(scores.values())) == len(scores)  # the groupings differ, so the choice means something
