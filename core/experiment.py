@@ -36,6 +36,7 @@ DEFAULT_WARM_FRAMES = 10
 RIDGE_CANDIDATES = (0.0, 0.1, 1.0, 10.0)  # lambdas ridge "auto" validates (relative to unit-variance data)
 OFFSET_DECAYS = (0.25, 0.5, 1.0, 2.0, 4.0, np.inf)  # time constants [s] "warm_decay" tries
 OFFSET_GROUPINGS = ("warm", "warm_block", "warm_channel")  # what "warm_auto" chooses from (held-out on training)
+OFFSET_POOLING = (0.25, 1.0, 4.0)  # pooling weights "warm_pooled" chooses from (held-out on training)
 MIN_GENERATION_CLIPS = 3
 
 
@@ -125,7 +126,7 @@ class Settings:
         gimbal lock; the simulated output goes back to Euler angles frame by frame nearest the
         clip's own). Rotation vectors generated every shared mocap group better than Euler
         angles did (README, "Generation against the no-model baselines").
-    performer_offset : {"none", "warm", "warm_block", "warm_channel", "warm_decay", "warm_auto"}
+    performer_offset : {"none", "warm", "warm_block", "warm_channel", "warm_decay", "warm_auto", "warm_pooled"}
         Generation only. ``"warm"`` (default, measured best): a constant per-channel offset of
         the performer from the prior, measured on the held-out clip's warm-start frames (the only frames of it a
         generator may see) and shrunk towards zero by a factor fitted on the training clips
@@ -135,7 +136,9 @@ class Settings:
         the factor per body-part block (rotations and locations), per channel, or (``"warm_decay"``)
         as ``a exp(-t / T)`` over the scored frames with ``T`` from :data:`OFFSET_DECAYS` [s];
         ``"warm_auto"`` takes the grouping of :data:`OFFSET_GROUPINGS` that predicts each training
-        clip best from factors fitted on the other training clips.
+        clip best from factors fitted on the other training clips; ``"warm_pooled"`` fits a factor per
+        channel pulled towards its block's (:meth:`_channel_factors`), the pull from
+        :data:`OFFSET_POOLING` chosen the same way.
     ridge : "none", "auto" or float
         Ridge penalty ``lambda * n_frames * (|B|^2 + |D|^2)`` of the input gains in the
         identification's scaled units (:func:`core.sysid.identify`); ``"auto"`` chooses lambda from
@@ -626,21 +629,44 @@ class Experiment:
         Per group of channels (:meth:`_offset_groups`: by default one for the rotations and one for
         the locations), the least-squares fit on the training clips of how much of a clip's warm
         offset persists over its scored frames (a few warm frames also catch a phase of the motion,
-        which does not persist). ``"warm_decay"`` also chooses the time constant this way;
-        ``"warm_auto"`` chooses the grouping by leaving each training clip out of the fit in turn.
+        which does not persist). ``"warm_decay"`` also chooses the time constant by the fit;
+        ``"warm_auto"`` chooses the grouping, and ``"warm_pooled"`` its pooling weight, by leaving
+        each training clip out of the fit in turn. Every choice is scored on the rotation channels.
         """
         if target not in self._shrinks:
             kind = self.settings.performer_offset
-            candidates = [(grouping, decay) for grouping in (OFFSET_GROUPINGS if kind == "warm_auto" else (kind,))
-                          for decay in self._decay_candidates()]
-            scores = [self._offset_score(target, self._offset_groups(grouping), decay, kind == "warm_auto")
-                      for grouping, decay in candidates]
-            grouping, decay = candidates[int(np.argmax(scores))]
-            groups = self._offset_groups(grouping)
+            candidates = [(rule, decay) for rule in self._offset_rules(kind) for decay in self._decay_candidates()]
+            held_out = kind in ("warm_auto", "warm_pooled")
+            scores = [self._offset_score(target, rule, decay, held_out) for rule, decay in candidates]
+            rule, decay = candidates[int(np.argmax(scores))]
             numerator, denominator = self._offset_statistics(target, decay)
-            self._shrinks[target] = _offset_factors(groups, numerator.sum(axis=0), denominator.sum(axis=0)) @ groups
+            self._shrinks[target] = self._channel_factors(rule, numerator.sum(axis=0), denominator.sum(axis=0))
             self._decays[target] = decay
         return self._shrinks[target]
+
+    def _offset_rules(self, kind: str) -> tuple:
+        """The factor rules a performer-offset kind chooses from: groupings, or (pooled) pooling weights."""
+        if kind == "warm_auto":
+            return OFFSET_GROUPINGS
+        if kind == "warm_pooled":
+            return OFFSET_POOLING
+        return ("warm" if kind == "warm_decay" else kind,)  # warm_decay: one factor per rotations/locations
+
+    def _channel_factors(self, rule, numerator: np.ndarray, denominator: np.ndarray) -> np.ndarray:
+        """(n_channels,) factors in [0, 1] of one rule from the per-channel normal equations (n_channels,) each.
+
+        A grouping (str) fits one factor per group. A pooling weight w (float) fits each channel on its
+        own, pulled towards its block's factor as if the block added w times its channels' mean
+        evidence: ``a_c = (num_c + k a_block) / (den_c + k)``, ``k = w mean_block(den)``.
+        """
+        if isinstance(rule, str):
+            groups = self._offset_groups(rule)
+            return _offset_factors(groups, numerator, denominator) @ groups
+        blocks = self._offset_groups("warm_block")
+        pooled = _offset_factors(blocks, numerator, denominator) @ blocks
+        weight = rule * ((blocks @ denominator) / blocks.sum(axis=1)) @ blocks
+        return np.clip((numerator + weight * pooled) / np.where(denominator + weight > 0, denominator + weight, 1.0),
+                       0.0, 1.0)
 
     def _offset_statistics(self, target: int, decay: float) -> tuple[np.ndarray, np.ndarray]:
         """Per training clip of fold ``target`` and channel, (sum_t w p offset, sum_t w^2 offset^2): the normal
@@ -657,15 +683,17 @@ class Experiment:
             self._offset_sums[key] = np.array(numerators), np.array(denominators)
         return self._offset_sums[key]
 
-    def _offset_score(self, target: int, groups: np.ndarray, decay: float, held_out: bool) -> float:
-        """How much the offset lowers the training clips' squared deviation (in-sample, or each clip left out
-        of the factors' fit when ``held_out``); larger is better."""
+    def _offset_score(self, target: int, rule, decay: float, held_out: bool) -> float:
+        """How much the offset lowers the training clips' squared rotation deviation (in-sample, or each clip
+        left out of the factors' fit when ``held_out``); larger is better."""
         numerator, denominator = self._offset_statistics(target, decay)
-        if not held_out:
-            return _offset_gain(groups, numerator.sum(axis=0), denominator.sum(axis=0))
         total_numerator, total_denominator = numerator.sum(axis=0), denominator.sum(axis=0)
-        return sum(_offset_gain(groups, n, d, _offset_factors(groups, total_numerator - n, total_denominator - d))
-                   for n, d in zip(numerator, denominator))
+        rotations_mask = self.group[0].rotation_mask
+        if not held_out:
+            factors = self._channel_factors(rule, total_numerator, total_denominator)
+            return _offset_gain(factors, total_numerator, total_denominator, rotations_mask)
+        return sum(_offset_gain(self._channel_factors(rule, total_numerator - n, total_denominator - d), n, d,
+                                rotations_mask) for n, d in zip(numerator, denominator))
 
     def _offset_groups(self, kind: str) -> np.ndarray:
         """(n_groups, n_channels) bool: the channels that share one performer-offset factor."""
@@ -876,10 +904,9 @@ def _offset_factors(groups: np.ndarray, numerator: np.ndarray, denominator: np.n
     return np.clip(numerator / np.where(denominator > 0, denominator, 1.0), 0.0, 1.0)
 
 
-def _offset_gain(groups: np.ndarray, numerator: np.ndarray, denominator: np.ndarray, factors=None) -> float:
-    """Fall of the squared residual, sum over groups of 2 a num - a^2 den, with factors a (default the fit's)."""
-    factors = _offset_factors(groups, numerator, denominator) if factors is None else factors
-    return float(np.sum(2 * factors * (groups @ numerator) - factors ** 2 * (groups @ denominator)))
+def _offset_gain(factors: np.ndarray, numerator: np.ndarray, denominator: np.ndarray, mask: np.ndarray) -> float:
+    """Fall of the squared residual over the channels ``mask``: sum of 2 a num - a^2 den, a the channel's factor."""
+    return float(np.sum((2 * factors * numerator - factors ** 2 * denominator)[mask]))
 
 
 def _identification_units(clip: Motion, chart: rotations.RotationVectorChart | None = None) -> np.ndarray:

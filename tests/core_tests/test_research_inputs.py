@@ -134,10 +134,26 @@ def test_decay_weights_fall_by_e_after_one_time_constant(group):
 def test_warm_auto_takes_the_grouping_that_predicts_left_out_training_clips_best(group):
     run = experiment.Experiment(group, experiment.Settings(inputs=("zero",), evaluate=("generation",),
                                                            warm_frames=WARM, performer_offset="warm_auto"))
-    scores = {grouping: run._offset_score(0, run._offset_groups(grouping), np.inf, True)
-              for grouping in experiment.OFFSET_GROUPINGS}
+    scores = {grouping: run._offset_score(0, grouping, np.inf, True) for grouping in experiment.OFFSET_GROUPINGS}
     best = max(scores, key=scores.get)
     single = experiment.Experiment(group, experiment.Settings(inputs=("zero",), evaluate=("generation",),
                                                               warm_frames=WARM, performer_offset=best))
     np.testing.assert_allclose(run._offset_shrink(0), single._offset_shrink(0))
     assert len(set(scores.values())) == len(scores)  # the groupings differ, so the choice means something
+
+
+def test_pooled_offset_factors_lie_between_the_channel_and_the_block_fit(group):
+    run = experiment.Experiment(group, experiment.Settings(inputs=("zero",), evaluate=("generation",),
+                                                           warm_frames=WARM, performer_offset="warm_pooled"))
+    numerator, denominator = (a.sum(axis=0) for a in run._offset_statistics(0, np.inf))
+    channel = run._channel_factors("warm_channel", numerator, denominator)
+    block = run._channel_factors("warm_block", numerator, denominator)
+    weak, strong = run._channel_factors(0.01, numerator, denominator), run._channel_factors(100.0, numerator, denominator)
+    pooled = run._channel_factors(1.0, numerator, denominator)
+    low, high = np.minimum(channel, block), np.maximum(channel, block)
+    assert np.all((pooled >= low - 1e-12) & (pooled <= high + 1e-12))
+    assert np.abs(weak - channel).max() < np.abs(pooled - channel).max()  # small weight: near the channel's own
+    assert np.abs(strong - block).max() < np.abs(pooled - block).max()  # large weight: near the block's
+    scores = [run._offset_score(0, weight, np.inf, True) for weight in experiment.OFFSET_POOLING]
+    expected = run._channel_factors(experiment.OFFSET_POOLING[int(np.argmax(scores))], numerator, denominator)
+    np.testing.assert_allclose(run._offset_shrink(0), expected)
