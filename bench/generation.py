@@ -66,6 +66,8 @@ def main(argv=None) -> int:
                         choices=experiment.signals.REPRESENTATIONS)
     parser.add_argument("--ridge", default=experiment.Settings.ridge,
                         help="B and D ridge penalty: none, auto (validated with the order) or a number >= 0")
+    parser.add_argument("--null-candidate", action="store_true",
+                        help="the order validation may also choose no model (the prior and performer offset alone)")
     parser.add_argument("--no-reconstruction", action="store_true", help="generation only")
     parser.add_argument("--quick", action="store_true", help="auto order and the group model only")
     args = parser.parse_args(argv)
@@ -82,7 +84,7 @@ def main(argv=None) -> int:
     print(f"mean rotation RMSE [deg]; reconstruction is in-sample, generation is held-out performer "
           f"(x0 from {args.warm_frames} warm frames, not scored); prior {args.prior}, "
           f"representation {args.representation}, performer offset {args.performer_offset}, scaling {args.scaling}, "
-          f"ridge {args.ridge}")
+          f"ridge {args.ridge}, null candidate {args.null_candidate}")
     header = f"{'group':28} {'model':9} {'order':9} {'evaluation':15}" + "".join(f"{k:>14}" for k in inputs)
     summary = []
     for name, (files, skip) in groups.items():
@@ -95,7 +97,7 @@ def main(argv=None) -> int:
                 options = dict(inputs=inputs, order=order, model=model, warm_frames=args.warm_frames,
                                prior=args.prior, representation=args.representation,
                                performer_offset=args.performer_offset, scaling=args.scaling,
-                               ridge=_ridge(args.ridge))
+                               ridge=_ridge(args.ridge), null_candidate=args.null_candidate)
                 for evaluation in evaluations:
                     result, seconds = run_case(group, options, evaluation)
                     means = result.mean_rotation_rmse(evaluation)

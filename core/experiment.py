@@ -144,6 +144,10 @@ class Settings:
         identification's scaled units (:func:`core.sysid.identify`); ``"auto"`` chooses lambda from
         :data:`RIDGE_CANDIDATES` with the order by held-out error on the clips the model may see
         (needs ``order="auto"``).
+    null_candidate : bool
+        Generation with a prior and ``order="auto"``: the validation also tries no model at all
+        (:data:`core.validation.NULL_ORDER`, zero output: the prior and the performer offset alone),
+        so an LDS is kept only where it generates held-out training clips better.
     scaling : str
         Channel weights of the identification, one of :data:`core.sysid.SCALINGS` (see
         :func:`core.sysid.identify`): ``"channel"`` (unit variance per channel), ``"block"``
@@ -171,6 +175,7 @@ class Settings:
     performer_offset: str = "warm"
     scaling: str = "channel"
     ridge: object = "none"
+    null_candidate: bool = False
 
     def __post_init__(self) -> None:
         for name in ("inputs", "evaluate"):
@@ -222,7 +227,10 @@ class Settings:
         """
         bound = self.max_order or max(validation.ORDER_CANDIDATES)
         floor = validation.STATIC_ORDER if evaluation == "generation" else 1
-        return tuple(n for n in validation.ORDER_CANDIDATES if floor <= n <= bound) or (1,)
+        orders = tuple(n for n in validation.ORDER_CANDIDATES if floor <= n <= bound) or (1,)
+        if self.null_candidate and evaluation == "generation" and self.prior_for(evaluation) != "none":
+            return (validation.NULL_ORDER,) + orders
+        return orders
 
     def prior_for(self, evaluation: str) -> str:
         """The prior reference ("none" or a group input kind) of one evaluation."""
@@ -247,7 +255,8 @@ class Settings:
                 "references_exclude_clip": self.references_exclude_clip, "max_order": self.max_order,
                 "evaluate": list(self.evaluate), "warm_frames": self.warm_frames, "model": self.model,
                 "prior": self.prior, "unwrap": self.unwrap, "representation": self.representation,
-                "performer_offset": self.performer_offset, "scaling": self.scaling, "ridge": self.ridge}
+                "performer_offset": self.performer_offset, "scaling": self.scaling, "ridge": self.ridge,
+                "null_candidate": self.null_candidate}
 
     def ridges(self) -> tuple[float, ...]:
         """The ridge penalties the order validation tries (one unless ``ridge`` is "auto")."""
@@ -854,6 +863,8 @@ class Experiment:
     def _identify(self, clips, kind, block, columns, scope, target, order, ridge=0.0) -> LDS:
         s = self.settings
         ys, us = self._training_data(clips, kind, columns, scope, target)
+        if order == validation.NULL_ORDER:
+            return validation.null_model(ys[0].shape[1], 0 if us[0] is None else us[0].shape[1])
         many = len(clips) > 1
         u_arg = (None if all(u is None for u in us) else us) if many else us[0]
         try:
@@ -943,7 +954,7 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
         evaluate: Sequence[str] = ("reconstruction",), warm_frames: int = DEFAULT_WARM_FRAMES,
         model: str = Settings.model, prior: str = Settings.prior, representation: str = Settings.representation,
         performer_offset: str = Settings.performer_offset, scaling: str = Settings.scaling,
-        ridge=Settings.ridge, progress: Callable[[int, int, str], None] | None = None,
+        ridge=Settings.ridge, null_candidate: bool = Settings.null_candidate, progress: Callable[[int, int, str], None] | None = None,
         should_cancel: Callable[[], bool] | None = None) -> ExperimentResult:
     """Reconstruct and/or generate every clip of ``group`` with every input kind.
 
@@ -955,7 +966,7 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
         Input kinds (default: the paper's four).
     blocks, order, method, feedthrough, stable, normalize, exclude_root, horizon, band, \
 references_exclude_clip, max_order, evaluate, warm_frames, model, prior, representation, \
-performer_offset, scaling, ridge
+performer_offset, scaling, ridge, null_candidate
         As in :class:`Settings`.
     progress : callable(done, total, message), optional
         Called after every step.
@@ -977,7 +988,7 @@ performer_offset, scaling, ridge
                         references_exclude_clip=references_exclude_clip, max_order=max_order,
                         evaluate=tuple(evaluate), warm_frames=warm_frames, model=model, prior=prior,
                         representation=representation, performer_offset=performer_offset,
-                        scaling=scaling, ridge=ridge)
+                        scaling=scaling, ridge=ridge, null_candidate=null_candidate)
     return run_settings(group, settings, progress=progress, should_cancel=should_cancel)
 
 

@@ -18,6 +18,7 @@ from .lds import LDS
 from .metrics import wrap_degrees
 
 STATIC_ORDER = 0  # no states: the pose as the input's instantaneous image (sysid's static model)
+NULL_ORDER = -1  # no model at all: zero output, so generation is the prior (and performer offset) alone
 ORDER_CANDIDATES = (STATIC_ORDER, 1, 2, 3, 4, 6, 8, 12, 16)
 MODELS = ("per-clip", "group")
 TAIL_FRACTION = 0.3  # share of each clip held out when there are too few clips to leave one out
@@ -52,6 +53,13 @@ class OrderChoice:
             out["ridge"] = float(self.ridge)
             out["ridge_curve"] = {str(r): float(error) for r, error in sorted(self.ridge_curve.items())}
         return out
+
+
+def null_model(n_outputs: int, n_inputs: int) -> LDS:
+    """The :data:`NULL_ORDER` model: no states, zero output whatever the (n_inputs,) input."""
+    return LDS(np.zeros((0, 0)), np.zeros((0, n_inputs)), np.zeros((n_outputs, 0)), np.zeros((n_outputs, n_inputs)),
+               np.zeros(0), np.zeros(n_outputs), np.zeros(n_inputs), 1.0,
+               {"order": NULL_ORDER, "order_rule": "no model (zero output)"})
 
 
 def warm_start(model: LDS, y: np.ndarray, u: np.ndarray | None, warm_frames: int) -> np.ndarray:
@@ -117,7 +125,8 @@ def choose_order(ys: Sequence[np.ndarray], us: Sequence[np.ndarray | None], *, m
     rotation_columns : (n_rotations,) int array
         Columns of ``ys`` holding rotations [deg]; the error is their RMSE.
     candidates : sequence of int
-        Orders to try; those the data do not allow are left out.
+        Orders to try; those the data do not allow are left out. :data:`NULL_ORDER` is no model
+        (:func:`null_model`), the smallest of all.
     identify_options : dict, optional
         Keyword arguments of :func:`core.sysid.identify_orders` (method, feedthrough, ...).
     ridges : sequence of float
@@ -168,9 +177,12 @@ def _choose_order_at(ys, us, model, warm_frames, rotation_columns, candidates, o
         n = len(cut)
         folds = [(list(range(n)), list(range(n, 2 * n)))]
     errors: dict[int, list[float]] = {}
+    fitted_orders = [n for n in candidates if n != NULL_ORDER]
     for train, test in folds:
         models = sysid.identify_orders([ys[k] for k in train], _inputs([us[k] for k in train]),
-                                       orders=candidates, **options)
+                                       orders=fitted_orders, **options) if fitted_orders else {}
+        if NULL_ORDER in candidates:
+            models[NULL_ORDER] = null_model(ys[0].shape[1], 0 if us[0] is None else us[0].shape[1])
         for n, fitted in models.items():
             errors.setdefault(n, []).extend(
                 held_out_error(ys[j], warm_start(fitted, ys[j], us[j], warm_frames), rotation_columns, warm_frames)

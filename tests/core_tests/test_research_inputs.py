@@ -157,3 +157,35 @@ def test_pooled_offset_factors_lie_between_the_channel_and_the_block_fit(group):
     scores = [run._offset_score(0, weight, np.inf, True) for weight in experiment.OFFSET_POOLING]
     expected = run._channel_factors(experiment.OFFSET_POOLING[int(np.argmax(scores))], numerator, denominator)
     np.testing.assert_allclose(run._offset_shrink(0), expected)
+
+
+@pytest.mark.parametrize("signs, expected", [((1, -1, 1, -1), validation.NULL_ORDER),
+                                             ((1, 1, 1, 1), validation.STATIC_ORDER)])
+def test_validation_keeps_no_model_only_where_it_generates_held_out_clips_better(signs, expected):
+    """Clips offset by +-5 deg from the prior: the other clips' mean misleads (no model wins); the same
+    offset in every clip is learnt (the static model wins)."""
+    rng = np.random.default_rng(5)
+    ys = [5.0 * sign + 0.1 * rng.standard_normal((80, 3)) for sign in signs]
+    choice = validation.choose_order(ys, [None] * 4, model="group", warm_frames=WARM, rotation_columns=np.arange(3),
+                                     candidates=(validation.NULL_ORDER, validation.STATIC_ORDER))
+    assert choice.order == expected and set(choice.curve) == {validation.NULL_ORDER, validation.STATIC_ORDER}
+
+
+def test_null_candidate_generates_the_prior_and_offset_alone_where_chosen(group):
+    settings = dict(inputs=("zero",), evaluate=("generation",), warm_frames=WARM, max_order=2)
+    assert experiment.Settings(null_candidate=True).candidate_orders("generation")[0] == validation.NULL_ORDER
+    assert validation.NULL_ORDER not in experiment.Settings(null_candidate=True).candidate_orders("reconstruction")
+    assert validation.NULL_ORDER not in experiment.Settings().candidate_orders("generation")
+    run = experiment.Experiment(group, experiment.Settings(null_candidate=True, **settings))
+    for _ in run.steps():
+        pass
+    item = run.result.get(group[0].name, "zero", "generation")
+    chosen = {block: entry["order"] for block, entry in item.order_validation.items()}
+    assert all(str(validation.NULL_ORDER) in entry["curve"] for entry in item.order_validation.values())
+    null_blocks = [block for block, order in chosen.items() if order == validation.NULL_ORDER]
+    assert null_blocks  # the synthetic performers' offsets mislead the static model's training mean
+    chart = run._fold("held-out", 0)[0]
+    expected = experiment._from_identification_units(group[0], run._prior("held-out", 0, 0), chart)
+    for block in null_blocks:  # the generated block is the prior plus offset exactly
+        columns = run.block_columns[block]
+        np.testing.assert_allclose(item.reconstruction.values[:, columns], expected[:, columns], atol=1e-9)
