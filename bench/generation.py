@@ -68,6 +68,9 @@ def main(argv=None) -> int:
                         help="B and D ridge penalty: none, auto (validated with the order) or a number >= 0")
     parser.add_argument("--null-candidate", action="store_true",
                         help="the order validation may also choose no model (the prior and performer offset alone)")
+    parser.add_argument("--offsets", default="",
+                        help="comma-separated performer offsets: print, without any model, the warped average plus "
+                             "each offset, and the oracle ceiling (see offset_diagnostic), then stop")
     parser.add_argument("--no-reconstruction", action="store_true", help="generation only")
     parser.add_argument("--quick", action="store_true", help="auto order and the group model only")
     args = parser.parse_args(argv)
@@ -77,6 +80,9 @@ def main(argv=None) -> int:
     if not groups:
         print(f"bench generation: no shared mocap groups found under {MOCAP}", file=sys.stderr)
         return 2
+    if args.offsets:
+        offset_diagnostic(groups, args.offsets.split(","), args.warm_frames)
+        return 0
     inputs = tuple(args.inputs.split(","))
     models = ("auto",) if args.quick else tuple(args.models.split(","))
     orders = ["auto"] if args.quick else [int(o) if o.isdigit() else o for o in args.orders.split(",")]
@@ -112,6 +118,37 @@ def main(argv=None) -> int:
             summary.append((name, model, table))
     _print_summary(summary, inputs, orders)
     return 0
+
+
+def offset_diagnostic(groups: dict, offsets, warm_frames: int) -> None:
+    """Generation (held-out) error of the warped-average prior plus each performer offset with no model at all,
+    beside the prior alone and an **oracle** constant offset (the held-out clip's own mean deviation over its
+    scored frames: it uses the held-out clip, so it is a ceiling for any constant offset, never a result)."""
+    print(f"generation (held-out), no model: warped average + performer offset, mean rotation RMSE [deg], "
+          f"{warm_frames} warm frames (not scored)")
+    for name, (files, skip) in groups.items():
+        group = [bvh.read_bvh(f, skip_frames=skip) for f in files]
+        cells = {}
+        for offset in offsets:
+            run = experiment.Experiment(group, experiment.Settings(inputs=("zero",), evaluate=("generation",),
+                                                                   warm_frames=warm_frames, performer_offset=offset))
+            scores = [[_score(run, t, run._prior("held-out", t, t))] for t in range(len(group))]
+            if offset == offsets[0]:
+                for t, row in enumerate(scores):
+                    reference = run._reference_prior("held-out", t, t)
+                    oracle = run._deviation("held-out", t, t, reference)[warm_frames:].mean(axis=0)
+                    row += [_score(run, t, reference), _score(run, t, reference + oracle)]
+                means = np.mean(scores, axis=0)
+                cells["prior alone"], cells["oracle offset"] = means[1], means[2]
+            cells[offset] = float(np.mean([row[0] for row in scores]))
+        print(f"{name:34}" + "  ".join(f"{k} {v:.2f}" for k, v in cells.items()), flush=True)
+
+
+def _score(run, target: int, values) -> float:
+    """Mean rotation RMSE [deg] after the warm frames of identification-unit ``values`` of clip ``target``."""
+    clip, chart = run.group[target], run._fold("held-out", target)[0]
+    motion = clip.with_values(experiment._from_identification_units(clip, values, chart))
+    return float(experiment.metrics.rotation_rmse_per_frame(clip, motion)[run.settings.warm_frames:].mean())
 
 
 def _ridge(text: str):

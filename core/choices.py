@@ -17,9 +17,10 @@ METHODS = ("moesp", "n4sid", "cva")
 NORMALIZATIONS = ("none", "max", "standard")
 PRIORS = ("auto", "none") + GROUP_INPUTS  # what the model's output is relative to (core.experiment.Settings.prior)
 # generation: the performer's posture from the warm frames, its persistence fitted on the training clips with
-# one factor for rotations and one for locations ("warm"), per body-part block, per channel, decaying over time,
-# the grouping that predicts held-out training clips best ("warm_auto"), or per channel pooled towards the block
-PERFORMER_OFFSETS = ("none", "warm", "warm_block", "warm_channel", "warm_decay", "warm_auto", "warm_pooled")
+# one factor per body-part block for its rotations and one for its locations ("warm"), one for all rotations and one
+# for all locations ("warm_global", the first release's), per channel, decaying over time, the grouping that predicts
+# held-out training clips best ("warm_auto"), or per channel pooled towards the block
+PERFORMER_OFFSETS = ("none", "warm", "warm_global", "warm_channel", "warm_decay", "warm_auto", "warm_pooled")
 RIDGES = ("none", "auto")  # B and D ridge penalty: none, or chosen by the order validation (else a number >= 0)
 SCALINGS = ("channel", "block", "floor")  # channel weights before the SVD (core.sysid.identify)
 REPRESENTATIONS = ("euler", "rotation_vector")  # rotations of the identified output and inputs

@@ -35,7 +35,7 @@ GENERATION_PRIOR = "average"  # what prior "auto" means in generation (measured 
 DEFAULT_WARM_FRAMES = 10
 RIDGE_CANDIDATES = (0.0, 0.1, 1.0, 10.0)  # lambdas ridge "auto" validates (relative to unit-variance data)
 OFFSET_DECAYS = (0.25, 0.5, 1.0, 2.0, 4.0, np.inf)  # time constants [s] "warm_decay" tries
-OFFSET_GROUPINGS = ("warm", "warm_block", "warm_channel")  # what "warm_auto" chooses from (held-out on training)
+OFFSET_GROUPINGS = ("warm_global", "warm", "warm_channel")  # what "warm_auto" chooses from (held-out on training)
 OFFSET_POOLING = (0.25, 1.0, 4.0)  # pooling weights "warm_pooled" chooses from (held-out on training)
 MIN_GENERATION_CLIPS = 3
 
@@ -126,19 +126,21 @@ class Settings:
         gimbal lock; the simulated output goes back to Euler angles frame by frame nearest the
         clip's own). Rotation vectors generated every shared mocap group better than Euler
         angles did (README, "Generation against the no-model baselines").
-    performer_offset : {"none", "warm", "warm_block", "warm_channel", "warm_decay", "warm_auto", "warm_pooled"}
+    performer_offset : {"none", "warm", "warm_global", "warm_channel", "warm_decay", "warm_auto", "warm_pooled"}
         Generation only. ``"warm"`` (default, measured best): a constant per-channel offset of
         the performer from the prior, measured on the held-out clip's warm-start frames (the only frames of it a
-        generator may see) and shrunk towards zero by a factor fitted on the training clips
-        (:meth:`Experiment._offset_shrink`), is added to the prior, so the states model the
-        deviation from the performer's own posture. Performers differ most by posture (the
-        heading of a circling jog, the depth of a squat); ``"none"``: the paper. The other kinds fit
-        the factor per body-part block (rotations and locations), per channel, or (``"warm_decay"``)
-        as ``a exp(-t / T)`` over the scored frames with ``T`` from :data:`OFFSET_DECAYS` [s];
-        ``"warm_auto"`` takes the grouping of :data:`OFFSET_GROUPINGS` that predicts each training
-        clip best from factors fitted on the other training clips; ``"warm_pooled"`` fits a factor per
-        channel pulled towards its block's (:meth:`_channel_factors`), the pull from
-        :data:`OFFSET_POOLING` chosen the same way.
+        generator may see) and shrunk towards zero by factors fitted on the training clips, one for
+        each body-part block's rotations and one for its locations (:meth:`Experiment._offset_shrink`),
+        is added to the prior, so the states model the deviation from the performer's own posture.
+        Performers differ most by posture (the heading of a circling jog, the depth of a squat);
+        ``"none"``: the paper. ``"warm_global"`` (the first release's "warm") fits one factor for all
+        rotations and one for all locations; ``"warm_channel"`` one per channel; ``"warm_decay"`` the
+        global factors as ``a exp(-t / T)`` over the scored frames with ``T`` from
+        :data:`OFFSET_DECAYS` [s]; ``"warm_auto"`` takes the grouping of :data:`OFFSET_GROUPINGS` that
+        predicts each training clip best from factors fitted on the other training clips;
+        ``"warm_pooled"`` fits a factor per channel pulled towards its block's
+        (:meth:`Experiment._channel_factors`), the pull from :data:`OFFSET_POOLING` chosen the same way.
+        README, "Generation against the no-model baselines", has every one's figures.
     ridge : "none", "auto" or float
         Ridge penalty ``lambda * n_frames * (|B|^2 + |D|^2)`` of the input gains in the
         identification's scaled units (:func:`core.sysid.identify`); ``"auto"`` chooses lambda from
@@ -147,7 +149,8 @@ class Settings:
     null_candidate : bool
         Generation with a prior and ``order="auto"``: the validation also tries no model at all
         (:data:`core.validation.NULL_ORDER`, zero output: the prior and the performer offset alone),
-        so an LDS is kept only where it generates held-out training clips better.
+        so an LDS is kept only where it generates held-out training clips better. Default True: with
+        the per-block offset it generated every shared group better than the LDS orders alone (README).
     scaling : str
         Channel weights of the identification, one of :data:`core.sysid.SCALINGS` (see
         :func:`core.sysid.identify`): ``"channel"`` (unit variance per channel), ``"block"``
@@ -175,7 +178,7 @@ class Settings:
     performer_offset: str = "warm"
     scaling: str = "channel"
     ridge: object = "none"
-    null_candidate: bool = False
+    null_candidate: bool = True
 
     def __post_init__(self) -> None:
         for name in ("inputs", "evaluate"):
@@ -635,8 +638,8 @@ class Experiment:
     def _offset_shrink(self, target: int) -> np.ndarray:
         """(n_channels,) the factor in [0, 1] of generation fold ``target``'s warm offsets.
 
-        Per group of channels (:meth:`_offset_groups`: by default one for the rotations and one for
-        the locations), the least-squares fit on the training clips of how much of a clip's warm
+        Per group of channels (:meth:`_offset_groups`: by default a block's rotations, and its
+        locations), the least-squares fit on the training clips of how much of a clip's warm
         offset persists over its scored frames (a few warm frames also catch a phase of the motion,
         which does not persist). ``"warm_decay"`` also chooses the time constant by the fit;
         ``"warm_auto"`` chooses the grouping, and ``"warm_pooled"`` its pooling weight, by leaving
@@ -659,7 +662,7 @@ class Experiment:
             return OFFSET_GROUPINGS
         if kind == "warm_pooled":
             return OFFSET_POOLING
-        return ("warm" if kind == "warm_decay" else kind,)  # warm_decay: one factor per rotations/locations
+        return ("warm_global" if kind == "warm_decay" else kind,)  # warm_decay: one factor per rotations/locations
 
     def _channel_factors(self, rule, numerator: np.ndarray, denominator: np.ndarray) -> np.ndarray:
         """(n_channels,) factors in [0, 1] of one rule from the per-channel normal equations (n_channels,) each.
@@ -671,7 +674,7 @@ class Experiment:
         if isinstance(rule, str):
             groups = self._offset_groups(rule)
             return _offset_factors(groups, numerator, denominator) @ groups
-        blocks = self._offset_groups("warm_block")
+        blocks = self._offset_groups("warm")
         pooled = _offset_factors(blocks, numerator, denominator) @ blocks
         weight = rule * ((blocks @ denominator) / blocks.sum(axis=1)) @ blocks
         return np.clip((numerator + weight * pooled) / np.where(denominator + weight > 0, denominator + weight, 1.0),
@@ -709,7 +712,7 @@ class Experiment:
         rotations_mask = self.group[0].rotation_mask
         if kind == "warm_channel":
             return np.eye(rotations_mask.size, dtype=bool)
-        if kind == "warm_block":
+        if kind == "warm":
             rows = []
             for columns in self.block_columns.values():
                 block = np.zeros(rotations_mask.size, dtype=bool)
@@ -863,8 +866,9 @@ class Experiment:
     def _identify(self, clips, kind, block, columns, scope, target, order, ridge=0.0) -> LDS:
         s = self.settings
         ys, us = self._training_data(clips, kind, columns, scope, target)
-        if order == validation.NULL_ORDER:
-            return validation.null_model(ys[0].shape[1], 0 if us[0] is None else us[0].shape[1])
+        if order == validation.NULL_ORDER:  # the input's mean as every fitted model's, so blocks can share it
+            return validation.null_model(ys[0].shape[1], 0 if us[0] is None else us[0].shape[1],
+                                         None if us[0] is None else np.vstack(us).mean(axis=0))
         many = len(clips) > 1
         u_arg = (None if all(u is None for u in us) else us) if many else us[0]
         try:

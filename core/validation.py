@@ -55,10 +55,15 @@ class OrderChoice:
         return out
 
 
-def null_model(n_outputs: int, n_inputs: int) -> LDS:
-    """The :data:`NULL_ORDER` model: no states, zero output whatever the (n_inputs,) input."""
+def null_model(n_outputs: int, n_inputs: int, input_offset=None) -> LDS:
+    """The :data:`NULL_ORDER` model: no states, zero output whatever the (n_inputs,) input.
+
+    ``input_offset`` (n_inputs,), default zeros, changes nothing of the output; blocks that share an
+    input column must agree on it (:func:`core.lds.combine_blocks`), so give the training inputs' mean.
+    """
+    offset = np.zeros(n_inputs) if input_offset is None else np.asarray(input_offset, dtype=np.float64)
     return LDS(np.zeros((0, 0)), np.zeros((0, n_inputs)), np.zeros((n_outputs, 0)), np.zeros((n_outputs, n_inputs)),
-               np.zeros(0), np.zeros(n_outputs), np.zeros(n_inputs), 1.0,
+               np.zeros(0), np.zeros(n_outputs), offset, 1.0,
                {"order": NULL_ORDER, "order_rule": "no model (zero output)"})
 
 

@@ -214,8 +214,8 @@ def test_auto_order_is_validated_and_reported(group):
     assert set(item.order_validation) == set(item.block_orders)
     for block, choice in item.order_validation.items():
         assert choice["rule"] == "held-out tail"  # two training clips: too few to leave one out
-        assert choice["order"] == item.block_orders[block]
-        assert set(choice["curve"]) <= {"0", "1", "2", "3", "4"}  # 0: the static model, in generation
+        assert max(choice["order"], 0) == item.block_orders[block]  # no model (-1) has no states either
+        assert set(choice["curve"]) <= {"-1", "0", "1", "2", "3", "4"}  # -1: no model, 0: static, in generation
 
 
 def test_paper_preset_is_matlab_n4sid_on_raw_euler(group):
@@ -271,10 +271,10 @@ def test_performer_offset_learns_each_performers_posture_from_the_warm_frames():
 
 def test_static_order_competes_in_generation_only(group):
     settings = experiment.Settings()
-    assert settings.candidate_orders("generation")[0] == validation.STATIC_ORDER == 0
+    assert settings.candidate_orders("generation")[:2] == (validation.NULL_ORDER, validation.STATIC_ORDER) == (-1, 0)
     assert settings.candidate_orders("reconstruction")[0] == 1
     result = experiment.run(group, inputs=("average",), evaluate=("generation",), warm_frames=WARM, max_order=2)
     for clip in group:
         item = result.get(clip.name, "average", "generation")
         for block, choice in item.order_validation.items():
-            assert "0" in choice["curve"] and item.block_orders[block] == choice["order"]
+            assert "0" in choice["curve"] and item.block_orders[block] == max(choice["order"], 0)  # -1: no model

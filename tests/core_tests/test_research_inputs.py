@@ -102,7 +102,7 @@ def test_settings_refuse_bad_ridges():
     assert experiment.Settings().ridges() == (0.0,)
 
 
-@pytest.mark.parametrize("kind", ["warm_block", "warm_channel", "warm_decay"])
+@pytest.mark.parametrize("kind", ["warm", "warm_global", "warm_channel", "warm_decay"])
 def test_performer_offset_variants_fit_their_factors_on_the_training_clips(group, kind):
     settings = experiment.Settings(inputs=("zero",), order=2, evaluate=("generation",), warm_frames=WARM,
                                    performer_offset=kind)
@@ -114,7 +114,7 @@ def test_performer_offset_variants_fit_their_factors_on_the_training_clips(group
     distinct = np.unique(factors).size
     if kind == "warm_channel":
         assert groups.shape[0] == group[0].n_channels and distinct > 2
-    if kind == "warm_block":
+    if kind == "warm":
         assert groups.shape[0] > 2 and distinct > 2
     if kind == "warm_decay":
         assert run._decays[0] in experiment.OFFSET_DECAYS
@@ -147,7 +147,7 @@ def test_pooled_offset_factors_lie_between_the_channel_and_the_block_fit(group):
                                                            warm_frames=WARM, performer_offset="warm_pooled"))
     numerator, denominator = (a.sum(axis=0) for a in run._offset_statistics(0, np.inf))
     channel = run._channel_factors("warm_channel", numerator, denominator)
-    block = run._channel_factors("warm_block", numerator, denominator)
+    block = run._channel_factors("warm", numerator, denominator)
     weak, strong = run._channel_factors(0.01, numerator, denominator), run._channel_factors(100.0, numerator, denominator)
     pooled = run._channel_factors(1.0, numerator, denominator)
     low, high = np.minimum(channel, block), np.maximum(channel, block)
@@ -175,7 +175,7 @@ def test_null_candidate_generates_the_prior_and_offset_alone_where_chosen(group)
     settings = dict(inputs=("zero",), evaluate=("generation",), warm_frames=WARM, max_order=2)
     assert experiment.Settings(null_candidate=True).candidate_orders("generation")[0] == validation.NULL_ORDER
     assert validation.NULL_ORDER not in experiment.Settings(null_candidate=True).candidate_orders("reconstruction")
-    assert validation.NULL_ORDER not in experiment.Settings().candidate_orders("generation")
+    assert validation.NULL_ORDER not in experiment.Settings(null_candidate=False).candidate_orders("generation")
     run = experiment.Experiment(group, experiment.Settings(null_candidate=True, **settings))
     for _ in run.steps():
         pass
