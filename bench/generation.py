@@ -66,7 +66,8 @@ def main(argv=None) -> int:
                         choices=experiment.signals.REPRESENTATIONS)
     parser.add_argument("--ridge", default=experiment.Settings.ridge,
                         help="B and D ridge penalty: none, auto (validated with the order) or a number >= 0")
-    parser.add_argument("--null-candidate", action="store_true",
+    parser.add_argument("--null-candidate", action=argparse.BooleanOptionalAction,
+                        default=experiment.Settings.null_candidate,
                         help="the order validation may also choose no model (the prior and performer offset alone)")
     parser.add_argument("--offsets", default="",
                         help="comma-separated performer offsets: print, without any model, the warped average plus "
