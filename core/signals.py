@@ -390,9 +390,12 @@ class GroupAlignment:
         With ``exclude_target`` the reference is the other members' (leave-one-out); the principal
         components are always the whole group's, so every member's input has the same columns.
         """
+        _check_choice("normalization", normalize, NORMALIZATIONS)
         target = _check_target(self.group, target)
-        members = tuple(self._members(target, exclude_target))
-        return self._aligned(kind, members, self._features[target], normalize)
+        key = ("aligned", kind, target, exclude_target)
+        if key not in self._cache:  # once per member, not per block
+            self._cache[key] = self._aligned(kind, tuple(self._members(target, exclude_target)), self._features[target])
+        return _normalized(self._cache[key], normalize)
 
     def aligned_input_onto(self, kind: str, clip: Motion, *, normalize: str = "none") -> np.ndarray:
         """(n_clip_frames, n_inputs) a ``phase`` or ``principal`` input of a clip outside the group.
@@ -407,11 +410,15 @@ class GroupAlignment:
         :data:`PRINCIPAL_MAX`. Only the clip's DTW timing enters; reference, cycles, components and
         ``k`` are the group's.
         """
-        return self._aligned(kind, tuple(range(len(self.group))), self.features_of(clip), normalize)
-
-    def _aligned(self, kind: str, members: tuple, features: np.ndarray, normalize: str) -> np.ndarray:
-        _check_choice("aligned input kind", kind, ("phase", "principal"))
         _check_choice("normalization", normalize, NORMALIZATIONS)
+        key = ("aligned onto", kind, clip.name, clip.n_frames)
+        if key not in self._cache:
+            self._cache[key] = self._aligned(kind, tuple(range(len(self.group))), self.features_of(clip))
+        return _normalized(self._cache[key], normalize)
+
+    def _aligned(self, kind: str, members: tuple, features: np.ndarray) -> np.ndarray:
+        """(n_frames, n_inputs) the unnormalised ``kind`` input of ``features`` from the references of ``members``."""
+        _check_choice("aligned input kind", kind, ("phase", "principal"))
         target, exclude = self._left_out(members)
         reference = self._reference_features("average", target, exclude, 10)
         path = dtw.dtw(reference, features, band=self.band)[1]
@@ -423,7 +430,7 @@ class GroupAlignment:
         else:
             mean, components = self._components(tuple(range(len(self.group))))  # one k for every member
             u = (dtw.warp(reference, features, band=self.band) - mean) @ components
-        return _normalized(u, normalize)
+        return u
 
     def _left_out(self, members: tuple) -> tuple[int | None, bool]:
         """(the member left out of ``members`` or None, whether one is)."""
