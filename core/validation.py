@@ -8,7 +8,7 @@ frames only, and scored on the frames after them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
@@ -18,6 +18,7 @@ from .lds import LDS
 from .metrics import wrap_degrees
 
 STATIC_ORDER = 0  # no states: the pose as the input's instantaneous image (sysid's static model)
+NULL_ORDER = -1  # no model at all: zero output, so generation is the prior (and performer offset) alone
 ORDER_CANDIDATES = (STATIC_ORDER, 1, 2, 3, 4, 6, 8, 12, 16)
 MODELS = ("per-clip", "group")
 TAIL_FRACTION = 0.3  # share of each clip held out when there are too few clips to leave one out
@@ -42,10 +43,28 @@ class OrderChoice:
     order: int
     curve: dict
     rule: str
+    ridge: float = 0.0
+    ridge_curve: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
-        return {"order": int(self.order), "rule": self.rule,
-                "curve": {str(n): float(error) for n, error in sorted(self.curve.items())}}
+        out = {"order": int(self.order), "rule": self.rule,
+               "curve": {str(n): float(error) for n, error in sorted(self.curve.items())}}
+        if self.ridge_curve:  # only when several ridge penalties were validated
+            out["ridge"] = float(self.ridge)
+            out["ridge_curve"] = {str(r): float(error) for r, error in sorted(self.ridge_curve.items())}
+        return out
+
+
+def null_model(n_outputs: int, n_inputs: int, input_offset=None) -> LDS:
+    """The :data:`NULL_ORDER` model: no states, zero output whatever the (n_inputs,) input.
+
+    ``input_offset`` (n_inputs,), default zeros, changes nothing of the output; blocks that share an
+    input column must agree on it (:func:`core.lds.combine_blocks`), so give the training inputs' mean.
+    """
+    offset = np.zeros(n_inputs) if input_offset is None else np.asarray(input_offset, dtype=np.float64)
+    return LDS(np.zeros((0, 0)), np.zeros((0, n_inputs)), np.zeros((n_outputs, 0)), np.zeros((n_outputs, n_inputs)),
+               np.zeros(0), np.zeros(n_outputs), offset, 1.0,
+               {"order": NULL_ORDER, "order_rule": "no model (zero output)"})
 
 
 def warm_start(model: LDS, y: np.ndarray, u: np.ndarray | None, warm_frames: int) -> np.ndarray:
@@ -95,7 +114,7 @@ def _folds(n_clips: int, model: str) -> tuple[str, list[tuple[list[int], list[in
 
 def choose_order(ys: Sequence[np.ndarray], us: Sequence[np.ndarray | None], *, model: str, warm_frames: int,
                  rotation_columns: np.ndarray, candidates: Sequence[int] = ORDER_CANDIDATES,
-                 identify_options: dict | None = None) -> OrderChoice:
+                 identify_options: dict | None = None, ridges: Sequence[float] = (0.0,)) -> OrderChoice:
     """The order whose models generate held-out clips best (see Notes).
 
     Parameters
@@ -111,9 +130,13 @@ def choose_order(ys: Sequence[np.ndarray], us: Sequence[np.ndarray | None], *, m
     rotation_columns : (n_rotations,) int array
         Columns of ``ys`` holding rotations [deg]; the error is their RMSE.
     candidates : sequence of int
-        Orders to try; those the data do not allow are left out.
+        Orders to try; those the data do not allow are left out. :data:`NULL_ORDER` is no model
+        (:func:`null_model`), the smallest of all.
     identify_options : dict, optional
         Keyword arguments of :func:`core.sysid.identify_orders` (method, feedthrough, ...).
+    ridges : sequence of float
+        Ridge penalties of B and D (:func:`core.sysid.identify`) validated with the order: the
+        penalty of the least held-out error (the smaller within ``ORDER_TOLERANCE``), then its order.
 
     Returns
     -------
@@ -136,7 +159,20 @@ def choose_order(ys: Sequence[np.ndarray], us: Sequence[np.ndarray | None], *, m
     """
     if model not in MODELS:
         raise ValueError(f"unknown model {model!r}; choose from {MODELS}")
-    options = dict(identify_options or {})
+    ridges = sorted(float(r) for r in ridges)
+    choices = [_choose_order_at(ys, us, model, warm_frames, rotation_columns, candidates,
+                                {**(identify_options or {}), "ridge": ridge}) for ridge in ridges]
+    if len(choices) == 1:
+        return choices[0]
+    errors = {ridge: min(choice.curve.values()) for ridge, choice in zip(ridges, choices)}
+    best = min(errors.values())
+    ridge = min(r for r, error in errors.items() if error <= best * (1.0 + ORDER_TOLERANCE))
+    chosen = choices[ridges.index(ridge)]
+    return OrderChoice(chosen.order, chosen.curve, chosen.rule, ridge, errors)
+
+
+def _choose_order_at(ys, us, model, warm_frames, rotation_columns, candidates, options) -> OrderChoice:
+    """:func:`choose_order` at one ridge penalty (in ``options``)."""
     rule, folds = _folds(len(ys), model)
     if not folds:
         cut = [int(round(y.shape[0] * (1.0 - TAIL_FRACTION))) for y in ys]
@@ -146,9 +182,12 @@ def choose_order(ys: Sequence[np.ndarray], us: Sequence[np.ndarray | None], *, m
         n = len(cut)
         folds = [(list(range(n)), list(range(n, 2 * n)))]
     errors: dict[int, list[float]] = {}
+    fitted_orders = [n for n in candidates if n != NULL_ORDER]
     for train, test in folds:
         models = sysid.identify_orders([ys[k] for k in train], _inputs([us[k] for k in train]),
-                                       orders=candidates, **options)
+                                       orders=fitted_orders, **options) if fitted_orders else {}
+        if NULL_ORDER in candidates:
+            models[NULL_ORDER] = null_model(ys[0].shape[1], 0 if us[0] is None else us[0].shape[1])
         for n, fitted in models.items():
             errors.setdefault(n, []).extend(
                 held_out_error(ys[j], warm_start(fitted, ys[j], us[j], warm_frames), rotation_columns, warm_frames)
@@ -159,7 +198,7 @@ def choose_order(ys: Sequence[np.ndarray], us: Sequence[np.ndarray | None], *, m
         raise ValueError(f"no order of {tuple(candidates)} is allowed in every fold; the clips are too short")
     best = min(curve.values())
     order = min(n for n, error in curve.items() if error <= best * (1.0 + ORDER_TOLERANCE))
-    return OrderChoice(order, curve, rule)
+    return OrderChoice(order, curve, rule, float(options.get("ridge", 0.0)))
 
 
 def _inputs(us):
