@@ -363,6 +363,14 @@ class InputResult:
         """Total number of states of the recombined model."""
         return int(sum(self.block_orders.values()))
 
+    @property
+    def modelled(self) -> bool:
+        """False when the order validation chose no model for every block (:data:`core.validation.NULL_ORDER`):
+        the result is then the prior and the performer offset alone, which an order of 0 would misstate."""
+        chosen = [choice.get("order") for choice in self.order_validation.values()]
+        return not (chosen and len(chosen) == len(self.block_orders)
+                    and all(order == validation.NULL_ORDER for order in chosen))
+
 
 @dataclass(frozen=True, eq=False)
 class BaselineResult:

@@ -164,6 +164,7 @@ def _scores(item, where: str) -> dict:
         "order": int(item.order),
         "block_orders": {name: int(n) for name, n in item.block_orders.items()},
         "stable": bool(item.stable),
+        "modelled": bool(item.modelled),
         "seconds": _finite(item.seconds, f"{where}: seconds"),
         "trained_on": list(item.trained_on),
         "warnings": model_warnings(item),

@@ -40,6 +40,7 @@ def store_result_table(settings, result, created) -> None:
             row.rotation_rmse_deg = item.rotation_rmse_deg
             row.geodesic_rmse_deg = item.geodesic_rmse_deg
             row.order = item.order
+            row.modelled = item.modelled
             row.stable = item.stable
             row.object = created[(clip, label)]
             row.original = created[(clip, "original")]

@@ -217,7 +217,7 @@ def _result_grid(layout, context, settings, evaluation):
     clips = list(dict.fromkeys(row.clip for _, row in rows))
     cell = {(row.clip, row.kind): index for index, row in rows}
     title = "Reconstruction (in-sample)" if evaluation == "reconstruction" else "Generation (held-out performer)"
-    layout.label(text=f"{title}: mean RMSE [deg] Euler / geodesic, model order n; click to select")
+    layout.label(text=f"{title}: mean RMSE [deg] Euler / geodesic, model order n (no model: prior and offset alone); click to select")
     grid = layout.grid_flow(row_major=True, columns=len(kinds) + 1, even_columns=False, align=True)
     grid.label(text="Clip")
     for kind in kinds:
@@ -230,7 +230,8 @@ def _result_grid(layout, context, settings, evaluation):
                 grid.label(text="-")
                 continue
             row = settings.results[index]
-            text = f"{row.rotation_rmse_deg:.2f} / {row.geodesic_rmse_deg:.2f} n{row.order}" + ("" if row.stable else " !")
+            model = f"n{row.order}" if row.modelled else "no model"
+            text = f"{row.rotation_rmse_deg:.2f} / {row.geodesic_rmse_deg:.2f} {model}" + ("" if row.stable else " !")
             grid.operator("motion_lds.select_result", text=text,
                           depress=row.object is not None and row.object == context.active_object).index = index
 

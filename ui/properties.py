@@ -94,6 +94,9 @@ class MotionLDSResult(bpy.types.PropertyGroup):
                                                  "original and reconstructed rotations [deg]; the same for "
                                                  "every Euler branch")
     order: IntProperty(name="Order", description="Total number of states of the recombined model")
+    modelled: BoolProperty(name="Modelled", default=True,
+                           description="False when the order validation chose no model for every body part: "
+                                       "the result is the prior and the performer offset alone")
     stable: BoolProperty(name="Stable")
     object: PointerProperty(name="Result", type=bpy.types.Object)
     original: PointerProperty(name="Original", type=bpy.types.Object,

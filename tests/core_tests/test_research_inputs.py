@@ -1,6 +1,8 @@
 """The research options measured for the generation goal: phase, principal and per-block pose-distance inputs,
 ridge-regularised B and D, and the performer-offset variants."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -184,8 +186,23 @@ def test_null_candidate_generates_the_prior_and_offset_alone_where_chosen(group)
     assert all(str(validation.NULL_ORDER) in entry["curve"] for entry in item.order_validation.values())
     null_blocks = [block for block, order in chosen.items() if order == validation.NULL_ORDER]
     assert null_blocks  # the synthetic performers' offsets mislead the static model's training mean
+    assert item.modelled == (len(null_blocks) < len(chosen))  # what the panel shows as "no model"
     chart = run._fold("held-out", 0)[0]
     expected = experiment._from_identification_units(group[0], run._prior("held-out", 0, 0), chart)
     for block in null_blocks:  # the generated block is the prior plus offset exactly
         columns = run.block_columns[block]
         np.testing.assert_allclose(item.reconstruction.values[:, columns], expected[:, columns], atol=1e-9)
+
+
+def test_a_result_without_any_model_says_so_rather_than_order_zero(group):
+    """Every block's validation chose no model: the result is not an order-0 (static) model."""
+    item = experiment.Experiment(group, experiment.Settings(inputs=("zero",), evaluate=("generation",),
+                                                            warm_frames=WARM, max_order=2))
+    for _ in item.steps():
+        pass
+    result = item.result.get(group[0].name, "zero", "generation")
+    nothing = {block: {**entry, "order": validation.NULL_ORDER} for block, entry in result.order_validation.items()}
+    static = {block: {**entry, "order": validation.STATIC_ORDER} for block, entry in result.order_validation.items()}
+    assert not dataclasses.replace(result, order_validation=nothing).modelled
+    assert dataclasses.replace(result, order_validation=static).modelled
+    assert dataclasses.replace(result, order_validation={}).modelled  # a fixed order is always a model

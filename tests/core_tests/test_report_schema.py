@@ -1,0 +1,20 @@
+"""docs/report.schema.json names the same choices as the core (it documents report.json for other tools)."""
+
+import json
+from pathlib import Path
+
+from core import choices
+from core.experiment import Settings
+
+SCHEMA = json.loads((Path(__file__).resolve().parents[2] / "docs" / "report.schema.json").read_text())
+SETTINGS = SCHEMA["properties"]["settings"]["properties"]
+
+
+def test_every_setting_of_the_report_is_documented():
+    assert set(Settings().as_dict()) <= set(SETTINGS)
+
+
+def test_the_documented_choices_are_the_cores():
+    for name, values in (("performer_offset", choices.PERFORMER_OFFSETS), ("scaling", choices.SCALINGS),
+                         ("method", choices.METHODS), ("normalize", choices.NORMALIZATIONS)):
+        assert SETTINGS[name]["enum"] == list(values), name
