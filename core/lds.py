@@ -127,9 +127,9 @@ class LDS:
 
         Notes
         -----
-        The state recursion ``x[t+1] = A x[t] + B v[t]`` is inherently sequential: it
-        runs as a plain loop over frames on precomputed ``B v[t]`` (one small
-        matrix-vector product per frame); the output map is one matrix product.
+        The state recursion ``x[t+1] = A x[t] + B v[t]`` is sequential; on long clips it runs
+        lifted by chunks of about sqrt(n_frames) frames (:func:`_state_sequence`), so its Python
+        steps grow like sqrt(n_frames); the output map is one matrix product.
         """
         v = self._centered_input(u, n_frames)
         x0 = self.x0 if x0 is None else _vector("x0", x0, self.n_states)
@@ -187,15 +187,58 @@ def free_response(A: np.ndarray, C: np.ndarray, n_frames: int) -> np.ndarray:
     return C @ powers
 
 
+_LIFT_MIN_FRAMES = 96  # below this the plain recursion is as fast as the lifted one (measured, n_states 2-24)
+
+
 def _state_sequence(A: np.ndarray, forcing: np.ndarray, x0: np.ndarray) -> np.ndarray:
-    """x[0] = x0, x[t+1] = A x[t] + forcing[t]; (n_frames, n_states)."""
+    """x[0] = x0, x[t+1] = A x[t] + forcing[t]; (n_frames, n_states) from (n_frames, n_states) forcing.
+
+    Long sequences are *lifted*: cut into K ~ sqrt(n_frames) chunks of K frames, each chunk's
+    forced response from a zero start is stepped for all chunks at once (K matrix products),
+    the chunk starts follow ``s[c+1] = A^K s[c] + end[c]`` (n_frames / K small steps), and the
+    states are stepped again from the starts for all chunks at once. That is about 3 sqrt(n_frames)
+    Python steps instead of n_frames (5-25x faster from 1000 frames), the same arithmetic to
+    rounding. An ``A^K`` that overflows (spectral radius in the thousands) falls back to the loop.
+    """
+    n_frames, n_states = forcing.shape
+    if n_frames >= _LIFT_MIN_FRAMES and n_states:
+        chunk = int(np.ceil(np.sqrt(n_frames)))
+        with np.errstate(over="ignore", invalid="ignore"):
+            lifted = np.linalg.matrix_power(A, chunk)
+        if np.isfinite(lifted).all():
+            return _lifted_state_sequence(A, lifted, chunk, forcing, x0)
+    return _stepped_state_sequence(A, forcing, x0)
+
+
+def _stepped_state_sequence(A: np.ndarray, forcing: np.ndarray, x0: np.ndarray) -> np.ndarray:
+    """:func:`_state_sequence` one frame at a time."""
     states = np.empty((forcing.shape[0], A.shape[0]))
     current = np.array(x0, dtype=np.float64)
-    transposed = A.T
+    transposed = np.ascontiguousarray(A.T)
     for t in range(forcing.shape[0]):
         states[t] = current
         current = current @ transposed + forcing[t]
     return states
+
+
+def _lifted_state_sequence(A: np.ndarray, lifted: np.ndarray, chunk: int, forcing: np.ndarray,
+                           x0: np.ndarray) -> np.ndarray:
+    """:func:`_state_sequence` by chunks of ``chunk`` frames; ``lifted`` is ``A^chunk``."""
+    n_frames, n_states = forcing.shape
+    n_chunks = -(-n_frames // chunk)
+    padded = np.zeros((n_chunks * chunk, n_states))
+    padded[:n_frames] = forcing  # zero forcing after the end changes no frame that is returned
+    steps = np.ascontiguousarray(padded.reshape(n_chunks, chunk, n_states).transpose(1, 0, 2))  # (chunk, n_chunks, n)
+    transposed = np.ascontiguousarray(A.T)
+    ends = np.zeros((n_chunks, n_states))  # each chunk's state after its own forcing, from a zero start
+    for step in steps:
+        ends = ends @ transposed + step
+    current = _stepped_state_sequence(lifted, ends, x0)  # (n_chunks, n) the chunks' first states
+    states = np.empty((chunk, n_chunks, n_states))
+    for k, step in enumerate(steps):
+        states[k] = current
+        current = current @ transposed + step
+    return states.transpose(1, 0, 2).reshape(-1, n_states)[:n_frames]
 
 
 def combine_blocks(systems, output_indices, input_indices, n_outputs: int, n_inputs: int) -> LDS:

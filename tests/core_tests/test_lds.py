@@ -130,3 +130,23 @@ def test_a_diverging_simulation_is_an_error_not_inf():
     with pytest.raises(ValueError, match=r"simulation diverged: output not finite from frame 2\d\d of 400 "
                                          r"\(spectral radius 30\)"):
         model.simulate(n_frames=400)
+
+
+@pytest.mark.parametrize("n_frames", [95, 96, 97, 400, 1001, 4099])
+@pytest.mark.parametrize("n_states", [1, 5, 24])
+def test_long_simulations_are_lifted_with_the_recursions_result(n_frames, n_states):
+    """Chunks of ~sqrt(frames) (any remainder) give the frame-by-frame recursion's states to rounding."""
+    from core.lds import _stepped_state_sequence, _state_sequence
+    rng = np.random.default_rng(n_frames + n_states)
+    A = rng.standard_normal((n_states, n_states))
+    A *= 0.999 / np.max(np.abs(np.linalg.eigvals(A)))
+    forcing, x0 = rng.standard_normal((n_frames, n_states)), rng.standard_normal(n_states)
+    expected = _stepped_state_sequence(A, forcing, x0)
+    np.testing.assert_allclose(_state_sequence(A, forcing, x0), expected, rtol=0, atol=1e-11 * np.abs(expected).max())
+
+
+def test_a_lifted_power_that_overflows_falls_back_to_the_recursion():
+    """A^K beyond float range but a zero start and zero forcing: zeros, not inf * 0 = NaN."""
+    model = LDS(np.array([[1e4]]), np.zeros((1, 0)), np.ones((1, 1)), np.zeros((1, 0)), np.zeros(1),
+                np.zeros(1), np.zeros(0))
+    np.testing.assert_array_equal(model.simulate(n_frames=10_000), 0.0)
