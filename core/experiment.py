@@ -977,7 +977,8 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
         evaluate: Sequence[str] = ("reconstruction",), warm_frames: int = DEFAULT_WARM_FRAMES,
         model: str = Settings.model, prior: str = Settings.prior, representation: str = Settings.representation,
         performer_offset: str = Settings.performer_offset, scaling: str = Settings.scaling,
-        ridge=Settings.ridge, null_candidate: bool = Settings.null_candidate, progress: Callable[[int, int, str], None] | None = None,
+        ridge=Settings.ridge, null_candidate: bool = Settings.null_candidate,
+        progress: Callable[[int, int, str], None] | None = None,
         should_cancel: Callable[[], bool] | None = None) -> ExperimentResult:
     """Reconstruct and/or generate every clip of ``group`` with every input kind.
 

@@ -179,9 +179,14 @@ def joint_positions(motion: Motion) -> np.ndarray:
     ``W[b] = W[p] @ inv(rest[p]) @ rest[b] @ T(location[b]) @ R(euler[b])``
     (the Skeleton docstring), evaluated for all frames at once, one bone at a time.
     """
+    return bone_transforms(motion)[0]
+
+
+def bone_transforms(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`pose_transforms` of a clip's own channels: heads (n_frames, n_bones, 3) [scene units]
+    and armature-space rotations (n_frames, n_bones, 3, 3). Raises ValueError as :func:`joint_positions`."""
     _require_skeleton(motion)
-    heads, _ = pose_transforms(motion.skeleton, _bone_channels(motion, LOCATION), _bone_channels(motion, ROTATION))
-    return heads
+    return pose_transforms(motion.skeleton, _bone_channels(motion, LOCATION), _bone_channels(motion, ROTATION))
 
 
 def pose_transforms(skeleton, locations: np.ndarray, eulers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -20,9 +20,10 @@ from scipy.optimize import minimize_scalar
 from . import dtw, kinematics, rotations
 from .choices import GROUP_INPUTS as GROUP_KINDS  # noqa: F401  (defined once in core.choices)
 from .choices import INPUT_KINDS, NORMALIZATIONS, REPRESENTATIONS  # noqa: F401
-from .motion import LOCATION, ROTATION, Motion, check_group
+from .motion import Motion, check_group
 
 FEATURES = ("rotation_vector", "standard", "degrees")
+DBA_ITERATIONS = 10  # DBA refinements of the "dba" reference unless a caller asks for others
 PRINCIPAL_VARIANCE = 0.9  # the "principal" input keeps the fewest components explaining this share ...
 PRINCIPAL_MAX = 8  # ... and at most this many
 
@@ -275,7 +276,7 @@ class GroupAlignment:
         return members
 
     def reference(self, kind: str, target: int | None = None, *, exclude_target: bool = False,
-                  iterations: int = 10) -> np.ndarray:
+                  iterations: int = DBA_ITERATIONS) -> np.ndarray:
         """(n_medoid_frames, n_channels) median/average/DBA motion on the medoid's timeline.
 
         In Euler input units (rotations [deg] frame by frame on the medoid's branch, locations
@@ -301,13 +302,13 @@ class GroupAlignment:
         return self._cache[key]
 
     def path_to(self, target: int, kind: str = "median", *, exclude_target: bool = False,
-                iterations: int = 10) -> np.ndarray:
+                iterations: int = DBA_ITERATIONS) -> np.ndarray:
         """(K, 2) DTW path from the ``kind`` reference's frames (column 0) to the target's (column 1)."""
         target = _check_target(self.group, target)
         reference = self._reference_features(kind, target, exclude_target, iterations)
         return dtw.dtw(reference, self._features[target], band=self.band)[1]
 
-    def warped(self, kind: str, target: int, *, exclude_target: bool = False, iterations: int = 10,
+    def warped(self, kind: str, target: int, *, exclude_target: bool = False, iterations: int = DBA_ITERATIONS,
                representation: str = "euler") -> np.ndarray:
         """(n_target_frames, n_channels) the ``kind`` reference warped onto the target, all channels; cached.
 
@@ -354,7 +355,7 @@ class GroupAlignment:
         features = self.features_of(clip)
         return np.array([dtw.dtw_distance(features, member, band=self.band) for member in self._features])
 
-    def warped_onto(self, kind: str, clip: Motion, *, iterations: int = 10,
+    def warped_onto(self, kind: str, clip: Motion, *, iterations: int = DBA_ITERATIONS,
                     representation: str = "euler") -> np.ndarray:
         """(n_clip_frames, n_channels) the whole group's ``kind`` reference warped onto a clip outside it.
 
@@ -370,7 +371,7 @@ class GroupAlignment:
         return self._cache[key]
 
     def input_onto(self, kind: str, clip: Motion, *, normalize: str = "none", exclude_root: bool = False,
-                   channels=None, iterations: int = 10, representation: str = "euler") -> np.ndarray:
+                   channels=None, iterations: int = DBA_ITERATIONS, representation: str = "euler") -> np.ndarray:
         """(n_clip_frames, n_inputs) the ``kind`` input of a clip outside the group (options as :meth:`input_for`)."""
         _check_choice("group input kind", kind, GROUP_KINDS)
         _check_choice("normalization", normalize, NORMALIZATIONS)
@@ -379,7 +380,7 @@ class GroupAlignment:
         return _normalized(warped[:, columns], normalize)
 
     def input_for(self, kind: str, target: int, *, normalize: str = "none", exclude_root: bool = False,
-                  channels=None, exclude_target: bool = False, iterations: int = 10,
+                  channels=None, exclude_target: bool = False, iterations: int = DBA_ITERATIONS,
                   representation: str = "euler") -> np.ndarray:
         """(n_target_frames, n_inputs) input of any kind of :data:`INPUT_KINDS` for ``target``.
 
@@ -434,7 +435,7 @@ class GroupAlignment:
         """(n_frames, n_inputs) the unnormalised ``kind`` input of ``features`` from the references of ``members``."""
         _check_choice("aligned input kind", kind, ("phase", "principal"))
         target, exclude = self._left_out(members)
-        reference = self._reference_features("average", target, exclude, 10)
+        reference = self._reference_features("average", target, exclude, DBA_ITERATIONS)
         path = dtw.dtw(reference, features, band=self.band)[1]
         if kind == "phase":
             sums = np.bincount(path[:, 1], weights=path[:, 0], minlength=features.shape[0])
@@ -486,7 +487,7 @@ class GroupAlignment:
         return self.input_for("average", target, normalize=normalize, exclude_root=exclude_root,
                               channels=channels, exclude_target=exclude_target)
 
-    def dba(self, target: int, *, iterations: int = 10, normalize: str = "none", exclude_root: bool = False,
+    def dba(self, target: int, *, iterations: int = DBA_ITERATIONS, normalize: str = "none", exclude_root: bool = False,
             channels=None, exclude_target: bool = False) -> np.ndarray:
         """The DBA-barycenter input: :meth:`input_for` with kind "dba"."""
         return self.input_for("dba", target, normalize=normalize, exclude_root=exclude_root,
@@ -543,7 +544,7 @@ def average(group: Sequence[Motion], target: int, *, band: int | None = None, no
         exclude_target=exclude_target, representation=representation)
 
 
-def dba(group: Sequence[Motion], target: int, *, iterations: int = 10, band: int | None = None,
+def dba(group: Sequence[Motion], target: int, *, iterations: int = DBA_ITERATIONS, band: int | None = None,
         normalize: str = "none", exclude_root: bool = False, channels=None, exclude_target: bool = False,
         features: str = "rotation_vector", representation: str = "euler") -> np.ndarray:
     """DBA-barycenter input (Petitjean 2011, started from the medoid, ``iterations`` rounds),
@@ -600,8 +601,7 @@ def block_pose_distance(clip: Motion, channels, *, normalize: str = "none") -> n
     bones = np.array(sorted({names.index(clip.channels[c].bone) for c in np.asarray(channels, dtype=np.intp)}))
     moved = np.flatnonzero(np.isin(skeleton.parents, bones) | np.isin(np.arange(len(names)), bones))
     base = _block_base(skeleton.parents, bones)
-    heads, frames = kinematics.pose_transforms(skeleton, kinematics._bone_channels(clip, LOCATION),
-                                               kinematics._bone_channels(clip, ROTATION))
+    heads, frames = kinematics.bone_transforms(clip)
     offsets = heads[:, moved] - heads[:, base:base + 1]
     local = np.einsum("tji,tbj->tbi", frames[:, base], offsets)  # into the base bone's frame: R^T (p - p_base)
     distance = np.linalg.norm((local - local[0]).reshape(clip.n_frames, -1), axis=1)

@@ -217,7 +217,8 @@ def _result_grid(layout, context, settings, evaluation):
     clips = list(dict.fromkeys(row.clip for _, row in rows))
     cell = {(row.clip, row.kind): index for index, row in rows}
     title = "Reconstruction (in-sample)" if evaluation == "reconstruction" else "Generation (held-out performer)"
-    layout.label(text=f"{title}: mean RMSE [deg] Euler / geodesic, model order n (no model: prior and offset alone); click to select")
+    layout.label(text=f"{title}: mean RMSE [deg] Euler / geodesic, model order n "
+                      "(no model: prior and offset alone); click to select")
     grid = layout.grid_flow(row_major=True, columns=len(kinds) + 1, even_columns=False, align=True)
     grid.label(text="Clip")
     for kind in kinds:
