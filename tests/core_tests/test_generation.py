@@ -9,8 +9,8 @@ WARM = 6
 
 
 @pytest.fixture(scope="module")
-def group():
-    return synthetic.make_group("walk", 4, n_frames=(60, 72), seed=5)
+def group(walk_group):
+    return walk_group
 
 
 @pytest.fixture(scope="module")

@@ -6,14 +6,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from core import experiment, signals, synthetic, sysid, validation
+from core import experiment, signals, sysid, validation
 
 WARM = 6
 
 
 @pytest.fixture(scope="module")
-def group():
-    return synthetic.make_group("walk", 4, n_frames=(60, 72), seed=5)
+def group(walk_group):
+    return walk_group
 
 
 @pytest.fixture(scope="module")
@@ -150,7 +150,8 @@ def test_pooled_offset_factors_lie_between_the_channel_and_the_block_fit(group):
     numerator, denominator = (a.sum(axis=0) for a in run._offset_statistics(0, np.inf))
     channel = run._channel_factors("warm_channel", numerator, denominator)
     block = run._channel_factors("warm", numerator, denominator)
-    weak, strong = run._channel_factors(0.01, numerator, denominator), run._channel_factors(100.0, numerator, denominator)
+    weak = run._channel_factors(0.01, numerator, denominator)
+    strong = run._channel_factors(100.0, numerator, denominator)
     pooled = run._channel_factors(1.0, numerator, denominator)
     low, high = np.minimum(channel, block), np.maximum(channel, block)
     assert np.all((pooled >= low - 1e-12) & (pooled <= high + 1e-12))
