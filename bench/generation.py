@@ -69,12 +69,19 @@ def main(argv=None) -> int:
     parser.add_argument("--null-candidate", action=argparse.BooleanOptionalAction,
                         default=experiment.Settings.null_candidate,
                         help="the order validation may also choose no model (the prior and performer offset alone)")
+    parser.add_argument("--alignment", default=experiment.Settings.alignment,
+                        choices=("auto",) + experiment.ALIGNMENTS,
+                        help="how the references are DTW-aligned to a clip (the baselines always use the closed DTW)")
+    parser.add_argument("--open-end-fraction", type=float, default=experiment.signals.OPEN_END_FRACTION,
+                        help="a sweep of the open alignment's bound (core.signals.OPEN_END_FRACTION, set for this "
+                             "run only): the share of the reference a clip may begin or end inside it")
     parser.add_argument("--offsets", default="",
                         help="comma-separated performer offsets: print, without any model, the warped average plus "
                              "each offset, and the oracle ceiling (see offset_diagnostic), then stop")
     parser.add_argument("--no-reconstruction", action="store_true", help="generation only")
     parser.add_argument("--quick", action="store_true", help="auto order and the group model only")
     args = parser.parse_args(argv)
+    experiment.signals.OPEN_END_FRACTION = args.open_end_fraction
     groups = shared_groups()
     wanted = [g for g in args.groups.split(",") if g]
     groups = {n: v for n, v in groups.items() if not wanted or any(w in n for w in wanted)}
@@ -82,7 +89,7 @@ def main(argv=None) -> int:
         print(f"bench generation: no shared mocap groups found under {MOCAP}", file=sys.stderr)
         return 2
     if args.offsets:
-        offset_diagnostic(groups, args.offsets.split(","), args.warm_frames)
+        offset_diagnostic(groups, args.offsets.split(","), args.warm_frames, args.alignment)
         return 0
     inputs = tuple(args.inputs.split(","))
     models = ("auto",) if args.quick else tuple(args.models.split(","))
@@ -91,7 +98,8 @@ def main(argv=None) -> int:
     print(f"mean rotation RMSE [deg]; reconstruction is in-sample, generation is held-out performer "
           f"(x0 from {args.warm_frames} warm frames, not scored); prior {args.prior}, "
           f"representation {args.representation}, performer offset {args.performer_offset}, scaling {args.scaling}, "
-          f"ridge {args.ridge}, null candidate {args.null_candidate}")
+          f"ridge {args.ridge}, null candidate {args.null_candidate}, alignment {args.alignment} "
+          f"(open ends {args.open_end_fraction:g} of the reference)")
     header = f"{'group':28} {'model':9} {'order':9} {'evaluation':15}" + "".join(f"{k:>14}" for k in inputs)
     summary = []
     for name, (files, skip) in groups.items():
@@ -104,7 +112,8 @@ def main(argv=None) -> int:
                 options = dict(inputs=inputs, order=order, model=model, warm_frames=args.warm_frames,
                                prior=args.prior, representation=args.representation,
                                performer_offset=args.performer_offset, scaling=args.scaling,
-                               ridge=_ridge(args.ridge), null_candidate=args.null_candidate)
+                               ridge=_ridge(args.ridge), null_candidate=args.null_candidate,
+                               alignment=args.alignment)
                 for evaluation in evaluations:
                     result, seconds = run_case(group, options, evaluation)
                     means = result.mean_rotation_rmse(evaluation)
@@ -121,26 +130,30 @@ def main(argv=None) -> int:
     return 0
 
 
-def offset_diagnostic(groups: dict, offsets, warm_frames: int) -> None:
+def offset_diagnostic(groups: dict, offsets, warm_frames: int, alignment: str) -> None:
     """Generation (held-out) error of the warped-average prior plus each performer offset with no model at all,
     beside the prior alone and an **oracle** constant offset (the held-out clip's own mean deviation over its
-    scored frames: it uses the held-out clip, so it is a ceiling for any constant offset, never a result)."""
+    scored frames: it uses the held-out clip, so it is a ceiling for any constant offset, never a result).
+    The prior is aligned as ``alignment`` says; "baseline" is the closed-DTW warped average baseline."""
     print(f"generation (held-out), no model: warped average + performer offset, mean rotation RMSE [deg], "
-          f"{warm_frames} warm frames (not scored)")
+          f"{warm_frames} warm frames (not scored), alignment {alignment} "
+          f"(open ends {experiment.signals.OPEN_END_FRACTION:g})")
     for name, (files, skip) in groups.items():
         group = [bvh.read_bvh(f, skip_frames=skip) for f in files]
         cells = {}
         for offset in offsets:
             run = experiment.Experiment(group, experiment.Settings(inputs=("zero",), evaluate=("generation",),
-                                                                   warm_frames=warm_frames, performer_offset=offset))
+                                                                   warm_frames=warm_frames, performer_offset=offset,
+                                                                   alignment=alignment))
             scores = [[_score(run, t, run._prior("held-out", t, t))] for t in range(len(group))]
             if offset == offsets[0]:
                 for t, row in enumerate(scores):
                     reference = run._reference_prior("held-out", t, t)
                     oracle = run._deviation("held-out", t, t, reference)[warm_frames:].mean(axis=0)
-                    row += [_score(run, t, reference), _score(run, t, reference + oracle)]
+                    baseline = run._baselines(t)["warped_average"].rotation_rmse_deg
+                    row += [baseline, _score(run, t, reference), _score(run, t, reference + oracle)]
                 means = np.mean(scores, axis=0)
-                cells["prior alone"], cells["oracle offset"] = means[1], means[2]
+                cells["baseline"], cells["prior alone"], cells["oracle offset"] = means[1], means[2], means[3]
             cells[offset] = float(np.mean([row[0] for row in scores]))
         print(f"{name:34}" + "  ".join(f"{k} {v:.2f}" for k, v in cells.items()), flush=True)
 

@@ -23,4 +23,8 @@ PRIORS = ("auto", "none") + GROUP_INPUTS  # what the model's output is relative 
 PERFORMER_OFFSETS = ("none", "warm", "warm_global", "warm_channel", "warm_decay", "warm_auto", "warm_pooled")
 RIDGES = ("none", "auto")  # B and D ridge penalty: none, or chosen by the order validation (else a number >= 0)
 SCALINGS = ("channel", "block", "floor")  # channel weights before the SVD (core.sysid.identify)
-REPRESENTATIONS = ("euler", "rotation_vector")  # rotations of the identified output and inputs
+REPRESENTATIONS = ("euler", "rotation_vector")
+# how a group reference is DTW-aligned to a clip it is warped onto: the classic closed ends (the paper's), each sequence
+# less its own mean ("centred": a performer's posture offset does not bend the timing), or centred with open ends
+# ("open": the clip may begin and end inside the reference; core.signals.OPEN_END_FRACTION)
+ALIGNMENTS = ("closed", "centred", "open")  # rotations of the identified output and inputs

@@ -10,7 +10,7 @@ from numpy.lib.stride_tricks import as_strided
 
 from .limits import check_magnitude
 
-__all__ = ["Barycenter", "dtw", "dtw_distance", "dtw_pairs", "warp", "distance_matrix", "medoid",
+__all__ = ["Barycenter", "dtw", "dtw_distance", "dtw_pairs", "warp", "warp_path", "distance_matrix", "medoid",
            "barycenter", "average_on_medoid"]
 
 # DP cells per chunk (per buffer): bounds the working memory to a few MB whatever the clip
@@ -148,18 +148,27 @@ def _check_group(sequences, names, minimum: int, what: str) -> list[np.ndarray]:
     return group
 
 
-def _check_band(band) -> int | None:
-    if band is None:
-        return None
-    if isinstance(band, bool):
-        raise ValueError(f"band must be None or a non-negative integer [frames], got {band!r}")
+def _frames(value, name: str, what: str) -> int:
+    """``value`` as a non-negative int [frames]; ValueError naming ``name`` (``what``: the accepted values) otherwise."""
+    message = f"{name} must be {what} [frames], got {value!r}"
+    if isinstance(value, bool):
+        raise ValueError(message)
     try:
-        radius = operator.index(band)
+        frames = operator.index(value)
     except TypeError:
-        raise ValueError(f"band must be None or a non-negative integer [frames], got {band!r}") from None
-    if radius < 0:
-        raise ValueError(f"band must be None or a non-negative integer [frames], got {radius}")
-    return radius
+        raise ValueError(message) from None
+    if frames < 0:
+        raise ValueError(message)
+    return frames
+
+
+def _check_band(band) -> int | None:
+    return None if band is None else _frames(band, "band", "None or a non-negative integer")
+
+
+def _check_skip(skip, n: int) -> int:
+    """``skip`` as an int in [0, n - 1] (more than the sequence holds frees all of it); ValueError otherwise."""
+    return min(_frames(skip, "skip", "a non-negative integer"), n - 1)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -262,16 +271,22 @@ def _prefix_operands(x: np.ndarray, y: np.ndarray, grid: _Grid, rows: int) -> tu
     return xa, np.cumsum(ya, axis=0, out=ya)
 
 
-def _accumulate(x: np.ndarray, y: np.ndarray, grid: _Grid, codes: np.ndarray | None) -> float:
-    """Accumulated cost ``D[n-1, m-1]`` of the symmetric step pattern; direction codes into ``codes``.
+def _accumulate(x: np.ndarray, y: np.ndarray, grid: _Grid, codes: np.ndarray | None, skip: int = 0) -> tuple[float, int]:
+    """(accumulated cost, end row) of the symmetric step pattern; direction codes into ``codes``.
 
     ``D[i, j] = c[i, j] + min(D[i-1, j-1], D[i-1, j], D[i, j-1])``. With
     ``u_j = min(D[i-1, j-1], D[i-1, j])`` and the row's cost sums ``B_j`` (left of j) and
     ``T_j = B_j + c[i, j]`` the horizontal chain unrolls to
     ``D[i, j] = min_{k<=j}(u_k + T_j - B_k) = T_j + minimum.accumulate(u - B)_j``.
+
+    ``skip`` > 0 frees up to that many rows of x at each end (:func:`dtw`): rows ``1..skip`` may
+    start afresh at column 0 (``u_0 = 0``), and the path ends at the row of
+    ``n-1-skip..n-1`` whose ``D[i, m-1]`` is least (the last of equals). Without it the end row is n-1.
     """
     work = _workspace(grid)
     xa, ya = _prefix_operands(x, y, grid, work.rows)
+    last = grid.n - 1
+    ends = np.full(skip + 1, np.inf)  # D[i, m-1] of the rows a path may end on, n-1-skip..n-1
     for a in range(0, grid.n, work.rows):
         k = min(grid.n - a, work.rows)
         if grid.slope:
@@ -282,20 +297,42 @@ def _accumulate(x: np.ndarray, y: np.ndarray, grid: _Grid, codes: np.ndarray | N
         if a == 0:
             _first_row(grid, work)
             first = 1
+        restarts = min(k, skip + 1 - a)  # rows of this chunk that may start a path afresh
+        if restarts > first:
+            _scan_rows(work.row_views, first, restarts, _restart_columns(grid, a, first, restarts))
+            first = restarts
         _scan_rows(work.row_views, first, k)
         if codes is not None:
             _directions(work.d[:k + 1], work.u[:k], grid.slope, codes[a:a + k])
+        for i in range(max(a, last - skip), a + k):
+            column = _band_column(grid, i, grid.m - 1)
+            if column < grid.width:
+                ends[i - last + skip] = work.d[1 + i - a, 1 + column]
         work.d[0] = work.d[k]
     if codes is not None:
         codes[0] = _HORIZONTAL  # row 0 is reached from its left only
-    return 2.0 * float(work.d[0, 1 + _band_column(grid, grid.n - 1, grid.m - 1)])  # the DP ran on half costs
+    end = last - int(np.argmin(ends[::-1]))
+    return 2.0 * float(ends[end - last + skip]), end  # the DP ran on half costs
 
 
-def _scan_rows(row_views: tuple[list, ...], first: int, stop: int) -> None:
-    """Rows ``first:stop`` of a chunk: four vectorised calls each (positional ``out``: cheaper)."""
+def _restart_columns(grid: _Grid, a: int, first: int, stop: int) -> list:
+    """Per chunk row ``first:stop`` (chunk from row ``a``), the band index of column 0, or None outside the band."""
+    columns = [_band_column(grid, a + r, 0) for r in range(first, stop)]
+    return [c if 0 <= c < grid.width else None for c in columns]
+
+
+def _scan_rows(row_views: tuple[list, ...], first: int, stop: int, restarts: list | None = None) -> None:
+    """Rows ``first:stop`` of a chunk: four vectorised calls each (positional ``out``: cheaper).
+
+    ``restarts``: per row, the band index of column 0 where a path may start afresh (``u = 0``), or None.
+    """
     minimum, subtract, add, scan = np.minimum, np.subtract, np.add, np.fmin.accumulate
-    for above_left, above, best, before, through, out in zip(*(views[first:stop] for views in row_views)):
+    starts = restarts or [None] * (stop - first)
+    for above_left, above, best, before, through, out, start in zip(*(views[first:stop] for views in row_views),
+                                                                    starts):
         minimum(above_left, above, best)
+        if start is not None:
+            best[start] = 0.0
         subtract(best, before, out)
         scan(out, out=out)  # fmin = minimum here (no NaN can occur), and faster
         add(out, through, out)
@@ -329,22 +366,31 @@ def _band_column(grid: _Grid, i: int, j: int) -> int:
     return j - grid.slope * i + grid.offset
 
 
-def _backtrack(codes: np.ndarray, grid: _Grid) -> np.ndarray:
-    """The optimal path, (K, 2) intp from (0, 0) to (n-1, m-1), from the direction codes.
+def _backtrack(codes: np.ndarray, grid: _Grid, end: int | None = None, skip: int = 0) -> np.ndarray:
+    """The optimal path, (K, 2) intp from its start to (end, m-1) (end: n-1 by default), from the direction codes.
 
-    One short Python step per path cell (K < n + m), not per matrix cell: each code moves the
-    flat index of the cell by a constant.
+    The path starts at (0, 0), or with ``skip`` at the first cell (i <= skip, 0) it reaches (those
+    cells start afresh, :func:`_accumulate`). One short Python step per path cell (K < n + m),
+    not per matrix cell: each code moves the flat index of the cell by a constant.
     """
     flat = memoryview(codes.reshape(-1))
     width, slope = grid.width, grid.slope
     steps = (width + 1 - slope, width - slope, 1, 1)  # diagonal, vertical, horizontal (2 and 3)
-    cell = (grid.n - 1) * width + _band_column(grid, grid.n - 1, grid.m - 1)
-    stop = _band_column(grid, 0, 0)
+    end = grid.n - 1 if end is None else end
+    cell = end * width + _band_column(grid, end, grid.m - 1)
     cells = [cell]
     append = cells.append
-    while cell > stop:
-        cell -= steps[flat[cell]]
-        append(cell)
+    if skip:
+        starts = {i * width + c for i in range(min(skip, grid.n - 1) + 1)
+                  if 0 <= (c := _band_column(grid, i, 0)) < width}
+        while cell not in starts:
+            cell -= steps[flat[cell]]
+            append(cell)
+    else:
+        stop = _band_column(grid, 0, 0)
+        while cell > stop:
+            cell -= steps[flat[cell]]
+            append(cell)
     cells = np.array(cells[::-1], dtype=np.intp)
     rows, columns = np.divmod(cells, width)
     columns += slope * rows - grid.offset
@@ -364,14 +410,14 @@ def _path_cost(x: np.ndarray, y: np.ndarray, path: np.ndarray) -> float:
 
 def _distance(x: np.ndarray, y: np.ndarray, band: int | None) -> float:
     grid = _grid(len(x), len(y), band)
-    return float(np.sqrt(max(_accumulate(x, y, grid, None), 0.0)))
+    return float(np.sqrt(max(_accumulate(x, y, grid, None)[0], 0.0)))
 
 
-def _dtw(x: np.ndarray, y: np.ndarray, band: int | None) -> tuple[float, np.ndarray]:
+def _dtw(x: np.ndarray, y: np.ndarray, band: int | None, skip: int = 0) -> tuple[float, np.ndarray]:
     grid = _grid(len(x), len(y), band)
     codes = np.empty((grid.n, grid.width), dtype=np.uint8)
-    _accumulate(x, y, grid, codes)
-    path = _backtrack(codes, grid)
+    _, end = _accumulate(x, y, grid, codes, skip)
+    path = _backtrack(codes, grid, end, skip)
     return float(np.sqrt(_path_cost(x, y, path))), path
 
 
@@ -682,7 +728,7 @@ def _many(pairs: list[tuple[np.ndarray, np.ndarray]], band: int | None, with_pat
 # ---------------------------------------------------------------------------------------------
 # Public API
 
-def dtw(x, y, band=None) -> tuple[float, np.ndarray]:
+def dtw(x, y, band=None, *, skip=0) -> tuple[float, np.ndarray]:
     """Exact multichannel dynamic time warping: distance and optimal path.
 
     Parameters
@@ -696,6 +742,11 @@ def dtw(x, y, band=None) -> tuple[float, np.ndarray]:
         (``window = band + 1``): cell (i, j) is allowed iff
         ``i - max(0, n - m) - band <= j <= i + max(0, m - n) + band``, i.e. the band is widened
         by the length difference so (n-1, m-1) stays reachable. None: no constraint.
+    skip : int
+        Open ends on x [frames]: the path may leave up to ``skip`` frames of x unmatched at its
+        start and as many at its end (it starts at some (i0 <= skip, 0) and ends at some
+        (i1 >= n-1-skip, m-1)); every frame of y stays matched. 0 (default): the classic
+        closed ends. For aligning clips cut at different points of one motion (:func:`warp`).
 
     Returns
     -------
@@ -703,14 +754,14 @@ def dtw(x, y, band=None) -> tuple[float, np.ndarray]:
         ``sqrt(sum over the path of |x[i] - y[j]|^2)`` [units of x] (dtaidistance/tslearn
         convention), summed directly along the path.
     path : (K, 2) intp array
-        Index pairs (i into x, j into y) from (0, 0) to (n-1, m-1), each step (1, 1), (1, 0)
-        or (0, 1).
+        Index pairs (i into x, j into y) from (0, 0) to (n-1, m-1) (with ``skip``, from its start
+        to its end cell), each step (1, 1), (1, 0) or (0, 1).
 
     Raises
     ------
     ValueError
         Non-numeric dtype, wrong ndim, no frames or channels, NaN/inf (frame named),
-        different channel counts, band not a non-negative integer.
+        different channel counts, band or skip not a non-negative integer.
 
     Notes
     -----
@@ -727,7 +778,7 @@ def dtw(x, y, band=None) -> tuple[float, np.ndarray]:
     only matter for near-ties; the returned distance is re-summed along the path directly.
     """
     x, y = _check_pair(x, y)
-    return _dtw(x, y, _check_band(band))
+    return _dtw(x, y, _check_band(band), _check_skip(skip, len(x)))
 
 
 def dtw_distance(x, y, band=None) -> float:
@@ -781,7 +832,26 @@ def dtw_pairs(pairs, band=None) -> list[tuple[float, np.ndarray]]:
     return _many(checked, _check_band(band), True)
 
 
-def warp(reference, target, band=None) -> np.ndarray:
+def warp_path(reference, target, band=None, *, skip=0, centred=False) -> np.ndarray:
+    """The DTW path that :func:`warp` resamples ``reference`` along (parameters as :func:`warp`).
+
+    Returns
+    -------
+    (K, 2) intp array
+        Index pairs (i into reference, j into target), every target frame at least once.
+    """
+    reference, target = _check_pair(reference, target, ("reference", "target"))
+    return _warp_path(reference, target, _check_band(band), _check_skip(skip, len(reference)), centred)
+
+
+def _warp_path(reference: np.ndarray, target: np.ndarray, band: int | None, skip: int, centred) -> np.ndarray:
+    if not isinstance(centred, (bool, np.bool_)):
+        raise ValueError(f"centred must be True or False, got {centred!r}")
+    aligned = (reference - reference.mean(axis=0), target - target.mean(axis=0)) if centred else (reference, target)
+    return _dtw(*aligned, band, skip)[1]
+
+
+def warp(reference, target, band=None, *, skip=0, centred=False) -> np.ndarray:
     """Resample ``reference`` onto ``target``'s timeline along their DTW path.
 
     Parameters
@@ -790,6 +860,12 @@ def warp(reference, target, band=None) -> np.ndarray:
     target : (m, n_channels) array_like
     band : int or None
         See :func:`dtw`.
+    skip : int
+        See :func:`dtw` [frames of the reference]: the target may begin and end inside the
+        reference rather than at its ends (clips cut at different phases of a walk).
+    centred : bool
+        Align each sequence less its own mean over its frames, so a constant offset between
+        them (a performer's posture) does not bend the timing; the values stay the reference's.
 
     Returns
     -------
@@ -797,7 +873,7 @@ def warp(reference, target, band=None) -> np.ndarray:
         Frame j is the mean of the reference frames the path maps to target frame j.
     """
     reference, target = _check_pair(reference, target, ("reference", "target"))
-    _, path = _dtw(reference, target, _check_band(band))
+    path = _warp_path(reference, target, _check_band(band), _check_skip(skip, len(reference)), centred)
     sums, counts = _group_mean(reference[path[:, 0]], path[:, 1])
     return sums / counts[:, None]
 

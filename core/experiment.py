@@ -18,7 +18,7 @@ from . import baselines
 from . import blocks as body_parts
 from . import limits, metrics, rotations, signals, sysid, validation
 from .choices import GROUP_INPUTS, METHODS, PAPER_INPUTS, PERFORMER_OFFSETS, PRIORS, RIDGES  # noqa: F401
-from .choices import ALIGNED_INPUTS, BLOCK_INPUTS, CORE_INPUT_KINDS
+from .choices import ALIGNED_INPUTS, ALIGNMENTS, BLOCK_INPUTS, CORE_INPUT_KINDS
 from .lds import LDS, combine_blocks
 from .motion import Motion, check_group
 
@@ -32,6 +32,7 @@ GROUP_MODEL_MIN_TRAINING = 3
 ORDER_RULES = ("auto", "in-sample", "hankel")  # besides a fixed integer order
 _SYSID_ORDER = {"in-sample": "auto", "hankel": "gap"}  # rules the identification applies itself
 GENERATION_PRIOR = "average"  # what prior "auto" means in generation (measured best, see Settings.prior)
+GENERATION_ALIGNMENT = "open"  # what alignment "auto" means in generation (measured best, see Settings.alignment)
 DEFAULT_WARM_FRAMES = 10
 RIDGE_CANDIDATES = (0.0, 0.1, 1.0, 10.0)  # lambdas ridge "auto" validates (relative to unit-variance data)
 OFFSET_DECAYS = (0.25, 0.5, 1.0, 2.0, 4.0, np.inf)  # time constants [s] "warm_decay" tries
@@ -48,7 +49,7 @@ PRESETS = {
     "default": {},
     "paper": {"feedthrough": False, "stable": False, "order": "hankel", "max_order": 10, "unwrap": False,
               "normalize": "none", "exclude_root": False, "model": "per-clip", "prior": "none", "representation": "euler",
-              "performer_offset": "none", "scaling": "channel"},
+              "performer_offset": "none", "scaling": "channel", "alignment": "closed"},
 }
 
 
@@ -155,6 +156,16 @@ class Settings:
         Channel weights of the identification, one of :data:`core.sysid.SCALINGS` (see
         :func:`core.sysid.identify`): ``"channel"`` (unit variance per channel), ``"block"``
         (one scale per block) or ``"floor"`` (per channel with a variance floor).
+    alignment : {"auto", "closed", "centred", "open"}
+        How the group references (median, average, DBA: inputs and prior) are DTW-aligned to the
+        clip they are warped onto (:meth:`core.signals.GroupAlignment.warp_options`): ``"closed"``,
+        the classic ends-to-ends DTW (the paper's); ``"centred"``, each sequence less its own mean,
+        so a performer's posture offset does not bend the timing; ``"open"``, centred and the clip
+        may begin and end up to :data:`core.signals.OPEN_END_FRACTION` of the reference inside it
+        (clips cut at other phases). ``"auto"`` (default): closed in reconstruction (the paper's
+        protocol), :data:`GENERATION_ALIGNMENT` in generation, which generated every shared group
+        better (README); see :meth:`alignment_for`. The no-model baselines keep the closed DTW,
+        as they were defined.
     """
 
     inputs: tuple[str, ...] = PAPER_INPUTS
@@ -179,6 +190,7 @@ class Settings:
     scaling: str = "channel"
     ridge: object = "none"
     null_candidate: bool = True
+    alignment: str = "auto"
 
     def __post_init__(self) -> None:
         for name in ("inputs", "evaluate"):
@@ -198,6 +210,8 @@ class Settings:
         if self.performer_offset not in PERFORMER_OFFSETS:
             raise ValueError(f"settings: unknown performer offset {self.performer_offset!r}; "
                              f"choose from {PERFORMER_OFFSETS}")
+        if self.alignment not in ("auto",) + ALIGNMENTS:
+            raise ValueError(f"settings: unknown alignment {self.alignment!r}; choose from {('auto',) + ALIGNMENTS}")
         if self.scaling not in sysid.SCALINGS:
             raise ValueError(f"settings: unknown scaling {self.scaling!r}; choose from {sysid.SCALINGS}")
         if self.representation not in signals.REPRESENTATIONS:
@@ -240,6 +254,12 @@ class Settings:
         if self.prior != "auto":
             return self.prior
         return GENERATION_PRIOR if evaluation == "generation" else "none"
+
+    def alignment_for(self, evaluation: str) -> str:
+        """How the references are DTW-aligned in one evaluation (one of :data:`core.choices.ALIGNMENTS`)."""
+        if self.alignment != "auto":
+            return self.alignment
+        return GENERATION_ALIGNMENT if evaluation == "generation" else "closed"
 
     def model_for(self, evaluation: str, n_clips: int) -> str:
         """The model kind ("per-clip" or "group") one evaluation of a group of ``n_clips`` uses."""
@@ -626,15 +646,18 @@ class Experiment:
         options = dict(normalize=self.settings.normalize, exclude_root=self.settings.exclude_root)
         if kind == "block_pose_distance":
             return signals.block_pose_distance(self.group[clip], columns, normalize=self.settings.normalize)
+        ends = self._alignment_of(scope)
         if kind in ALIGNED_INPUTS and kind not in GROUP_INPUTS:
             if scope == "held-out":
                 return self._training_alignment(target).aligned_input_onto(kind, self.group[clip],
-                                                                           normalize=options["normalize"])
+                                                                           normalize=options["normalize"],
+                                                                           alignment=ends)
             alignment, index, exclude = self._references(scope, target, clip)
-            return alignment.aligned_input(kind, index, exclude_target=exclude, normalize=options["normalize"])
+            return alignment.aligned_input(kind, index, exclude_target=exclude, normalize=options["normalize"],
+                                           alignment=ends)
         if kind not in GROUP_INPUTS:
             return signals.make_input(kind, self.group, clip, **options)
-        options["representation"] = self.settings.representation
+        options.update(representation=self.settings.representation, alignment=ends)
         if scope == "held-out":
             return self._training_alignment(target).input_onto(kind, self.group[clip], channels=columns, **options)
         alignment, index, exclude = self._references(scope, target, clip)
@@ -701,18 +724,33 @@ class Experiment:
 
     def _offset_statistics(self, target: int, decay: float) -> tuple[np.ndarray, np.ndarray]:
         """Per training clip of fold ``target`` and channel, (sum_t w p offset, sum_t w^2 offset^2): the normal
-        equations of the persisting deviation p against the decaying warm offset; (n_training, n_channels) each."""
+        equations of the persisting deviation p against the decaying warm offset; (n_training, n_channels) each.
+
+        Each training clip is measured against a prior it is not part of (:meth:`_offset_reference`), as the
+        held-out clip the factors are for is.
+        """
         key = (target, decay)
         if key not in self._offset_sums:
             start, numerators, denominators = self.settings.warm_frames, [], []
             for k in (k for k in range(len(self.group)) if k != target):
-                deviation = self._deviation("training", target, k, self._reference_prior("training", target, k))
+                deviation = self._deviation("training", target, k, self._offset_reference(target, k))
                 offset, persisting = deviation[:start].mean(axis=0), deviation[start:]
                 weight = self._decay_weights(decay, k)[start:]
                 numerators.append((weight @ persisting) * offset)
                 denominators.append((weight @ weight) * offset ** 2)
             self._offset_sums[key] = np.array(numerators), np.array(denominators)
         return self._offset_sums[key]
+
+    def _offset_reference(self, target: int, clip: int) -> np.ndarray:
+        """(n_frames, n_channels) the prior of training clip ``clip`` of fold ``target`` from the other training
+        clips only: the training prior, except that a fold of two training clips (whose training prior includes the
+        clip, the paper's inclusion) takes the other clip itself, the one-clip reference of every prior kind."""
+        alignment = self._training_alignment(target)
+        if self.settings.prior_for("generation") == "none" or len(alignment.group) >= 3:
+            return self._reference_prior("training", target, clip)
+        index = clip - (clip > target)
+        return alignment.warped_member(1 - index, index, representation=self.settings.representation,
+                                       alignment=self._alignment_of("training"))
 
     def _offset_score(self, target: int, rule, decay: float, held_out: bool) -> float:
         """How much the offset lowers the training clips' squared rotation deviation (in-sample, or each clip
@@ -760,12 +798,15 @@ class Experiment:
         prior = self.settings.prior_for("reconstruction" if scope == "paper" else "generation")
         if prior == "none":
             return np.zeros_like(self._units[clip])
+        options = dict(representation=self.settings.representation, alignment=self._alignment_of(scope))
         if scope == "held-out":
-            return self._training_alignment(target).warped_onto(prior, self.group[clip],
-                                                                representation=self.settings.representation)
+            return self._training_alignment(target).warped_onto(prior, self.group[clip], **options)
         alignment, index, exclude = self._references(scope, target, clip)
-        return alignment.warped(prior, index, exclude_target=exclude,
-                                representation=self.settings.representation)
+        return alignment.warped(prior, index, exclude_target=exclude, **options)
+
+    def _alignment_of(self, scope: str) -> str:
+        """The reference alignment of an input scope: the paper's ("paper") is reconstruction's, the others generation's."""
+        return self.settings.alignment_for("reconstruction" if scope == "paper" else "generation")
 
     def _references(self, scope: str, target: int, clip: int):
         """(alignment, clip's index in it, exclude the clip from its references) of the "paper" and
@@ -977,7 +1018,7 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
         evaluate: Sequence[str] = ("reconstruction",), warm_frames: int = DEFAULT_WARM_FRAMES,
         model: str = Settings.model, prior: str = Settings.prior, representation: str = Settings.representation,
         performer_offset: str = Settings.performer_offset, scaling: str = Settings.scaling,
-        ridge=Settings.ridge, null_candidate: bool = Settings.null_candidate,
+        ridge=Settings.ridge, null_candidate: bool = Settings.null_candidate, alignment: str = Settings.alignment,
         progress: Callable[[int, int, str], None] | None = None,
         should_cancel: Callable[[], bool] | None = None) -> ExperimentResult:
     """Reconstruct and/or generate every clip of ``group`` with every input kind.
@@ -990,7 +1031,7 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
         Input kinds (default: the paper's four).
     blocks, order, method, feedthrough, stable, normalize, exclude_root, horizon, band, \
 references_exclude_clip, max_order, evaluate, warm_frames, model, prior, representation, \
-performer_offset, scaling, ridge, null_candidate
+performer_offset, scaling, ridge, null_candidate, alignment
         As in :class:`Settings`.
     progress : callable(done, total, message), optional
         Called after every step.
@@ -1012,7 +1053,7 @@ performer_offset, scaling, ridge, null_candidate
                         references_exclude_clip=references_exclude_clip, max_order=max_order,
                         evaluate=tuple(evaluate), warm_frames=warm_frames, model=model, prior=prior,
                         representation=representation, performer_offset=performer_offset,
-                        scaling=scaling, ridge=ridge, null_candidate=null_candidate)
+                        scaling=scaling, ridge=ridge, null_candidate=null_candidate, alignment=alignment)
     return run_settings(group, settings, progress=progress, should_cancel=should_cancel)
 
 

@@ -26,6 +26,7 @@ from typing import Sequence
 import numpy as np
 
 from . import rotations, signals
+from .choices import ALIGNMENTS
 from .experiment import MIN_GENERATION_CLIPS, _from_identification_units, _identification_units
 from .lds import LDS
 from .motion import LOCATION, ROTATION, Channel, Motion, check_group
@@ -82,6 +83,9 @@ class SourceModel:
     offset_shrink : (n_outputs,) float array or None
         Generation models with a performer offset: the prior also moves by this factor times the
         mean of the start poses less the prior over the warm frames; None without an offset.
+    alignment : str
+        How the model's references (inputs, prior) were DTW-aligned to a clip, one of
+        :data:`core.choices.ALIGNMENTS` (:meth:`core.experiment.Settings.alignment_for`).
     """
 
     clip: str
@@ -100,10 +104,11 @@ class SourceModel:
     chart_reference: np.ndarray | None = None
     references_exclude_clip: bool = False
     offset_shrink: np.ndarray | None = None
+    alignment: str = "closed"
 
     def __post_init__(self) -> None:
         for what, value, choices in (("representation", self.representation, signals.REPRESENTATIONS),
-                                     ("prior", self.prior, MODEL_PRIORS)):
+                                     ("prior", self.prior, MODEL_PRIORS), ("alignment", self.alignment, ALIGNMENTS)):
             if value not in choices:
                 raise ValueError(f"model of clip '{self.clip}': unknown {what} {value!r}; expected one of {choices}")
         if self.offset_shrink is not None:
@@ -180,7 +185,8 @@ def source_model(result, clip: str, kind: str, evaluation: str = "reconstruction
                        normalize=s.normalize, warm_frames=s.warm_frames, blocks=dict(result.blocks),
                        order_rule=s.order, prior=s.prior_for(evaluation), unwrap=s.unwrap,
                        representation=s.representation, chart_reference=item.chart_reference,
-                       references_exclude_clip=s.references_exclude_clip, offset_shrink=item.offset_shrink)
+                       references_exclude_clip=s.references_exclude_clip, offset_shrink=item.offset_shrink,
+                       alignment=s.alignment_for(evaluation))
 
 
 @dataclass(frozen=True, eq=False)
@@ -371,14 +377,13 @@ def _warped_reference(source: SourceModel, prepared: Sequence[Motion], name: str
     model's clip takes the whole group's (the other clips' with ``references_exclude_clip``).
     """
     alignment, target = _alignment(source, prepared, band), _index(prepared, name)
+    options = dict(representation=source.representation, alignment=source.alignment)
     if source.evaluation == "reconstruction":
-        return alignment.warped(kind, target, exclude_target=source.references_exclude_clip,
-                                representation=source.representation)
+        return alignment.warped(kind, target, exclude_target=source.references_exclude_clip, **options)
     own = _index(prepared, source.clip)
     if target == own:
-        return alignment.warped_onto(kind, prepared[target], representation=source.representation)
-    return alignment.warped(kind, target - (target > own), exclude_target=len(alignment.group) >= 3,
-                            representation=source.representation)
+        return alignment.warped_onto(kind, prepared[target], **options)
+    return alignment.warped(kind, target - (target > own), exclude_target=len(alignment.group) >= 3, **options)
 
 
 def clip_input(source: SourceModel, group: Sequence[Motion], name: str, *, band: int | None = None) -> np.ndarray:

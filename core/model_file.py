@@ -1,11 +1,12 @@
 """Saved models: one :class:`core.generate.SourceModel` per JSON file, plain data, never code.
 
-A file holds ``"format": "motion_lds.models"``, ``"schema": 2``, the clip, evaluation, output
+A file holds ``"format": "motion_lds.models"``, ``"schema": 3``, the clip, evaluation, output
 channels, body-part block map, the input (kind, normalisation, the channel each column copies),
 warm frames, order rule, prior, unwrapping, the rotation representation with its chart reference
 (one unit quaternion per bone, or null for euler), whether the clip's references excluded it, the
-performer offset's shrink factors (null without one), and the LDS as :func:`core.lds.to_document` writes it (``docs/model.schema.json``). Schema 1 files (the
-first release: euler models, no representation keys) are still read. Loading checks all of it
+performer offset's shrink factors (null without one), how the references were DTW-aligned, and the LDS as
+:func:`core.lds.to_document` writes it (``docs/model.schema.json``). Schema 1 files (the first release:
+euler models, no representation keys) and schema 2 files (no alignment: the closed DTW) are still read. Loading checks all of it
 (format, schema, shapes, finiteness, names, unit quaternions) and raises one ``ValueError``
 naming the file.
 """
@@ -28,14 +29,16 @@ from .generate import SourceModel
 from .motion import CHANNEL_PROPERTIES, Channel
 
 FORMAT = "motion_lds.models"
-SCHEMA = 2
-READABLE_SCHEMAS = (1, SCHEMA)
+SCHEMA = 3
+READABLE_SCHEMAS = (1, 2, SCHEMA)
 SUFFIX = ".json"
 _KEYS = ("format", "schema", "clip", "evaluation", "channels", "blocks", "input", "warm_frames", "order_rule",
          "prior", "unwrap", "lds")
 _SCHEMA_2_KEYS = ("representation", "chart_reference", "references_exclude_clip", "offset_shrink")
 _SCHEMA_1_DEFAULTS = {"representation": "euler", "chart_reference": None, "references_exclude_clip": False,
                       "offset_shrink": None}
+_SCHEMA_3_KEYS = ("alignment",)
+_SCHEMA_2_DEFAULTS = {"alignment": "closed"}  # the only alignment before schema 3
 _INPUT_KEYS = ("kind", "normalize", "names")
 
 
@@ -50,7 +53,7 @@ def to_document(source: SourceModel) -> dict:
             "chart_reference": None if source.chart_reference is None else source.chart_reference.tolist(),
             "references_exclude_clip": bool(source.references_exclude_clip),
             "offset_shrink": None if source.offset_shrink is None else source.offset_shrink.tolist(),
-            "lds": lds_io.to_document(source.model)}
+            "alignment": source.alignment, "lds": lds_io.to_document(source.model)}
 
 
 def from_document(document, name: str) -> SourceModel:
@@ -62,11 +65,14 @@ def from_document(document, name: str) -> SourceModel:
     if isinstance(schema, bool) or schema not in READABLE_SCHEMAS:
         raise ValueError(f"'{name}' has model schema {schema!r}; this version reads schemas "
                          f"{', '.join(map(str, READABLE_SCHEMAS))}")
-    missing = [key for key in _KEYS + (_SCHEMA_2_KEYS if schema == 2 else ()) if key not in document]
+    wanted = _KEYS + (_SCHEMA_2_KEYS if schema >= 2 else ()) + (_SCHEMA_3_KEYS if schema >= 3 else ())
+    missing = [key for key in wanted if key not in document]
     if missing:
         raise ValueError(f"'{name}' is not a complete model file: missing {', '.join(missing)}")
     if schema == 1:
         document = {**document, **_SCHEMA_1_DEFAULTS}
+    if schema <= 2:
+        document = {**document, **_SCHEMA_2_DEFAULTS}
     entry = document["input"]
     if not isinstance(entry, dict) or any(key not in entry for key in _INPUT_KEYS):
         raise ValueError(f"'{name}': 'input' must be an object with {', '.join(_INPUT_KEYS)}")
@@ -74,6 +80,7 @@ def from_document(document, name: str) -> SourceModel:
     _check_choice(name, "normalisation", entry["normalize"], signals.NORMALIZATIONS)
     _check_choice(name, "evaluation", document["evaluation"], EVALUATIONS)
     _check_choice(name, "representation", document["representation"], signals.REPRESENTATIONS)
+    _check_choice(name, "alignment", document["alignment"], signals.ALIGNMENTS)
     try:
         model = lds_io.from_document(document["lds"], name)
     except ValueError as error:
@@ -96,7 +103,8 @@ def from_document(document, name: str) -> SourceModel:
                            unwrap=bool(document["unwrap"]), representation=document["representation"],
                            chart_reference=_quaternions(name, document["chart_reference"]),
                            references_exclude_clip=document["references_exclude_clip"],
-                           offset_shrink=_numbers(name, "offset_shrink", document["offset_shrink"]))
+                           offset_shrink=_numbers(name, "offset_shrink", document["offset_shrink"]),
+                           alignment=document["alignment"])
     except ValueError as error:  # shapes, unit quaternions and choices are checked by SourceModel itself
         raise ValueError(f"'{name}': {error}") from None
 

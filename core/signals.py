@@ -19,13 +19,21 @@ from scipy.optimize import minimize_scalar
 
 from . import dtw, kinematics, rotations
 from .choices import GROUP_INPUTS as GROUP_KINDS  # noqa: F401  (defined once in core.choices)
-from .choices import INPUT_KINDS, NORMALIZATIONS, REPRESENTATIONS  # noqa: F401
+from .choices import ALIGNMENTS, INPUT_KINDS, NORMALIZATIONS, REPRESENTATIONS  # noqa: F401
 from .motion import Motion, check_group
 
 FEATURES = ("rotation_vector", "standard", "degrees")
 DBA_ITERATIONS = 10  # DBA refinements of the "dba" reference unless a caller asks for others
 PRINCIPAL_VARIANCE = 0.9  # the "principal" input keeps the fewest components explaining this share ...
 PRINCIPAL_MAX = 8  # ... and at most this many
+# "open" alignment: a clip may begin and end this share of the reference's frames inside it, at each end.
+# Clips of one action are cut at different points (a walk at any phase); the held-out generation error
+# is flat from 0.2 to 0.5 and worse fully open, where a clip may match any short stretch (README).
+OPEN_END_FRACTION = 0.25
+# A reference is periodic (a walk, a jog) when its autocorrelation peaks above this after first going negative:
+# the shared walks and jog reach 0.68 and 0.74 at one cycle, the one-way grab and squat never rise above 0.
+PERIODIC_CORRELATION = 0.5
+PERIODIC_COMPONENTS = 3  # principal components of the reference whose autocorrelation is summed
 
 # Options each kind understands; make_input drops the other known ones (band means nothing to a sine).
 _GROUP_OPTIONS = ("band", "normalize", "exclude_root", "channels", "exclude_target", "features", "representation")
@@ -309,20 +317,36 @@ class GroupAlignment:
         return dtw.dtw(reference, self._features[target], band=self.band)[1]
 
     def warped(self, kind: str, target: int, *, exclude_target: bool = False, iterations: int = DBA_ITERATIONS,
-               representation: str = "euler") -> np.ndarray:
+               representation: str = "euler", alignment: str = "closed") -> np.ndarray:
         """(n_target_frames, n_channels) the ``kind`` reference warped onto the target, all channels; cached.
 
         ``representation`` "euler": rotations [deg] frame by frame on the target's own Euler branch;
         "rotation_vector": each full Euler triple's columns hold the bone's rotation vector [deg]
-        relative to :attr:`orientation`. Locations [scene units] either way.
+        relative to :attr:`orientation`. Locations [scene units] either way. ``alignment``: how the
+        reference is aligned to the target, one of :data:`ALIGNMENTS` (:meth:`warp_options`).
         """
         target = _check_target(self.group, target)
         _check_choice("representation", representation, REPRESENTATIONS)
-        key = ("warped", kind, target, exclude_target, iterations if kind == "dba" else None, representation)
+        _check_choice("alignment", alignment, ALIGNMENTS)
+        key = ("warped", kind, target, exclude_target, iterations if kind == "dba" else None, representation,
+               alignment)
         if key not in self._cache:
             reference = self._reference_features(kind, target, exclude_target, iterations)
-            self._cache[key] = self._warp(reference, self._features[target], self.group[target], representation)
+            self._cache[key] = self._warp(reference, self._features[target], self.group[target], representation,
+                                          alignment)
         return self._cache[key]
+
+    def warped_member(self, source: int, target: int, *, representation: str = "euler",
+                      alignment: str = "closed") -> np.ndarray:
+        """(n_target_frames, n_channels) member ``source`` itself warped onto member ``target``, as :meth:`warped`.
+
+        A group of one clip's median, average and DBA are that clip: this is the reference of ``target``
+        from the other member of a two-clip group, which :meth:`warped` cannot exclude ``target`` from.
+        """
+        source, target = _check_target(self.group, source), _check_target(self.group, target)
+        _check_choice("representation", representation, REPRESENTATIONS)
+        return self._warp(self._features[source], self._features[target], self.group[target], representation,
+                          alignment)
 
     def forget(self, target: int) -> None:
         """Drop the cached references warped onto clip ``target`` (long groups: a caller done with a
@@ -330,10 +354,28 @@ class GroupAlignment:
         for key in [key for key in self._cache if key[0] == "warped" and key[2] == target]:
             del self._cache[key]
 
-    def _warp(self, reference: np.ndarray, features: np.ndarray, clip: Motion, representation: str) -> np.ndarray:
+    def warp_options(self, alignment: str, reference_frames: int) -> dict:
+        """The :func:`core.dtw.warp` options of an ``alignment`` (:data:`ALIGNMENTS`) of a reference of that many frames.
+
+        ``"closed"``: the classic DTW, ends to ends (the paper's). ``"centred"``: each sequence less its
+        own mean, so the performer's posture offset (which generation models apart, from the warm
+        frames) does not bend the timing. ``"open"``: centred, and the clip may also begin and end up
+        to :data:`OPEN_END_FRACTION` of the reference's frames inside it; :meth:`_warp` also extends a
+        periodic reference by its own cycle (:func:`cycle_frames`), so a clip that begins earlier in
+        the cycle than the reference finds its phase too.
+        """
+        _check_choice("alignment", alignment, ALIGNMENTS)
+        skip = int(round(OPEN_END_FRACTION * (reference_frames - 1))) if alignment == "open" else 0
+        return {"band": self.band, "skip": skip, "centred": alignment != "closed"}
+
+    def _warp(self, reference: np.ndarray, features: np.ndarray, clip: Motion, representation: str,
+              alignment: str) -> np.ndarray:
         """(n_clip_frames, n_channels) reference features DTW-warped onto ``clip``'s ``features``, in
         ``representation`` units on ``clip``'s own branch (see :meth:`warped`)."""
-        on_clip = dtw.warp(reference, features, band=self.band)
+        options = self.warp_options(alignment, len(reference))
+        if alignment == "open":
+            reference, options["skip"] = _cyclic_extension(reference, options["skip"])
+        on_clip = dtw.warp(reference, features, **options)
         values = np.asarray(on_clip, dtype=np.float64) * self._scale + self._offset
         convert = self._euler_units if representation == "euler" else self._rotation_vector_units
         return convert(values, clip)
@@ -356,37 +398,41 @@ class GroupAlignment:
         return np.array([dtw.dtw_distance(features, member, band=self.band) for member in self._features])
 
     def warped_onto(self, kind: str, clip: Motion, *, iterations: int = DBA_ITERATIONS,
-                    representation: str = "euler") -> np.ndarray:
+                    representation: str = "euler", alignment: str = "closed") -> np.ndarray:
         """(n_clip_frames, n_channels) the whole group's ``kind`` reference warped onto a clip outside it.
 
         The reference (medoid, average or DBA of every member) is aligned by DTW to ``clip``'s
         features (:meth:`features_of`) and written in ``representation`` as :meth:`warped` does,
-        on ``clip``'s own Euler branch. Cached per clip name and frame count.
+        on ``clip``'s own Euler branch, aligned as ``alignment`` says. Cached per clip name and frame count.
         """
         _check_choice("representation", representation, REPRESENTATIONS)
-        key = ("warped onto", kind, clip.name, clip.n_frames, iterations if kind == "dba" else None, representation)
+        _check_choice("alignment", alignment, ALIGNMENTS)
+        key = ("warped onto", kind, clip.name, clip.n_frames, iterations if kind == "dba" else None, representation,
+               alignment)
         if key not in self._cache:
             reference = self._reference_features(kind, None, False, iterations)
-            self._cache[key] = self._warp(reference, self.features_of(clip), clip, representation)
+            self._cache[key] = self._warp(reference, self.features_of(clip), clip, representation, alignment)
         return self._cache[key]
 
     def input_onto(self, kind: str, clip: Motion, *, normalize: str = "none", exclude_root: bool = False,
-                   channels=None, iterations: int = DBA_ITERATIONS, representation: str = "euler") -> np.ndarray:
+                   channels=None, iterations: int = DBA_ITERATIONS, representation: str = "euler",
+                   alignment: str = "closed") -> np.ndarray:
         """(n_clip_frames, n_inputs) the ``kind`` input of a clip outside the group (options as :meth:`input_for`)."""
         _check_choice("group input kind", kind, GROUP_KINDS)
         _check_choice("normalization", normalize, NORMALIZATIONS)
         columns = _columns(clip, channels, exclude_root)
-        warped = self.warped_onto(kind, clip, iterations=iterations, representation=representation)
+        warped = self.warped_onto(kind, clip, iterations=iterations, representation=representation,
+                                  alignment=alignment)
         return _normalized(warped[:, columns], normalize)
 
     def input_for(self, kind: str, target: int, *, normalize: str = "none", exclude_root: bool = False,
                   channels=None, exclude_target: bool = False, iterations: int = DBA_ITERATIONS,
-                  representation: str = "euler") -> np.ndarray:
+                  representation: str = "euler", alignment: str = "closed") -> np.ndarray:
         """(n_target_frames, n_inputs) input of any kind of :data:`INPUT_KINDS` for ``target``.
 
         ``channels`` (column indices, e.g. a body-part block's) and ``exclude_root`` select the
         columns of the median/average/dba inputs; the one- and zero-channel kinds ignore them,
-        and ``representation`` (see :meth:`warped`).
+        and ``representation`` and ``alignment`` (see :meth:`warped`).
         """
         _check_choice("input kind", kind, INPUT_KINDS)
         _check_choice("normalization", normalize, NORMALIZATIONS)
@@ -395,11 +441,11 @@ class GroupAlignment:
             return make_input(kind, self.group, target, normalize=normalize)
         columns = _columns(self.group[target], channels, exclude_root)
         warped = self.warped(kind, target, exclude_target=exclude_target, iterations=iterations,
-                             representation=representation)
+                             representation=representation, alignment=alignment)
         return _normalized(warped[:, columns], normalize)
 
     def aligned_input(self, kind: str, target: int, *, exclude_target: bool = False,
-                      normalize: str = "none") -> np.ndarray:
+                      normalize: str = "none", alignment: str = "closed") -> np.ndarray:
         """(n_target_frames, n_inputs) a ``phase`` or ``principal`` input of a member (see :meth:`aligned_input_onto`).
 
         With ``exclude_target`` the reference is the other members' (leave-one-out); the principal
@@ -407,12 +453,14 @@ class GroupAlignment:
         """
         _check_choice("normalization", normalize, NORMALIZATIONS)
         target = _check_target(self.group, target)
-        key = ("aligned", kind, target, exclude_target)
+        key = ("aligned", kind, target, exclude_target, alignment)
         if key not in self._cache:  # once per member, not per block
-            self._cache[key] = self._aligned(kind, tuple(self._members(target, exclude_target)), self._features[target])
+            self._cache[key] = self._aligned(kind, tuple(self._members(target, exclude_target)), self._features[target],
+                                             alignment)
         return _normalized(self._cache[key], normalize)
 
-    def aligned_input_onto(self, kind: str, clip: Motion, *, normalize: str = "none") -> np.ndarray:
+    def aligned_input_onto(self, kind: str, clip: Motion, *, normalize: str = "none",
+                           alignment: str = "closed") -> np.ndarray:
         """(n_clip_frames, n_inputs) a ``phase`` or ``principal`` input of a clip outside the group.
 
         ``"phase"``: three channels, the clip's progress tau in [0, 1] along the group's average
@@ -423,20 +471,21 @@ class GroupAlignment:
         principal components of the members' poses warped onto the medoid's timeline (DTW feature
         units), ``k`` the fewest explaining :data:`PRINCIPAL_VARIANCE` of their variance, at most
         :data:`PRINCIPAL_MAX`. Only the clip's DTW timing enters; reference, cycles, components and
-        ``k`` are the group's.
+        ``k`` are the group's. ``alignment`` as in :meth:`warped`.
         """
         _check_choice("normalization", normalize, NORMALIZATIONS)
-        key = ("aligned onto", kind, clip.name, clip.n_frames)
+        key = ("aligned onto", kind, clip.name, clip.n_frames, alignment)
         if key not in self._cache:
-            self._cache[key] = self._aligned(kind, tuple(range(len(self.group))), self.features_of(clip))
+            self._cache[key] = self._aligned(kind, tuple(range(len(self.group))), self.features_of(clip), alignment)
         return _normalized(self._cache[key], normalize)
 
-    def _aligned(self, kind: str, members: tuple, features: np.ndarray) -> np.ndarray:
+    def _aligned(self, kind: str, members: tuple, features: np.ndarray, alignment: str) -> np.ndarray:
         """(n_frames, n_inputs) the unnormalised ``kind`` input of ``features`` from the references of ``members``."""
         _check_choice("aligned input kind", kind, ("phase", "principal"))
         target, exclude = self._left_out(members)
         reference = self._reference_features("average", target, exclude, DBA_ITERATIONS)
-        path = dtw.dtw(reference, features, band=self.band)[1]
+        options = self.warp_options(alignment, len(reference))
+        path = dtw.warp_path(reference, features, **options)
         if kind == "phase":
             sums = np.bincount(path[:, 1], weights=path[:, 0], minlength=features.shape[0])
             tau = sums / np.bincount(path[:, 1], minlength=features.shape[0]) / max(reference.shape[0] - 1, 1)
@@ -444,7 +493,7 @@ class GroupAlignment:
             u = np.column_stack([tau, np.sin(angle), np.cos(angle)])
         else:
             mean, components = self._components(tuple(range(len(self.group))))  # one k for every member
-            u = (dtw.warp(reference, features, band=self.band) - mean) @ components
+            u = (dtw.warp(reference, features, **options) - mean) @ components
         return u
 
     def _left_out(self, members: tuple) -> tuple[int | None, bool]:
@@ -648,6 +697,58 @@ def _sine_least_squares(signal: np.ndarray, frequency: float) -> tuple[np.ndarra
     coefficients = np.linalg.lstsq(design, signal, rcond=None)[0]
     residual = signal - design @ coefficients
     return coefficients, float(residual @ residual)
+
+
+def cycle_frames(values) -> int | None:
+    """The period [frames] of a periodic motion, or None for a one-way one.
+
+    Parameters
+    ----------
+    values : (n_frames, n_channels) array_like
+        E.g. a reference's DTW features.
+
+    Returns
+    -------
+    int or None
+        The lag of the peak of the first lobe above :data:`PERIODIC_CORRELATION`, after it first goes
+        negative, of the summed autocorrelation of the top :data:`PERIODIC_COMPONENTS` principal
+        components (each lag's products averaged over its overlap; one cycle, where the lobe of two
+        cycles may be higher); None when there is no such lobe.
+    """
+    values = np.asarray(values, dtype=np.float64)
+    n = len(values)
+    if n < 8:
+        return None
+    left, singular, _ = np.linalg.svd(values - values.mean(axis=0), full_matrices=False)
+    components = left[:, :PERIODIC_COMPONENTS] * singular[:PERIODIC_COMPONENTS]
+    spectrum = np.fft.rfft(components, n=2 * n, axis=0)  # zero-padded: linear, not circular, correlation
+    lags = n // 2
+    correlation = np.fft.irfft(np.abs(spectrum) ** 2, n=2 * n, axis=0)[:lags].sum(axis=1)
+    correlation /= np.arange(n, n - lags, -1)
+    if correlation[0] <= 0:
+        return None
+    correlation /= correlation[0]
+    negative = np.flatnonzero(correlation < 0)
+    if negative.size == 0:
+        return None
+    above = correlation[negative[0]:] > PERIODIC_CORRELATION
+    if not above.any():
+        return None
+    start = negative[0] + int(np.argmax(above))  # the first lobe above the threshold: one cycle, not two
+    below = np.flatnonzero(correlation[start:] <= PERIODIC_CORRELATION)
+    stop = start + (int(below[0]) if below.size else lags - start)
+    return int(start + np.argmax(correlation[start:stop]))
+
+
+def _cyclic_extension(reference: np.ndarray, skip: int) -> tuple[np.ndarray, int]:
+    """(reference with ``pad`` frames one cycle on at each end, skip + pad): a periodic reference lengthened by
+    its own cycle (:func:`cycle_frames`; ``pad = min(skip, period)``), unchanged when it is not periodic."""
+    period = cycle_frames(reference)
+    if period is None or skip == 0:
+        return reference, skip
+    pad = min(skip, period)
+    n = len(reference)
+    return np.concatenate([reference[period - pad:period], reference, reference[n - period:n - period + pad]]), skip + pad
 
 
 def fit_sine(signal, *, min_cycles: float = 0.5, min_period: float = 4.0) -> SineFit:

@@ -93,7 +93,7 @@ def _core_settings(settings, first_object, max_order) -> experiment.Settings:
         max_order=max_order, evaluate=tuple(e for e in experiment.EVALUATIONS if e in settings.evaluate),
         warm_frames=settings.warm_frames, model=settings.model,
         representation=settings.representation, prior=settings.prior, performer_offset=settings.performer_offset,
-        scaling=settings.scaling, band=_band(settings),
+        scaling=settings.scaling, alignment=settings.alignment, band=_band(settings),
         horizon="auto" if settings.horizon_auto else settings.horizon)
     return experiment.preset_settings(settings.preset, **{**chosen, **experiment.PRESETS[settings.preset]})
 

@@ -119,6 +119,10 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     method.add_argument("--performer-offset", choices=CHOICES.PERFORMER_OFFSETS,
                         help="generation: warm (default) adds the performer's posture offset measured on the warm "
                              "frames to the prior; none is the paper")
+    method.add_argument("--alignment", choices=("auto",) + CHOICES.ALIGNMENTS,
+                        help="how the median/average/dba references are DTW-aligned to a clip: auto (default: closed "
+                             "in reconstruction, open in generation), closed (the paper), centred (each clip less "
+                             "its mean), open (centred, and a clip may begin and end inside the reference)")
     method.add_argument("--scaling", choices=CHOICES.SCALINGS,
                         help="channel weights before the SVD: channel (unit variance each, default), block (one "
                              "scale per body part) or floor (per channel with a variance floor)")
@@ -337,7 +341,7 @@ def configure(ext, args, objects, group_name) -> None:
     settings.method, settings.normalize = args.method, args.normalize
     settings.exclude_root, settings.feedthrough = args.exclude_root, not args.no_feedthrough
     settings.references_exclude_clip = args.references_exclude_clip
-    for name in ("representation", "prior", "performer_offset", "scaling"):
+    for name in ("representation", "prior", "performer_offset", "scaling", "alignment"):
         if getattr(args, name) is not None:  # None: the core's default, which the panel's property holds
             setattr(settings, name, getattr(args, name))
     settings.use_blocks = args.blocks != "none"

@@ -128,6 +128,7 @@ class MOTION_LDS_PT_options(MotionLDSPanel, bpy.types.Panel):
         if "generation" in settings.evaluate:
             layout.prop(settings, "warm_frames")
             layout.prop(settings, "performer_offset")
+        layout.prop(settings, "alignment")
         _auto_or_value(layout, settings, "Spacing", "auto_spacing", "spacing")
 
 

@@ -5,7 +5,7 @@ from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProp
                        PointerProperty, StringProperty)
 
 from ..core.choices import INPUT_KINDS, METHODS, NORMALIZATIONS, PAPER_INPUTS
-from ..core.experiment import GENERATION_PRIOR, Settings as CoreSettings
+from ..core.experiment import GENERATION_ALIGNMENT, GENERATION_PRIOR, Settings as CoreSettings
 from ..core.limits import AUTO_BAND_FRAMES, auto_band
 from ..core.sysid import MAX_HORIZON
 
@@ -164,6 +164,15 @@ class MotionLDSSettings(bpy.types.PropertyGroup):
         ("warm", "Warm Frames", "Generation: the performer's constant posture offset from the prior, measured on "
                                 "the warm frames and shrunk by a factor fitted on the training clips"),
         ("none", "None", "No offset (the paper)")))
+    alignment: EnumProperty(name="DTW Alignment", default=CoreSettings.alignment, items=(
+        ("auto", "Auto", f"Closed in reconstruction (the paper); {GENERATION_ALIGNMENT} in generation, which "
+                         "generated every shared mocap group better"),
+        ("closed", "Closed Ends", "Classic DTW: a reference's first and last frames meet the clip's (the paper)"),
+        ("centred", "Centred", "Each clip less its own mean: a performer's posture offset does not bend the timing"),
+        ("open", "Open Ends", "Centred, and a clip may begin and end inside the reference (clips cut at other "
+                              "phases of a walk)")),
+        description="How the median, average and DBA references are aligned to a clip before they are warped "
+                    "onto it (inputs and prior); the generation baselines always use the closed DTW")
     scaling: EnumProperty(name="Channel Scaling", default=CoreSettings.scaling, items=(
         ("channel", "Per Channel", "Every channel to unit variance before the SVD"),
         ("block", "Per Body Part", "One scale per body part: channels keep their relative sizes, so small "

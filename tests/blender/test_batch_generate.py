@@ -76,7 +76,7 @@ def test_every_model_is_saved_and_the_blend_holds_the_generated_armatures(genera
     for name in names:
         document = json.loads((generated / "models" / name).read_text())
         jsonschema.validate(document, schema)
-        assert document["schema"] == 2 and document["representation"] == core.experiment.Settings.representation
+        assert document["schema"] == 3 and document["representation"] == core.experiment.Settings.representation
     assert (generated / "out" / "result.blend").stat().st_size > 0
 
 

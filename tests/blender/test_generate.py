@@ -170,7 +170,7 @@ def test_a_saved_rotation_vector_model_loads_back_and_generates_the_same(identif
     document = json.loads(path.read_text())
     schema = json.loads((Path(__file__).resolve().parents[2] / "docs" / "model.schema.json").read_text())
     jsonschema.validate(document, schema)
-    assert document["schema"] == 2 and document["representation"] == "rotation_vector"
+    assert document["schema"] == 3 and document["representation"] == "rotation_vector"
     owner = modules["models_io"].owner(bpy.context)
     saved, _ = modules["models_io"].find(owner, clip.name, "pose_distance", "reconstruction")
     bpy.context.view_layer.objects.active = clip

@@ -1,4 +1,4 @@
-"""core.dtw against a plain reference DP, invariants, known warps, medoid/DBA, and bad input."""
+"""core.dtw against a plain reference DP, invariants, known warps, open ends and centring, medoid/DBA, bad input."""
 
 import tracemalloc
 
@@ -7,7 +7,7 @@ import pytest
 
 from core import dtw as dtw_module
 from core.dtw import (Barycenter, average_on_medoid, barycenter, distance_matrix, dtw, dtw_distance, dtw_pairs,
-                      medoid, warp)
+                      medoid, warp, warp_path)
 
 
 def window_limits(i, n, m, band):
@@ -18,8 +18,11 @@ def window_limits(i, n, m, band):
     return max(0, i - max(0, n - m) - window + 1), min(m, i + max(0, m - n) + window)
 
 
-def reference_dtw(x, y, band=None):
-    """Plain O(n m) DP, costs summed directly, backtracking by argmin (diagonal, vertical, horizontal)."""
+def reference_dtw(x, y, band=None, skip=0):
+    """Plain O(n m) DP, costs summed directly, backtracking by argmin (diagonal, vertical, horizontal).
+
+    ``skip``: open ends on x, rows 0..skip may start at column 0 afresh, and the path ends on the row
+    of n-1-skip..n-1 with the least D[i, m-1] (the last of equals)."""
     x = np.asarray(x, dtype=float).reshape(len(x), -1)
     y = np.asarray(y, dtype=float).reshape(len(y), -1)
     n, m = len(x), len(y)
@@ -29,14 +32,16 @@ def reference_dtw(x, y, band=None):
     for i in range(n):
         start, end = window_limits(i, n, m, band)
         for j in range(start, end):
-            acc[i + 1, j + 1] = cost[i, j] + min(acc[i, j], acc[i, j + 1], acc[i + 1, j])
-    i, j = n, m
-    path = [(n - 1, m - 1)]
-    while (i, j) != (1, 1):
+            best = 0.0 if 0 < i <= skip and j == 0 else min(acc[i, j], acc[i, j + 1], acc[i + 1, j])
+            acc[i + 1, j + 1] = cost[i, j] + best
+    ends = acc[n - skip:, m]
+    i, j = n - int(np.argmin(ends[::-1])), m
+    path = [(i - 1, j - 1)]
+    while not (j == 1 and i - 1 <= skip):
         step = int(np.argmin([acc[i - 1, j - 1], acc[i - 1, j], acc[i, j - 1]]))
         i, j = (i - 1, j - 1) if step == 0 else (i - 1, j) if step == 1 else (i, j - 1)
         path.append((i - 1, j - 1))
-    return np.sqrt(acc[n, m]), np.array(path[::-1])
+    return np.sqrt(ends.min()), np.array(path[::-1])
 
 
 def random_pair(seed, n, m, d):
@@ -486,3 +491,83 @@ def test_dtw_pairs_is_dtw_of_each_pair():
         dtw_pairs([(np.zeros((3, 2)), np.zeros((4, 2))), (np.zeros((3, 1)), np.zeros((4, 2)))])
     with pytest.raises(ValueError, match="pair 0 x is nan at frame 1"):
         dtw_pairs([(np.array([0.0, np.nan]), np.zeros(3))])
+
+
+# -- open ends (skip) and centred warps ------------------------------------------------------
+
+@pytest.mark.parametrize("n, m, skip, band", [(30, 25, 6, None), (25, 40, 24, None), (40, 23, 0, None),
+                                              (31, 33, 8, 4), (60, 45, 20, 30), (12, 12, 3, 0)])
+def test_open_ends_match_the_reference_dp(n, m, skip, band):
+    x, y = random_pair(7 * n + m + skip, n, m, 3)
+    expected_distance, expected_path = reference_dtw(x, y, band, skip)
+    distance, path = dtw(x, y, band=band, skip=skip)
+    assert distance == pytest.approx(expected_distance, rel=1e-9)
+    np.testing.assert_array_equal(path, expected_path)
+    assert path[0, 1] == 0 and path[0, 0] <= skip and path[-1, 1] == m - 1 and path[-1, 0] >= n - 1 - skip
+
+
+@pytest.mark.parametrize("n, m, skip, band", [(120, 90, 50, None), (150, 170, 40, 7), (170, 150, 60, 12)])
+def test_open_ends_spanning_several_chunks_match_the_reference_dp(monkeypatch, n, m, skip, band):
+    monkeypatch.setattr(dtw_module, "_CHUNK_CELLS", 1)  # chunks of the minimum rows ...
+    monkeypatch.setattr(dtw_module, "_MIN_CHUNK_ROWS", 16)
+    monkeypatch.setattr(dtw_module, "_MIN_BAND_CHUNK_ROWS", 16)
+    assert skip > 2 * dtw_module._chunk_rows(dtw_module._grid(n, m, band))  # ... so starts and ends cross chunks
+    x, y = random_pair(n + m + skip, n, m, 4)
+    expected_distance, expected_path = reference_dtw(x, y, band, skip)
+    distance, path = dtw(x, y, band=band, skip=skip)
+    assert distance == pytest.approx(expected_distance, rel=1e-9)
+    np.testing.assert_array_equal(path, expected_path)
+
+
+def test_skip_zero_is_the_closed_dtw_bit_for_bit():
+    x, y = random_pair(5, 47, 52, 6)
+    closed_distance, closed_path = reference_dtw(x, y)
+    distance, path = dtw(x, y, skip=0)
+    np.testing.assert_array_equal(path, closed_path)
+    assert distance == pytest.approx(closed_distance, rel=1e-12)
+    np.testing.assert_array_equal(warp(x, y), warp(x, y, skip=0, centred=False))
+
+
+def _cycles(n_frames, start, channels=3):
+    """(n_frames, channels) a smooth periodic motion sampled from phase ``start`` [frames] on, period 40 frames."""
+    t = np.arange(start, start + n_frames)[:, None]
+    return np.sin(2 * np.pi * t / 40 + np.arange(channels)) + 0.3 * np.cos(4 * np.pi * t / 40)
+
+
+def test_a_clip_cut_inside_the_reference_is_matched_at_its_own_phase():
+    reference, clip = _cycles(160, 0), _cycles(100, 27)  # the clip starts 27 frames into the reference
+    path = warp_path(reference, clip, skip=40)
+    assert path[0, 0] == 27 and path[-1, 0] == 126
+    np.testing.assert_allclose(warp(reference, clip, skip=40), clip, atol=1e-12)
+    closed = warp(reference, clip)  # forced to start at frame 0 and end at the last: wrong at both ends
+    assert np.abs(closed - clip).max() > 0.5
+
+
+def test_a_centred_warp_ignores_a_constant_offset_and_keeps_the_references_values():
+    reference = _cycles(120, 0)
+    rng = np.random.default_rng(3)
+    timeline = np.sort(rng.uniform(0, 119, 90))
+    timeline[0], timeline[-1] = 0, 119
+    clip = np.array([np.interp(timeline, np.arange(120), column) for column in reference.T]).T
+    posture = np.array([1.5, -2.0, 0.7])
+    centred = warp_path(reference, clip + posture, centred=True)
+    np.testing.assert_array_equal(centred, warp_path(reference, clip, centred=True))
+    assert not np.array_equal(warp_path(reference, clip + posture), centred)  # the offset bends a plain DTW
+    warped = warp(reference, clip + posture, centred=True)
+    assert np.abs(warped - clip).mean() < 0.05  # the reference's values, not the clip's offset
+
+
+@pytest.mark.parametrize("skip", [-1, 2.5, "3", True])
+def test_bad_skip_raises_value_error(skip):
+    with pytest.raises(ValueError, match="skip must be a non-negative integer"):
+        dtw(np.zeros(4), np.zeros(5), skip=skip)
+    with pytest.raises(ValueError, match="skip must be a non-negative integer"):
+        warp(np.zeros(4), np.zeros(5), skip=skip)
+
+
+def test_bad_centred_raises_value_error_and_a_large_skip_frees_the_whole_reference():
+    with pytest.raises(ValueError, match="centred must be True or False"):
+        warp(np.zeros(4), np.zeros(5), centred="yes")
+    x, y = random_pair(2, 20, 6, 2)
+    assert dtw(x, y, skip=1000)[0] == pytest.approx(dtw(x, y, skip=19)[0])
+    assert "warp_path" in dtw_module.__all__

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from core import baselines, experiment, metrics, rotations, signals, synthetic, sysid, validation
+from core import baselines, dtw, experiment, metrics, rotations, signals, synthetic, sysid, validation
 
 WARM = 6
 
@@ -137,6 +137,72 @@ def test_generation_refuses_small_groups_and_long_warm_ups(group):
     shortest = min(group, key=lambda clip: clip.n_frames)
     with pytest.raises(ValueError, match=f"clip '{shortest.name}' has {shortest.n_frames} frames; warm frames"):
         experiment.run(group, inputs=("sine",), evaluate=("generation",), warm_frames=shortest.n_frames)
+
+
+def _cuts_of_one_walk(starts=(0, 20, 45, 70), n_frames=150):
+    """Clips cut from one long synthetic walk at other frames: one motion, each clip starting at another phase."""
+    long = synthetic.make_motion("walk", performer=0, n_frames=max(starts) + n_frames + 10, seed=2)
+    return [long.frames(s + 1, s + n_frames).with_values(long.values[s:s + n_frames], name=f"cut{s}")
+            for s in starts]
+
+
+@pytest.mark.parametrize("held_out", [1, 2])  # cut 20 and 45 frames into the walk: later than cut 0 begins
+def test_the_open_alignment_matches_a_clip_cut_at_another_phase_from_its_first_frame(held_out):
+    group = _cuts_of_one_walk()
+    others = signals.GroupAlignment([clip for k, clip in enumerate(group) if k != held_out])
+    own = signals._input_units(group[held_out])
+    rotated = group[held_out].rotation_mask
+
+    def start_error(alignment):  # RMSE [deg] of the first 15 frames, where the closed DTW is forced to frame 0
+        warped = others.warped_onto("average", group[held_out], alignment=alignment)
+        return np.sqrt(np.mean((warped - own)[:15, rotated] ** 2))
+
+    assert start_error("open") < 0.5 * start_error("closed")
+    with pytest.raises(ValueError, match="unknown alignment 'sideways'"):
+        others.warped_onto("average", group[held_out], alignment="sideways")
+
+
+def test_cycle_frames_finds_one_cycle_of_a_periodic_motion_and_none_in_a_one_way_one():
+    rng = np.random.default_rng(4)
+    t = np.arange(300)[:, None]
+    walk = np.sin(2 * np.pi * t / 40 + np.arange(4)) + 0.05 * rng.standard_normal((300, 4))
+    assert abs(signals.cycle_frames(walk) - 40) <= 1
+    strides = walk + 0.8 * np.sin(2 * np.pi * t / 80)  # left and right steps differ: the cycle is two steps
+    assert abs(signals.cycle_frames(strides) - 80) <= 2
+    reach = np.column_stack([np.tanh((t[:, 0] - 150) / 30.0), np.exp(-((t[:, 0] - 120) / 50.0) ** 2)])
+    assert signals.cycle_frames(reach) is None  # a grab or a squat: no cycle to extend by
+    assert signals.cycle_frames(walk[:6]) is None
+
+
+def test_a_periodic_reference_is_extended_by_its_own_cycle_so_an_earlier_phase_is_found():
+    t = np.arange(200)[:, None]
+    reference = np.sin(2 * np.pi * t / 40 + np.arange(3))
+    clip = np.sin(2 * np.pi * (t - 15) / 40 + np.arange(3))  # begins 15 frames before the reference's phase
+    extended, skip = signals._cyclic_extension(reference, 20)  # 20 frames free: not the next cycle's phase -15
+    assert skip == 20 + 20 and len(extended) == 200 + 2 * 20
+    warped = dtw.warp(extended, clip, skip=skip, centred=True)
+    np.testing.assert_allclose(warped[:15], clip[:15], atol=1e-9)
+    assert np.abs(warped - clip).mean() < 0.01
+    assert np.abs(dtw.warp(reference, clip, skip=20, centred=True)[:15] - clip[:15]).max() > 0.3  # no cycle: stuck
+    one_way = np.tanh(np.linspace(-2, 2, 200))[:, None] * np.ones(3)
+    assert signals._cyclic_extension(one_way, 20)[0] is one_way
+
+
+def test_alignment_auto_is_closed_in_reconstruction_and_open_in_generation_and_baselines_stay_closed(group):
+    settings = experiment.Settings()
+    assert (settings.alignment_for("reconstruction"), settings.alignment_for("generation")) == ("closed", "open")
+    assert experiment.Settings(**experiment.PRESETS["paper"]).alignment_for("generation") == "closed"
+    with pytest.raises(ValueError, match="unknown alignment 'sideways'"):
+        experiment.Settings(alignment="sideways")
+    runs = {alignment: experiment.run(group, inputs=("zero",), order=1, evaluate=("generation",), warm_frames=WARM,
+                                      alignment=alignment) for alignment in ("closed", "open")}
+    for clip in group:
+        closed, opened = (runs[a].baselines[clip.name] for a in ("closed", "open"))
+        for name in baselines.BASELINES:  # the no-model baselines are defined with the classic DTW
+            np.testing.assert_array_equal(closed[name].per_frame_rotation_rmse_deg,
+                                          opened[name].per_frame_rotation_rmse_deg)
+    assert any(runs["closed"].get(c.name, "zero", "generation").rotation_rmse_deg
+               != runs["open"].get(c.name, "zero", "generation").rotation_rmse_deg for c in group)
 
 
 def test_tables_and_means_say_which_evaluation(generated):

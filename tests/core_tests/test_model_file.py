@@ -58,7 +58,7 @@ def test_a_loaded_model_generates_what_the_original_generates(saved, group, resu
 def test_the_file_names_its_format_schema_and_what_the_model_reads(saved):
     sources, paths = saved
     document = json.loads(paths[0].read_text())
-    assert document["format"] == "motion_lds.models" and document["schema"] == 2
+    assert document["format"] == "motion_lds.models" and document["schema"] == 3
     assert document["representation"] == "euler" and document["chart_reference"] is None
     assert document["input"] == {"kind": sources[0].kind, "normalize": "none", "names": list(sources[0].input_names)}
     assert document["lds"]["format"] == "motion_lds.LDS"
@@ -81,7 +81,7 @@ def _corrupt(path, edit):
 
 @pytest.mark.parametrize("edit, message", [
     (lambda d: d.update(format="something.else"), "is not a Motion LDS model file \\(format 'something.else'"),
-    (lambda d: d.update(schema=3), "has model schema 3; this version reads schemas 1, 2"),
+    (lambda d: d.update(schema=4), "has model schema 4; this version reads schemas 1, 2, 3"),
     (lambda d: d.pop("channels"), "missing channels"),
     (lambda d: d["channels"].pop(), "channels for a model of"),
     (lambda d: d["input"]["names"].append("extra"), "input names for a model of"),

@@ -1,4 +1,4 @@
-"""core.model_file schema 2: rotation-vector models and priors round-trip bit for bit; schema 1 files still load."""
+"""core.model_file schemas 2-3: rotation-vector models, priors and alignments round-trip bit for bit; schema 1 and 2 files still load."""
 
 import json
 
@@ -52,7 +52,7 @@ def test_a_prior_model_round_trips_with_its_prior_and_reference_exclusion(prior_
     source = gen.source_model(prior_result, group[2].name, "sine")
     path = model_file.save(source, tmp_path / "prior.json")
     document = json.loads(path.read_text())
-    assert document["schema"] == 2 and document["prior"] == "average" and document["references_exclude_clip"]
+    assert document["schema"] == 3 and document["prior"] == "average" and document["references_exclude_clip"]
     assert document["representation"] == "rotation_vector"
     assert len(document["chart_reference"]) == len(gen.rotated_bones(source.channels))
     back = model_file.load(path)
@@ -75,6 +75,7 @@ def test_a_performer_offset_round_trips_and_generates_the_same(prior_result, gro
     assert source.offset_shrink.shape == (group[1].n_channels,)  # the default warm offset of generation
     back = model_file.load(model_file.save(source, tmp_path / "offset.json"))
     np.testing.assert_array_equal(back.offset_shrink, source.offset_shrink)
+    assert source.alignment == back.alignment == "open"  # generation's default: its prior is rebuilt with it
     item = prior_result.get(source.clip, "sine", "generation")
     for model in (source, back):
         driving = gen.DrivingInput(item.input, gen._start(model, group, model.clip), "own",
@@ -90,7 +91,7 @@ def test_a_schema_1_file_still_loads_as_an_euler_model_without_prior(group, tmp_
     euler = experiment.run(group, inputs=("sine",), order=2, representation="euler")
     source = gen.source_model(euler, group[0].name, "sine")
     document = model_file.to_document(source)
-    for key in ("representation", "chart_reference", "references_exclude_clip", "offset_shrink"):
+    for key in ("representation", "chart_reference", "references_exclude_clip", "offset_shrink", "alignment"):
         del document[key]
     document["schema"] = 1
     path = tmp_path / "first_release.json"
@@ -104,6 +105,20 @@ def test_a_schema_1_file_still_loads_as_an_euler_model_without_prior(group, tmp_
         if model is source:
             expected = values
     np.testing.assert_array_equal(values, expected)
+
+
+def test_a_schema_2_file_loads_with_the_closed_alignment_it_was_made_with(prior_result, group, tmp_path):
+    source = gen.source_model(prior_result, group[1].name, "sine", "generation")
+    document = model_file.to_document(source)
+    del document["alignment"]
+    document["schema"] = 2
+    path = tmp_path / "schema_2.json"
+    path.write_text(json.dumps(document))
+    assert model_file.load(path).alignment == "closed"
+    document["schema"], document["alignment"] = 3, "sideways"
+    path.write_text(json.dumps(document))
+    with pytest.raises(ValueError, match="'schema_2.json': unknown alignment 'sideways'"):
+        model_file.load(path)
 
 
 def _saved(result, group, tmp_path):

@@ -16,5 +16,6 @@ def test_every_setting_of_the_report_is_documented():
 
 def test_the_documented_choices_are_the_cores():
     for name, values in (("performer_offset", choices.PERFORMER_OFFSETS), ("scaling", choices.SCALINGS),
-                         ("method", choices.METHODS), ("normalize", choices.NORMALIZATIONS)):
+                         ("method", choices.METHODS), ("normalize", choices.NORMALIZATIONS),
+                         ("alignment", ("auto",) + choices.ALIGNMENTS)):
         assert SETTINGS[name]["enum"] == list(values), name
