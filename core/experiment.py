@@ -279,7 +279,7 @@ class Settings:
                 "evaluate": list(self.evaluate), "warm_frames": self.warm_frames, "model": self.model,
                 "prior": self.prior, "unwrap": self.unwrap, "representation": self.representation,
                 "performer_offset": self.performer_offset, "scaling": self.scaling, "ridge": self.ridge,
-                "null_candidate": self.null_candidate}
+                "null_candidate": self.null_candidate, "alignment": self.alignment}
 
     def ridges(self) -> tuple[float, ...]:
         """The ridge penalties the order validation tries (one unless ``ridge`` is "auto")."""

@@ -307,6 +307,9 @@ def test_unwritable_output_and_bad_arguments_exit_2(samples, extension, tmp_path
     completed = run_batch(["--bvh", *samples[:2], "--out", tmp_path / "d", "--representation", "quaternion"],
                           extension.profile)
     assert completed.returncode == 2 and "quaternion" in completed.stderr and len(completed.stderr.splitlines()) == 1
+    completed = run_batch(["--bvh", *samples[:2], "--out", tmp_path / "e", "--alignment", "sideways"],
+                          extension.profile)
+    assert completed.returncode == 2 and "sideways" in completed.stderr and len(completed.stderr.splitlines()) == 1
     completed = run_batch(["--help"], extension.profile)
     assert completed.returncode == 0 and "--exclude-root" in completed.stdout and "--representation" in completed.stdout
 
@@ -315,13 +318,13 @@ def test_rotation_vector_representation_reaches_the_report(samples, extension, t
     out = tmp_path / "rv"
     completed = run_batch(["--bvh", *samples[:2], "--out", out, "--inputs", "median,pose_distance",
                            "--representation", "rotation_vector", "--prior", "median", "--scaling", "block",
-                           "--performer-offset", "none"], extension.profile)
+                           "--performer-offset", "none", "--alignment", "centred"], extension.profile)
     assert completed.returncode == 0, completed.stderr
     report = json.loads((out / "report.json").read_text())
     jsonschema.validate(report, SCHEMA)
     assert report["settings"]["representation"] == "rotation_vector"
     assert (report["settings"]["prior"], report["settings"]["scaling"]) == ("median", "block")
-    assert report["settings"]["performer_offset"] == "none"
+    assert (report["settings"]["performer_offset"], report["settings"]["alignment"]) == ("none", "centred")
     median = report["clips"][0]["inputs"]["median"]
     assert median["geodesic_rmse_deg"] >= 0 and len(median["per_frame_geodesic_rmse_deg"]) == report["clips"][0]["frames"]
     header = (out / "report.csv").read_text().splitlines()[0].split(",")

@@ -1,5 +1,6 @@
 """docs/report.schema.json names the same choices as the core (it documents report.json for other tools)."""
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -12,6 +13,10 @@ SETTINGS = SCHEMA["properties"]["settings"]["properties"]
 
 def test_every_setting_of_the_report_is_documented():
     assert set(Settings().as_dict()) <= set(SETTINGS)
+
+
+def test_the_report_holds_every_setting():
+    assert set(Settings().as_dict()) == {field.name for field in dataclasses.fields(Settings)}
 
 
 def test_the_documented_choices_are_the_cores():
