@@ -207,3 +207,15 @@ def test_a_result_without_any_model_says_so_rather_than_order_zero(group):
     assert not dataclasses.replace(result, order_validation=nothing).modelled
     assert dataclasses.replace(result, order_validation=static).modelled
     assert dataclasses.replace(result, order_validation={}).modelled  # a fixed order is always a model
+
+
+def test_the_offset_of_two_training_clips_is_fitted_against_the_other_clip_alone(group):
+    """A fold of two training clips warps both into each one's training prior (the paper's inclusion); the
+    offset's persistence is fitted as the held-out clip meets its prior, from the other clip only."""
+    three = experiment.Experiment(group[:3], experiment.Settings(inputs=("zero",), evaluate=("generation",)))
+    others = three._training_alignment(0)  # clips 1 and 2
+    alone = others.warped_member(1, 0, representation="rotation_vector", alignment="open")  # clip 2 onto clip 1
+    np.testing.assert_array_equal(three._offset_reference(0, 1), alone)
+    assert not np.allclose(alone, three._reference_prior("training", 0, 1))  # that prior includes clip 1 itself
+    four = experiment.Experiment(group, experiment.Settings(inputs=("zero",), evaluate=("generation",)))
+    np.testing.assert_array_equal(four._offset_reference(0, 1), four._reference_prior("training", 0, 1))
