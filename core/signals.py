@@ -27,11 +27,11 @@ DBA_ITERATIONS = 10  # DBA refinements of the "dba" reference unless a caller as
 PRINCIPAL_VARIANCE = 0.9  # the "principal" input keeps the fewest components explaining this share ...
 PRINCIPAL_MAX = 8  # ... and at most this many
 # "open" alignment: a clip may begin and end this share of the reference's frames inside it, at each end.
-# Clips of one action are cut at different points (a walk at any phase); the held-out generation error
-# is flat from 0.2 to 0.5 and worse fully open, where a clip may match any short stretch (README).
+# Clips of one action are cut at different points (a walk at any phase); the held-out generation error of
+# the shared groups is flat from 0.2 to 1.0 and worse at 0.1 (README, the open-end sweep).
 OPEN_END_FRACTION = 0.25
 # A reference is periodic (a walk, a jog) when its autocorrelation peaks above this after first going negative:
-# the shared walks and jog reach 0.68 and 0.74 at one cycle, the one-way grab and squat never rise above 0.
+# the shared walks and jog reach 0.68 and 0.74 at one cycle, the one-way grab and squat stay near 0 (-0.02).
 PERIODIC_CORRELATION = 0.5
 PERIODIC_COMPONENTS = 3  # principal components of the reference whose autocorrelation is summed
 
