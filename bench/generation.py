@@ -29,11 +29,12 @@ import numpy as np
 REPO_ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO_ROOT))
 
-from core import bvh, experiment  # noqa: E402
+from core import bvh, experiment, synthetic  # noqa: E402
 
 MOCAP = next((folder / "shared" / "mocap" for folder in (REPO_ROOT.parent, REPO_ROOT.parent.parent)
               if (folder / "shared" / "mocap").is_dir()), REPO_ROOT.parent / "shared" / "mocap")  # beside the checkout
 HDM05_ACTIONS = ("grabHighR", "jogLeftCircle4StepsRstart", "squat1Reps")
+SYNTHETIC_FPS, SYNTHETIC_SEED = 60.0, 3  # --synthetic-walks: the core's sample walks (5-8.7 s each)
 FIXED_ORDERS = (2, 4, 8, 12, 16)
 
 
@@ -43,6 +44,15 @@ def shared_groups() -> dict:
     for action in HDM05_ACTIONS:
         groups[f"hdm05 {action}"] = (sorted((MOCAP / "hdm05" / "bvh").glob(f"HDM_*_{action}_*.bvh")), 0)
     return {name: value for name, value in groups.items() if len(value[0]) >= experiment.MIN_GENERATION_CLIPS}
+
+
+def load_group(files, skip):
+    """The clips of one group: BVH files read with ``skip`` frames dropped, or (files = ("synthetic", n))
+    ``n`` synthetic walks of the core's sample generator (issue 7's cost goal is for a 5-clip group, and
+    no shared group has five clips)."""
+    if files and files[0] == "synthetic":
+        return synthetic.make_group("walk", files[1], fps=SYNTHETIC_FPS, seed=SYNTHETIC_SEED)
+    return [bvh.read_bvh(f, skip_frames=skip) for f in files]
 
 
 def run_case(group, options: dict, evaluation: str):
@@ -75,6 +85,9 @@ def main(argv=None) -> int:
     parser.add_argument("--open-end-fraction", type=float, default=experiment.signals.OPEN_END_FRACTION,
                         help="a sweep of the open alignment's bound (core.signals.OPEN_END_FRACTION, set for this "
                              "run only): the share of the reference a clip may begin or end inside it")
+    parser.add_argument("--synthetic-walks", type=int, default=0, metavar="N",
+                        help="also run N synthetic walks (the cost of generation against reconstruction on a "
+                             "5-clip group: --synthetic-walks 5 --groups synthetic --models auto --orders auto)")
     parser.add_argument("--offsets", default="",
                         help="comma-separated performer offsets: print, without any model, the warped average plus "
                              "each offset, and the oracle ceiling (see offset_diagnostic), then stop")
@@ -83,6 +96,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     experiment.signals.OPEN_END_FRACTION = args.open_end_fraction
     groups = shared_groups()
+    if args.synthetic_walks:
+        groups[f"synthetic walks ({args.synthetic_walks})"] = (("synthetic", args.synthetic_walks), 0)
     wanted = [g for g in args.groups.split(",") if g]
     groups = {n: v for n, v in groups.items() if not wanted or any(w in n for w in wanted)}
     if not groups:
@@ -103,7 +118,7 @@ def main(argv=None) -> int:
     header = f"{'group':28} {'model':9} {'order':9} {'evaluation':15}" + "".join(f"{k:>14}" for k in inputs)
     summary = []
     for name, (files, skip) in groups.items():
-        group = [bvh.read_bvh(f, skip_frames=skip) for f in files]
+        group = load_group(files, skip)
         print(f"\n{name}: {len(group)} clips, frames {[c.n_frames for c in group]}, {group[0].n_channels} channels")
         print(header + f"{'seconds':>10}")
         for model in models:
@@ -139,7 +154,7 @@ def offset_diagnostic(groups: dict, offsets, warm_frames: int, alignment: str) -
           f"{warm_frames} warm frames (not scored), alignment {alignment} "
           f"(open ends {experiment.signals.OPEN_END_FRACTION:g})")
     for name, (files, skip) in groups.items():
-        group = [bvh.read_bvh(f, skip_frames=skip) for f in files]
+        group = load_group(files, skip)
         cells = {}
         for offset in offsets:
             run = experiment.Experiment(group, experiment.Settings(inputs=("zero",), evaluate=("generation",),
