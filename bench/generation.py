@@ -5,6 +5,8 @@ Usage::
     ./dev bench generation                          # the shared CMU walks and the HDM05 actions
     ./dev bench generation --groups cmu --orders auto,8 --models group
     ./dev bench generation --quick                  # auto order and the auto model only
+    ./dev bench generation --synthetic-walks 5 --groups synthetic --models auto --orders auto \
+        --inputs median,average,pose_distance,sine  # the cost goal: generation / reconstruction, 5 clips
 
 For every group (the four CMU walks in ``../shared/mocap/cmu``, read with ``--skip-frames 1``;
 each HDM05 action in ``../shared/mocap/hdm05/bvh``) and every model (auto, per-clip, group) and
