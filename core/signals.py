@@ -327,7 +327,6 @@ class GroupAlignment:
         """
         target = _check_target(self.group, target)
         _check_choice("representation", representation, REPRESENTATIONS)
-        _check_choice("alignment", alignment, ALIGNMENTS)
         key = ("warped", kind, target, exclude_target, iterations if kind == "dba" else None, representation,
                alignment)
         if key not in self._cache:
@@ -406,7 +405,6 @@ class GroupAlignment:
         on ``clip``'s own Euler branch, aligned as ``alignment`` says. Cached per clip name and frame count.
         """
         _check_choice("representation", representation, REPRESENTATIONS)
-        _check_choice("alignment", alignment, ALIGNMENTS)
         key = ("warped onto", kind, clip.name, clip.n_frames, iterations if kind == "dba" else None, representation,
                alignment)
         if key not in self._cache:
