@@ -16,7 +16,7 @@ import numpy as np
 
 from . import baselines
 from . import blocks as body_parts
-from . import limits, metrics, rotations, signals, sysid, validation
+from . import blas_threads, limits, metrics, rotations, signals, sysid, validation
 from .choices import GROUP_INPUTS, METHODS, PAPER_INPUTS, PERFORMER_OFFSETS, PRIORS, RIDGES  # noqa: F401
 from .choices import ALIGNED_INPUTS, ALIGNMENTS, BLOCK_INPUTS, CORE_INPUT_KINDS
 from .lds import LDS, combine_blocks
@@ -548,9 +548,11 @@ class Experiment:
             table = self.result.results if evaluation == "reconstruction" else self.result.generated
             for target, clip in enumerate(self.group):
                 if evaluation == "generation":
-                    self.result.baselines[clip.name] = self._baselines(target)
+                    with blas_threads.limited():
+                        self.result.baselines[clip.name] = self._baselines(target)
                 for kind in self.settings.inputs:
-                    table[(clip.name, kind)] = self._evaluate(evaluation, target, kind)
+                    with blas_threads.limited():  # per step: never across a yield, where the caller runs
+                        table[(clip.name, kind)] = self._evaluate(evaluation, target, kind)
                     done += 1
                     yield done, f"{evaluation}: {clip.name}: {kind}"
                 self._release(evaluation, target)

@@ -25,7 +25,7 @@ from typing import Sequence
 
 import numpy as np
 
-from . import rotations, signals
+from . import blas_threads, rotations, signals
 from .choices import ALIGNMENTS
 from .experiment import MIN_GENERATION_CLIPS, _from_identification_units, _identification_units
 from .lds import LDS
@@ -640,6 +640,7 @@ def _check_frames(n_frames, source: SourceModel, what: str) -> None:
 # Simulation
 
 
+@blas_threads.limited()  # as in the experiment, so a round trip repeats it bit for bit
 def generate(source: SourceModel, driving: DrivingInput, group: Sequence[Motion], *,
              use_model_x0: bool = False) -> Motion:
     """The clip the model generates from ``driving``.
@@ -787,6 +788,7 @@ _EXAMPLES = {"transfer": "transfer:CLIP", "reference": "reference:average:400",
              "scale": "scale:1.5", "time": "time:2", "extend": "extend:3"}
 
 
+@blas_threads.limited()
 def build_input(text: str, source: SourceModel, group: Sequence[Motion], *, own_input=None,
                 band: int | None = None) -> DrivingInput:
     """The :class:`DrivingInput` a mode text (:func:`parse_mode`) describes."""

@@ -19,12 +19,13 @@ from __future__ import annotations
 import functools
 import math
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from . import blas_threads
 from .choices import METHODS, SCALINGS  # noqa: F401  (SCALINGS: how channels are weighted, _prepare)
 from .lds import LDS, _state_sequence
 from .limits import check_magnitude
@@ -63,6 +64,8 @@ class _Prepared:
     input_scale: np.ndarray  # (n_active_inputs,)
     output_active: np.ndarray  # (n_outputs,) bool
     input_active: np.ndarray  # (n_inputs,) bool
+    # what every order's fit derives from the inputs alone, computed once (_feedthrough_space)
+    derived: dict = field(default_factory=dict, repr=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,6 +83,7 @@ class _Candidate:
     notes: tuple = ()  # warnings about this candidate (stabilisation failed, least-squares fallback)
 
 
+@blas_threads.limited()
 def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=True,
              estimate_x0=True, horizon="auto", max_order=None, dt: float = 1.0, scaling: str = "channel",
              ridge: float = 0.0) -> LDS:
@@ -215,6 +219,7 @@ def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=T
     return _to_physical(chosen, prepared, dt, diagnostics)
 
 
+@blas_threads.limited()
 def identify_orders(y, u=None, orders=(1, 2, 4, 8), method="moesp", feedthrough=True, stable=True,
                     estimate_x0=True, horizon="auto", dt: float = 1.0, scaling: str = "channel",
                     ridge: float = 0.0) -> dict:
@@ -290,7 +295,7 @@ def _emit(notes) -> list[str]:
     """Each distinct note once, in order, through ``warnings.warn``; returns them for the diagnostics."""
     unique = list(dict.fromkeys(notes))
     for note in unique:
-        warnings.warn(note, IdentificationWarning, stacklevel=4)  # _emit, _diagnostics, identify, caller
+        warnings.warn(note, IdentificationWarning, stacklevel=5)  # _emit, _diagnostics, identify, its decorator, caller
     return unique
 
 
@@ -389,7 +394,7 @@ def _fit_order(gamma, n, *, prepared, feedthrough, stable, estimate_x0, ridge=0.
         penalty = ridge * sum(u.shape[0] for u in us) * np.r_[np.ones(n_inputs), [0.0] if constant else []]
         solve_notes = []  # of the attempt kept only
         B, D, x0s = estimate_bdx0(A, C, prepared.ys, us, direct, estimate_x0, dynamic, notes=solve_notes,
-                                  penalty=penalty)
+                                  penalty=penalty, feedthrough_space=_feedthrough_space(prepared, us, direct))
         C_fit, D = refit_cd(A, B, x0s, prepared.ys, us, direct, penalty=penalty)
         offset = np.zeros(n_outputs)
         if not constant:
@@ -403,6 +408,15 @@ def _fit_order(gamma, n, *, prepared, feedthrough, stable, estimate_x0, ridge=0.
     y_hat = _simulate_clips(A, B, C_fit, D, x0s, prepared.us)
     fit = float(np.mean(_fit_percent(prepared.ys, [y + offset for y in y_hat])))
     return _Candidate(A, B, C_fit, D, x0s, offset, fit, stabilised, tuple(notes + solve_notes))
+
+
+def _feedthrough_space(prepared: _Prepared, us, direct: np.ndarray) -> _ColumnSpace:
+    """:func:`_column_space` of the feedthrough columns of ``us`` (the prepared inputs, with or without the
+    constant column), once per identification: it is the same for every order."""
+    key = (len(direct), direct.tobytes())
+    if key not in prepared.derived:
+        prepared.derived[key] = _column_space(np.vstack(us)[:, direct])
+    return prepared.derived[key]
 
 
 def _stabilised(A: np.ndarray):
@@ -586,7 +600,7 @@ def lq_factor_of_clips(ys, us, i: int) -> LQ:
                 raise np.linalg.LinAlgError(f"QR of the data matrix failed (LAPACK tpqrt info {info})")
     del buffer, chunk
     R[np.tri(n_rows, k=-1, dtype=bool)] = 0.0  # below the diagonal LAPACK leaves its reflectors
-    return _lq_from_factor(R.T, 1 + i * n_inputs, i * (n_inputs + n_outputs))
+    return _lq_from_triangular(R.T, 1 + i * n_inputs, i * (n_inputs + n_outputs))
 
 
 def _write_windows(out: np.ndarray, y: np.ndarray, u: np.ndarray, i: int, start: int, width: int) -> None:
@@ -601,7 +615,8 @@ def _write_windows(out: np.ndarray, y: np.ndarray, u: np.ndarray, i: int, start:
     assert row == out.shape[0] == 1 + 2 * i * (m + p)
 
 
-def _lq_from_factor(L: np.ndarray, n_first: int, n_past: int) -> LQ:
+def _lq_from_factor(L: np.ndarray, n_first: int, n_past: int, triangular: bool = False,
+                    first_full_rank: bool = False) -> LQ:
     """:class:`LQ` from any ``H = L Q`` with orthonormal rows of Q (``L = H``, ``Q = I`` included).
 
     Rank-revealing twice (relative tolerance ``_RANK_RTOL``): block 1's row space by SVD of its
@@ -609,18 +624,84 @@ def _lq_from_factor(L: np.ndarray, n_first: int, n_past: int) -> LQ:
     (the past of a sine input lies in the span of its future) leaves only rounding noise; a QR
     would make that noise a direction of its own, and Y_f's component along it, arbitrary, would
     enter L32. Here only W_p's genuine directions carry L22 and L32; the rest of Y_f is L33.
+
+    A ``triangular`` (lower) L has block 1 in Q's first ``n_first`` directions and W_p in the first
+    ``n_first + n_past``: the row spaces are found on those columns only, which hold all of them.
+    When block 1's triangle is also of ``first_full_rank``, it spans exactly Q's first ``n_first``
+    directions: no SVD finds them, and W_p's rows are left on the next ``n_past`` alone.
     """
-    basis = _row_space(L[:n_first]).T  # (k, r): block 1's rows span these directions of Q's rows
-    coordinates = L @ basis
-    rest = L[n_first:] - coordinates[n_first:] @ basis.T
-    past, future = rest[:n_past], rest[n_past:]
-    directions = _row_space(past)  # (r_past, k)
+    if triangular and first_full_rank:
+        coordinates = L[:, :n_first].copy()
+        rest = L[n_first:].copy()
+        rest[:, :n_first] = 0.0
+        past_columns = slice(n_first, n_first + n_past)
+    else:
+        first_width = n_first if triangular else L.shape[1]
+        basis = _row_space(L[:n_first, :first_width])  # (r, first_width): directions of block 1's rows
+        coordinates = L[:, :first_width] @ basis.T
+        rest = L[n_first:].copy()
+        rest[:, :first_width] -= coordinates[n_first:] @ basis
+        past_columns = slice(0, n_first + n_past if triangular else L.shape[1])
+    past, future = rest[:n_past, past_columns], rest[n_past:]
+    directions = _row_space(past)  # (r_past, columns of past_columns)
     L2 = np.zeros((rest.shape[0], rest.shape[0]))
     L2[:n_past, :len(directions)] = past @ directions.T
-    L2[n_past:, :len(directions)] = future @ directions.T
-    R = np.linalg.qr((future - L2[n_past:, :len(directions)] @ directions).T, mode="r")
+    L2[n_past:, :len(directions)] = future[:, past_columns] @ directions.T
+    future[:, past_columns] -= L2[n_past:, :len(directions)] @ directions
+    R = np.linalg.qr(future.T, mode="r")
     L2[n_past:, n_past:n_past + R.shape[0]] = R.T
     return LQ(coordinates, L2, n_first, n_past)
+
+
+def _lq_from_triangular(L: np.ndarray, n_first: int, n_past: int) -> LQ:
+    """:func:`_lq_from_factor` of a lower-triangular ``L`` (n_rows, n_rows), by slicing when it can.
+
+    Row r of a triangular factor lies in the span of Q's first r + 1 rows. When block 1's diagonal
+    triangle has full rank (every singular value above ``_RANK_RTOL`` of the largest, the rule of
+    :func:`_row_space`), its rows span exactly Q's first ``n_first`` rows, so projecting them out
+    zeroes those columns; when W_p's triangle then has full rank too, L22, L32 and L33 are L's
+    own blocks. That is the classical LQ: two triangles are tested (:func:`_proven_full_rank`) instead
+    of two row-space SVDs and a QR. Any block not proven of full rank (a sine's lags, fewer columns
+    than rows, or too ill-conditioned for the proof) takes the general path, whose SVDs decide.
+    """
+    first_full_rank = _proven_full_rank(L[:n_first, :n_first])
+    if not (first_full_rank and _proven_full_rank(L[n_first:n_first + n_past, n_first:n_first + n_past])):
+        return _lq_from_factor(L, n_first, n_past, triangular=True, first_full_rank=first_full_rank)
+    L2 = L[n_first:, n_first:].copy()
+    L2[:n_past, n_past:] = 0.0  # already zero in a triangular factor; explicit for the blocks' contract
+    return LQ(L[:, :n_first].copy(), L2, n_first, n_past)
+
+
+def _proven_full_rank(triangle: np.ndarray) -> bool:
+    """True when every singular value of the lower ``triangle`` (n, n) is provably above ``_RANK_RTOL``
+    times the largest (the rule of :func:`_row_space`); False when that is not proven (True when empty).
+
+    By its inverse, a third of the flops of the singular values' bidiagonalisation:
+    ``s_min / s_max >= 1 / (sqrt(|T|_1 |T|_inf) sqrt(|T^-1|_1 |T^-1|_inf))``.
+    """
+    if triangle.size == 0:
+        return True
+    inverse, info = scipy.linalg.lapack.dtrtri(triangle, lower=1)
+    if info != 0 or not np.isfinite(inverse).all():
+        return False
+    inverse = np.tril(inverse)  # LAPACK leaves the input's strict upper triangle (zeros here) as it was
+    with np.errstate(over="ignore"):  # a near-singular triangle's inverse overflows the product: not proven
+        return bool(1.0 / np.sqrt(_norm_product(triangle) * _norm_product(inverse)) > _RANK_RTOL)
+
+
+def _thin_svd(matrix: np.ndarray):
+    """(U, s, vt) of the thin SVD; LAPACK's divide and conquer (gesdd) first, its QR iteration (gesvd) when
+    that does not converge, which gesdd does not always on the triangular factors' blocks."""
+    try:
+        return np.linalg.svd(matrix, full_matrices=False)
+    except np.linalg.LinAlgError:
+        return scipy.linalg.svd(matrix, full_matrices=False, lapack_driver="gesvd")
+
+
+def _norm_product(matrix: np.ndarray) -> float:
+    """``|M|_1 |M|_inf``, whose square root bounds the 2-norm from above."""
+    magnitude = np.abs(matrix)
+    return float(magnitude.sum(axis=0).max() * magnitude.sum(axis=1).max())
 
 
 def _row_space(rows: np.ndarray) -> np.ndarray:
@@ -628,7 +709,7 @@ def _row_space(rows: np.ndarray) -> np.ndarray:
     ``_RANK_RTOL`` times the largest."""
     if rows.size == 0:
         return np.zeros((0, rows.shape[1]))
-    _, s, vt = np.linalg.svd(rows, full_matrices=False)
+    _, s, vt = _thin_svd(rows)
     return vt[s > _RANK_RTOL * s[0]] if s[0] > 0 else vt[:0]
 
 
@@ -670,8 +751,20 @@ def weighted_svd(lq: LQ, method: str):
         values = np.maximum(values, 1e-10 * max(values.max(), 1e-300))
         w1_inverse = (vectors * np.sqrt(values)) @ vectors.T
         weighted = ((vectors / np.sqrt(values)) @ vectors.T) @ L32
-    U, s, _ = np.linalg.svd(weighted, full_matrices=False)
+    U, s = _left_singular_vectors(weighted)
     return U, s, w1_inverse
+
+
+def _left_singular_vectors(matrix: np.ndarray):
+    """(U (rows, r), s (r,)) of the thin SVD of ``matrix`` (rows, columns), r = min(rows, columns).
+
+    A wide matrix is first reduced to its square triangular factor (``matrix = R^T Q^T``, which has
+    the same U and s): the right singular vectors, which nothing here reads, then cost nothing.
+    """
+    if matrix.shape[1] > matrix.shape[0]:
+        matrix = scipy.linalg.qr(matrix.T, mode="r", check_finite=False)[0][:matrix.shape[0]].T
+    U, s, _ = _thin_svd(matrix)
+    return U, s
 
 
 def realise_ac(gamma: np.ndarray, n_outputs: int):
@@ -716,7 +809,8 @@ def stabilise(A: np.ndarray, radius: float = STABLE_RADIUS) -> np.ndarray:
     return stabilised
 
 
-def estimate_bdx0(A, C, ys, us, direct, estimate_x0: bool, dynamic=None, *, notes=None, penalty=None):
+def estimate_bdx0(A, C, ys, us, direct, estimate_x0: bool, dynamic=None, *, notes=None, penalty=None,
+                  feedthrough_space=None):
     """B, D and per-clip x0 minimising the simulation error, A and C fixed.
 
     Parameters
@@ -733,6 +827,9 @@ def estimate_bdx0(A, C, ys, us, direct, estimate_x0: bool, dynamic=None, *, note
     penalty : (m,) float array, optional
         Ridge weight per input column, added to the normal equations of its B entries (in the
         modal coordinates of B) and of its D column; default none.
+    feedthrough_space : _ColumnSpace, optional
+        ``_column_space(vstack(us)[:, direct])``, which depends on the inputs only: callers that
+        fit several orders to the same inputs pass it once computed.
 
     Returns
     -------
@@ -756,7 +853,8 @@ def estimate_bdx0(A, C, ys, us, direct, estimate_x0: bool, dynamic=None, *, note
     u_all = np.vstack(us)
     D = np.zeros((C.shape[0], m))
     B, x0s = np.zeros((n, m)), np.zeros((n_clips, n))
-    basis_u = _column_basis(u_all[:, direct])
+    space = _column_space(u_all[:, direct]) if feedthrough_space is None else feedthrough_space
+    basis_u = space.basis
     if n and m_dynamic + n_extra:
         drives = [u[:, dynamic] for u in us]
         modal = _modal_basis(A)
@@ -773,8 +871,11 @@ def estimate_bdx0(A, C, ys, us, direct, estimate_x0: bool, dynamic=None, *, note
         x0s = (V @ theta[:, m_dynamic:]).T if estimate_x0 else x0s
     if direct.any():
         states = np.vstack([_state_sequence(A, u @ B.T, x0) for u, x0 in zip(us, x0s)])
-        weights = None if penalty is None else np.asarray(penalty)[direct]
-        D[:, direct] = _ridge_lstsq(u_all[:, direct], np.vstack(ys) - states @ C.T, weights).T
+        residual = np.vstack(ys) - states @ C.T
+        if penalty is None or not np.any(np.asarray(penalty)[direct]):
+            D[:, direct] = space.least_squares(residual).T
+        else:
+            D[:, direct] = _ridge_lstsq(u_all[:, direct], residual, np.asarray(penalty)[direct]).T
     return B, D, x0s
 
 
@@ -787,12 +888,32 @@ def _ridge_lstsq(regressor: np.ndarray, target: np.ndarray, penalty=None) -> np.
     return np.linalg.lstsq(stacked, np.vstack([target, np.zeros((root.size, target.shape[1]))]), rcond=None)[0]
 
 
+@dataclass(frozen=True, eq=False)
+class _ColumnSpace:
+    """The thin SVD ``X = basis diag(s) vt`` of a (T, m) regressor, singular values above ``_RANK_RTOL``
+    of the largest only (rank r): the projection off its columns and its minimum-norm least squares."""
+
+    basis: np.ndarray  # (T, r) orthonormal
+    s: np.ndarray  # (r,)
+    vt: np.ndarray  # (r, m)
+
+    def least_squares(self, target: np.ndarray) -> np.ndarray:
+        """(m, k) the minimum-norm ``argmin_X |regressor X - target|`` for a (T, k) target."""
+        return self.vt.T @ ((self.basis.T @ target) / self.s[:, None])
+
+
+def _column_space(u_all: np.ndarray) -> _ColumnSpace:
+    """:class:`_ColumnSpace` of the (T, m) input (rank-revealing SVD)."""
+    if u_all.shape[1] == 0:
+        return _ColumnSpace(np.zeros((u_all.shape[0], 0)), np.zeros(0), np.zeros((0, 0)))
+    U, s, vt = _thin_svd(u_all)
+    keep = s > _RANK_RTOL * s[0] if s[0] > 0 else np.zeros(s.size, dtype=bool)
+    return _ColumnSpace(U[:, keep], s[keep], vt[keep])
+
+
 def _column_basis(u_all: np.ndarray) -> np.ndarray:
     """Orthonormal basis (T, r) of the column space of the input (rank-revealing SVD)."""
-    if u_all.shape[1] == 0:
-        return np.zeros((u_all.shape[0], 0))
-    U, s, _ = np.linalg.svd(u_all, full_matrices=False)
-    return U[:, s > 1e-10 * s[0]]
+    return _column_space(u_all).basis
 
 
 def _modal_basis(A):

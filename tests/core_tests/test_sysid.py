@@ -458,3 +458,79 @@ def test_identification_memory_does_not_hold_the_data_matrix():
     data_matrix_bytes = (1 + 2 * 20 * 2 * p) * (n - 39) * 8  # 92 MB: what forming H alone would take
     assert model.n_states == 6
     assert peak < 0.5 * data_matrix_bytes, f"peak {peak / 2 ** 20:.0f} MiB"
+
+
+def test_a_full_rank_triangular_factor_is_sliced_and_equals_the_data_matrix_factor(monkeypatch):
+    # generic inputs: both diagonal triangles have full rank, so no row-space SVD is needed
+    rng = np.random.default_rng(141)
+    lengths, p, m, i = (230, 171, 95), 3, 2, 4
+    ys = [rng.normal(size=(n, p)).cumsum(0) for n in lengths]
+    us = [rng.normal(size=(n, m)) for n in lengths]
+    whole = sysid.lq_factor(sysid.data_matrix(ys, us, i), 1 + i * m, i * (m + p))
+
+    def general(*args, **kwargs):
+        raise AssertionError("the general path was taken for a full-rank factor")
+
+    monkeypatch.setattr(sysid, "_lq_from_factor", general)
+    streamed = sysid.lq_factor_of_clips(ys, us, i)
+    scale = np.abs(whole.L1).max() ** 2
+    for a, b in zip(_factor_invariants(whole), _factor_invariants(streamed)):
+        np.testing.assert_allclose(a, b, atol=1e-12 * scale)
+    past = streamed.n_past
+    assert np.allclose(np.triu(streamed.L2[:past, :past], 1), 0.0)  # L22 stays lower-triangular
+
+
+def test_a_triangle_is_proven_of_full_rank_only_when_it_is():
+    rng = np.random.default_rng(142)
+    well = np.tril(rng.normal(size=(40, 40))) + 5.0 * np.eye(40)
+    assert sysid._proven_full_rank(well)
+    deficient = well.copy()
+    deficient[7] = 0.5 * deficient[3]  # row 7 in the span of row 3: rank 39
+    assert not sysid._proven_full_rank(np.tril(deficient))
+    for pivot in (1e-8, 1e-13, 0.0):  # the proof never claims a triangle whose singular values fail the rule
+        near = well.copy()
+        near[9, 9] = pivot
+        s = np.linalg.svd(near, compute_uv=False)
+        assert not sysid._proven_full_rank(near) or s[-1] > sysid._RANK_RTOL * s[0]
+    assert sysid._proven_full_rank(np.zeros((0, 0)))
+
+
+def test_a_factor_whose_first_block_alone_has_full_rank_equals_the_data_matrix_factor():
+    # generic inputs but a repeated output channel: block 1 is proven, W_p is rank-deficient
+    rng = np.random.default_rng(145)
+    lengths, m, i = (230, 171, 95), 2, 4
+    ys = []
+    for n in lengths:
+        y = rng.normal(size=(n, 2)).cumsum(0)
+        ys.append(np.c_[y, y[:, :1]])
+    us = [rng.normal(size=(n, m)) for n in lengths]
+    p = 3
+    whole = sysid.lq_factor(sysid.data_matrix(ys, us, i), 1 + i * m, i * (m + p))
+    streamed = sysid.lq_factor_of_clips(ys, us, i)
+    scale = np.abs(whole.L1).max() ** 2
+    for a, b in zip(_factor_invariants(whole), _factor_invariants(streamed)):
+        np.testing.assert_allclose(a, b, atol=1e-10 * scale)
+    for method in sysid.METHODS:
+        np.testing.assert_allclose(sysid.weighted_svd(streamed, method)[1][:6], sysid.weighted_svd(whole, method)[1][:6],
+                                   rtol=1e-6, err_msg=method)
+
+
+def test_the_feedthrough_least_squares_equals_lstsq():
+    rng = np.random.default_rng(143)
+    u = np.c_[rng.normal(size=(300, 3)), np.ones(300)]
+    target = rng.normal(size=(300, 5))
+    space = sysid._column_space(u)
+    np.testing.assert_allclose(space.least_squares(target), np.linalg.lstsq(u, target, rcond=None)[0], atol=1e-12)
+    rank_deficient = np.c_[u, u[:, :1]]  # a repeated column: the minimum-norm solution, as lstsq's
+    np.testing.assert_allclose(sysid._column_space(rank_deficient).least_squares(target),
+                               np.linalg.lstsq(rank_deficient, target, rcond=None)[0], atol=1e-10)
+
+
+def test_left_singular_vectors_of_a_wide_matrix_equal_the_svds():
+    rng = np.random.default_rng(144)
+    for shape in ((30, 70), (12, 12), (20, 5)):
+        matrix = rng.normal(size=shape)
+        U, s = sysid._left_singular_vectors(matrix)
+        U_svd, s_svd, _ = np.linalg.svd(matrix, full_matrices=False)
+        np.testing.assert_allclose(s, s_svd, rtol=1e-12)
+        np.testing.assert_allclose(np.abs(U.T @ U_svd), np.eye(len(s)), atol=1e-8)  # the same vectors up to sign
