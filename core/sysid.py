@@ -173,11 +173,15 @@ def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=T
     n_high and three orders in between are fitted.
 
     Horizon rule ("auto", :func:`choose_horizon`): the largest i for which the data
-    matrix is well-posed (at least as many columns ``Σ_k (T_k - 2i + 1)`` as rows
-    ``1 + 2 i (m + p)``), at least ``i_min = max(2, ceil(n/p) + 1)`` so that (i-1) p >= n
-    for the shift invariance, at most ``min(MAX_HORIZON, MAX_HANKEL_ROWS / (2 (m + p)))``
-    to bound the cost; n is ``order`` or the order bound. One output channel thus gets a
-    long horizon (n + 1 .. 30 block rows), 93 channels a short one (2 .. 6).
+    matrix is well-posed per clip (at least as many columns ``Σ_k (T_k - 2i + 1)`` as K times
+    its rows ``1 + 2 i (m + p)`` for K clips: an average clip would be well-posed alone), at
+    least ``i_min = max(2, ceil(n/p) + 1)`` so that (i-1) p >= n for the shift invariance, at
+    most ``min(MAX_HORIZON, MAX_HANKEL_ROWS / (2 (m + p)))`` to bound the cost; n is ``order``
+    or the order bound. One output channel thus gets a long horizon (n + 1 .. 30 block rows),
+    93 channels a short one (2 .. 6). More clips add columns, not rows: they average the
+    projections rather than lengthen them, so the data matrix never becomes square, where the
+    projected future nearly interpolates the data, and the cost grows with the clips, not with
+    their cube.
 
     References
     ----------
@@ -491,14 +495,14 @@ def choose_horizon(lengths, n_outputs: int, n_inputs: int, n_states: int) -> int
         ``clip(i_wellposed, i_min, i_cap)`` with ``i_min = max(2, ceil(n/p) + 1)``,
         ``i_cap = max(i_min, min(MAX_HORIZON, MAX_HANKEL_ROWS // (2 (m + p))))`` and
         ``i_wellposed`` the largest i whose data matrix has at least as many columns
-        (``Σ_k (T_k - 2i + 1)``) as rows (``1 + 2 i (m + p)``).
+        (``Σ_k (T_k - 2i + 1)``) as the number of clips K times its rows (``1 + 2 i (m + p)``).
     """
     i_min = max(2, math.ceil(n_states / n_outputs) + 1)
     i_cap = max(i_min, min(MAX_HORIZON, MAX_HANKEL_ROWS // (2 * (n_inputs + n_outputs))))
     i_values = np.arange(i_min, i_cap + 1)
     lengths = np.asarray(lengths)
     columns = np.array([np.clip(lengths - 2 * i + 1, 0, None).sum() for i in i_values])
-    well_posed = i_values[columns >= 1 + 2 * i_values * (n_inputs + n_outputs)]
+    well_posed = i_values[columns >= lengths.size * (1 + 2 * i_values * (n_inputs + n_outputs))]
     return int(well_posed.max()) if well_posed.size else i_min
 
 

@@ -534,3 +534,10 @@ def test_left_singular_vectors_of_a_wide_matrix_equal_the_svds():
         U_svd, s_svd, _ = np.linalg.svd(matrix, full_matrices=False)
         np.testing.assert_allclose(s, s_svd, rtol=1e-12)
         np.testing.assert_allclose(np.abs(U.T @ U_svd), np.eye(len(s)), atol=1e-8)  # the same vectors up to sign
+
+
+def test_more_clips_add_columns_not_rows_to_the_automatic_horizon():
+    one = sysid.choose_horizon([400], 3, 3, 8)
+    assert sysid.choose_horizon([400, 400, 400], 3, 3, 8) == one  # three such clips: the same horizon
+    assert sysid.choose_horizon([300, 500], 3, 3, 8) == one  # the average clip decides
+    assert sysid.choose_horizon([200, 200], 3, 3, 8) < one
