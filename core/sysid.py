@@ -714,7 +714,13 @@ def _row_space(rows: np.ndarray) -> np.ndarray:
     if rows.size == 0:
         return np.zeros((0, rows.shape[1]))
     _, s, vt = _thin_svd(rows)
-    return vt[s > _RANK_RTOL * s[0]] if s[0] > 0 else vt[:0]
+    return vt[_significant(s)]
+
+
+def _significant(s: np.ndarray) -> np.ndarray:
+    """(r,) bool: the non-increasing singular values ``s`` (r,) above ``_RANK_RTOL`` times the largest
+    (none when all are zero); the rank rule of every rank-revealing step here."""
+    return s > _RANK_RTOL * s[0] if s.size and s[0] > 0 else np.zeros(s.size, dtype=bool)
 
 
 def lq_factor(H: np.ndarray, n_first: int, n_past: int) -> LQ:
@@ -911,13 +917,8 @@ def _column_space(u_all: np.ndarray) -> _ColumnSpace:
     if u_all.shape[1] == 0:
         return _ColumnSpace(np.zeros((u_all.shape[0], 0)), np.zeros(0), np.zeros((0, 0)))
     U, s, vt = _thin_svd(u_all)
-    keep = s > _RANK_RTOL * s[0] if s[0] > 0 else np.zeros(s.size, dtype=bool)
+    keep = _significant(s)
     return _ColumnSpace(U[:, keep], s[keep], vt[keep])
-
-
-def _column_basis(u_all: np.ndarray) -> np.ndarray:
-    """Orthonormal basis (T, r) of the column space of the input (rank-revealing SVD)."""
-    return _column_space(u_all).basis
 
 
 def _modal_basis(A):

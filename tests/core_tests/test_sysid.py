@@ -237,7 +237,7 @@ def test_modal_and_direct_normal_equations_agree():
     true = known_system(rng, EIGENVALUES, 2, 3)
     us = [rng.standard_normal((60, 2)), rng.standard_normal((40, 2))]
     ys = [rng.standard_normal((60, 3)), rng.standard_normal((40, 3))]
-    basis = sysid._column_basis(np.vstack(us))
+    basis = sysid._column_space(np.vstack(us)).basis
     modal = sysid._modal_basis(true.A)
     gram_m, rhs_m, V = sysid._normal_equations_modal(true.A, true.C, ys, us, 2, basis, modal)
     gram_d, rhs_d, _ = sysid._normal_equations_direct(true.A, true.C, ys, us, 2, basis)
@@ -434,7 +434,7 @@ def test_chunked_unit_responses_give_the_same_normal_equations(monkeypatch):
     true = known_system(rng, EIGENVALUES, 2, 3)
     us = [rng.standard_normal((60, 2)), rng.standard_normal((41, 2))]
     ys = [rng.standard_normal((60, 3)), rng.standard_normal((41, 3))]
-    basis = sysid._column_basis(np.vstack(us))
+    basis = sysid._column_space(np.vstack(us)).basis
     whole = sysid._normal_equations_direct(true.A, true.C, ys, us, 2, basis)
     monkeypatch.setattr(sysid, "_RESPONSE_CELLS", 7 * 4 * 4 * 4)  # 7 frames at a time
     chunked = sysid._normal_equations_direct(true.A, true.C, ys, us, 2, basis)
