@@ -509,6 +509,7 @@ class Experiment:
         self._training_alignments: dict = {}
         self._orders: dict = {}
         self._group_models: dict = {}
+        self._own_inputs: dict = {}  # inputs made from their clip alone, the same in every fold (_input)
         self.result = ExperimentResult(self.settings, tuple(c.name for c in self.group), None,
                                        {name: [str(self.group[0].channels[i]) for i in cols]
                                         for name, cols in self.block_columns.items()})
@@ -647,7 +648,8 @@ class Experiment:
         """
         options = dict(normalize=self.settings.normalize, exclude_root=self.settings.exclude_root)
         if kind == "block_pose_distance":
-            return signals.block_pose_distance(self.group[clip], columns, normalize=self.settings.normalize)
+            return self._own_input((kind, clip, columns.tobytes()), lambda: signals.block_pose_distance(
+                self.group[clip], columns, normalize=self.settings.normalize))
         ends = self._alignment_of(scope)
         if kind in ALIGNED_INPUTS and kind not in GROUP_INPUTS:
             if scope == "held-out":
@@ -657,13 +659,21 @@ class Experiment:
             alignment, index, exclude = self._references(scope, target, clip)
             return alignment.aligned_input(kind, index, exclude_target=exclude, normalize=options["normalize"],
                                            alignment=ends)
-        if kind not in GROUP_INPUTS:
-            return signals.make_input(kind, self.group, clip, **options)
+        if kind not in GROUP_INPUTS:  # the clip's own signal (pose distance, sine, zero): any fold, any block
+            return self._own_input((kind, clip), lambda: signals.make_input(kind, self.group, clip, **options))
         options.update(representation=self.settings.representation, alignment=ends)
         if scope == "held-out":
             return self._training_alignment(target).input_onto(kind, self.group[clip], channels=columns, **options)
         alignment, index, exclude = self._references(scope, target, clip)
         return alignment.input_for(kind, index, channels=columns, exclude_target=exclude, **options)
+
+    def _own_input(self, key, make) -> np.ndarray:
+        """An input that depends on its clip alone, made once (every fold and block asks again); read-only."""
+        if key not in self._own_inputs:
+            made = make()
+            made.setflags(write=False)  # shared between callers: none may change it in place
+            self._own_inputs[key] = made
+        return self._own_inputs[key]
 
     def _prior(self, scope: str, target: int, clip: int) -> np.ndarray:
         """(n_frames, n_channels) what the models describe ``clip`` relative to: the prior reference

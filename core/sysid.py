@@ -37,6 +37,8 @@ MAX_HANKEL_ROWS = 1200
 LQ_CHUNK_COLUMNS = 2048  # data-matrix columns per QR update (lq_factor_of_clips): ~20 MB at 1200 rows
 _QR_BLOCK = 32  # LAPACK tpqrt's block size
 _RANK_RTOL = 1e-10  # singular values below this share of the largest are rounding (rank of data-matrix blocks)
+_NORMAL_EQUATIONS_RCOND = 1e-8  # least squares by the normal equations above this reciprocal condition
+_KEPT_SERIES_CELLS = 1 << 23  # modal series kept for the states (_normal_equations_modal): 64 MB
 _RESPONSE_CELLS = 1 << 21  # entries of the unit responses propagated at a time (_normal_equations_direct): 16 MB
 FIT_TOLERANCE = 0.5
 STABLE_RADIUS = 0.9999
@@ -397,9 +399,12 @@ def _fit_order(gamma, n, *, prepared, feedthrough, stable, estimate_x0, ridge=0.
         dynamic = np.r_[np.ones(n_inputs, bool), [estimate_x0] if constant else []].astype(bool)
         penalty = ridge * sum(u.shape[0] for u in us) * np.r_[np.ones(n_inputs), [0.0] if constant else []]
         solve_notes = []  # of the attempt kept only
-        B, D, x0s = estimate_bdx0(A, C, prepared.ys, us, direct, estimate_x0, dynamic, notes=solve_notes,
-                                  penalty=penalty, feedthrough_space=_feedthrough_space(prepared, us, direct))
-        C_fit, D = refit_cd(A, B, x0s, prepared.ys, us, direct, penalty=penalty)
+        B, D, x0s, states = estimate_bdx0(A, C, prepared.ys, us, direct, estimate_x0, dynamic, notes=solve_notes,
+                                          penalty=penalty,
+                                          feedthrough_space=_feedthrough_space(prepared, us, direct))
+        C_fit, D = refit_cd(A, B, x0s, prepared.ys, us, direct, penalty=penalty, states=states)
+        # the refit's own fitted values are the model's simulation (folding x_c below changes no output)
+        fit = float(np.mean(_fit_percent(prepared.ys, [states @ C_fit.T + np.vstack(us) @ D.T])))
         offset = np.zeros(n_outputs)
         if not constant:
             break
@@ -409,8 +414,6 @@ def _fit_order(gamma, n, *, prepared, feedthrough, stable, estimate_x0, ridge=0.
             offset = C_fit @ equilibrium + D[:, -1]
             B, D, x0s = B[:, :-1], D[:, :-1], x0s - equilibrium
             break
-    y_hat = _simulate_clips(A, B, C_fit, D, x0s, prepared.us)
-    fit = float(np.mean(_fit_percent(prepared.ys, [y + offset for y in y_hat])))
     return _Candidate(A, B, C_fit, D, x0s, offset, fit, stabilised, tuple(notes + solve_notes))
 
 
@@ -844,6 +847,8 @@ def estimate_bdx0(A, C, ys, us, direct, estimate_x0: bool, dynamic=None, *, note
     Returns
     -------
     B : (n, m), D : (p, m), x0s : (n_clips, n) arrays
+    states : (sum of T_k, n) array
+        The state sequences of the clips under these B and x0, stacked (for :func:`refit_cd`).
 
     Notes
     -----
@@ -863,13 +868,14 @@ def estimate_bdx0(A, C, ys, us, direct, estimate_x0: bool, dynamic=None, *, note
     u_all = np.vstack(us)
     D = np.zeros((C.shape[0], m))
     B, x0s = np.zeros((n, m)), np.zeros((n_clips, n))
+    series = None  # the modal series of the clips, when kept: the states are their combination
     space = _column_space(u_all[:, direct]) if feedthrough_space is None else feedthrough_space
     basis_u = space.basis
     if n and m_dynamic + n_extra:
         drives = [u[:, dynamic] for u in us]
         modal = _modal_basis(A)
         if modal is not None:
-            gram, rhs, V = _normal_equations_modal(A, C, ys, drives, n_extra, basis_u, modal)
+            gram, rhs, V, series = _normal_equations_modal(A, C, ys, drives, n_extra, basis_u, modal)
         else:
             gram, rhs, V = _normal_equations_direct(A, C, ys, drives, n_extra, basis_u)
         if penalty is not None:  # theta is (n, m_dynamic + n_extra) row-major: B's columns first
@@ -879,23 +885,60 @@ def estimate_bdx0(A, C, ys, us, direct, estimate_x0: bool, dynamic=None, *, note
         theta = _solve_symmetric(gram, rhs, notes).reshape(n, m_dynamic + n_extra)
         B[:, dynamic] = V @ theta[:, :m_dynamic]
         x0s = (V @ theta[:, m_dynamic:]).T if estimate_x0 else x0s
+    states = _clip_states(A, B, x0s, us) if series is None else _modal_states(series, theta, modal)
     if direct.any():
-        states = np.vstack([_state_sequence(A, u @ B.T, x0) for u, x0 in zip(us, x0s)])
         residual = np.vstack(ys) - states @ C.T
         if penalty is None or not np.any(np.asarray(penalty)[direct]):
             D[:, direct] = space.least_squares(residual).T
         else:
             D[:, direct] = _ridge_lstsq(u_all[:, direct], residual, np.asarray(penalty)[direct]).T
-    return B, D, x0s
+    return B, D, x0s, states
+
+
+def _clip_states(A, B, x0s, us) -> np.ndarray:
+    """(sum of T_k, n) the state sequences ``x[t+1] = A x[t] + B u[t]`` from each clip's x0, stacked."""
+    return np.vstack([_state_sequence(A, u @ B.T, x0) for u, x0 in zip(us, x0s)])
 
 
 def _ridge_lstsq(regressor: np.ndarray, target: np.ndarray, penalty=None) -> np.ndarray:
-    """argmin_X |regressor X - target|^2 + sum_j penalty[j] |X[j]|^2; plain least squares without penalty."""
+    """argmin_X |regressor X - target|^2 + sum_j penalty[j] |X[j]|^2; plain least squares without penalty.
+
+    ``regressor`` (T, k), ``target`` (T, ...), ``penalty`` (k,) or None; returns (k, ...). By the
+    Jacobi-scaled normal equations when LAPACK's condition estimate of them is above
+    ``_NORMAL_EQUATIONS_RCOND`` (then X carries at most that many lost digits, below any reported
+    figure, for a tenth of the SVD's time); otherwise by the SVD (minimum norm, any rank).
+    """
+    solution = _normal_equations_solution(regressor, target, penalty)
+    if solution is not None:
+        return solution
     if penalty is None or not np.any(penalty):
         return np.linalg.lstsq(regressor, target, rcond=None)[0]
     root = np.sqrt(np.asarray(penalty, dtype=np.float64))
     stacked = np.vstack([regressor, np.diag(root)])
-    return np.linalg.lstsq(stacked, np.vstack([target, np.zeros((root.size, target.shape[1]))]), rcond=None)[0]
+    return np.linalg.lstsq(stacked, np.vstack([target, np.zeros((root.size,) + target.shape[1:])]), rcond=None)[0]
+
+
+def _normal_equations_solution(regressor: np.ndarray, target: np.ndarray, penalty=None):
+    """:func:`_ridge_lstsq` by Cholesky of the Jacobi-scaled Gram, or None when that is not well conditioned."""
+    k = regressor.shape[1]
+    if k == 0 or regressor.shape[0] < k:
+        return None
+    gram = regressor.T @ regressor
+    if penalty is not None:
+        gram[np.diag_indices(k)] += np.asarray(penalty, dtype=np.float64)
+    scale = np.sqrt(np.diag(gram))
+    if not np.all(np.isfinite(scale)) or np.any(scale == 0):
+        return None
+    scaled = gram / np.outer(scale, scale)
+    factor, info = scipy.linalg.lapack.dpotrf(scaled, lower=0)
+    if info != 0:
+        return None
+    rcond, info = scipy.linalg.lapack.dpocon(factor, np.linalg.norm(scaled, 1))
+    if info != 0 or not rcond > _NORMAL_EQUATIONS_RCOND:
+        return None
+    shape = (-1,) + (1,) * (target.ndim - 1)
+    solution, info = scipy.linalg.lapack.dpotrs(factor, (regressor.T @ target) / scale.reshape(shape))
+    return solution / scale.reshape(shape) if info == 0 else None
 
 
 @dataclass(frozen=True, eq=False)
@@ -948,25 +991,38 @@ def _modal_basis(A):
 
 
 def _modal_series(eigenvalues, u, n_extra, clip_index):
-    """Real and imaginary parts of ``f[t] = Σ_{k<t} λ^(t-1-k) u[k]`` per mode; (T, n, m + n_extra).
+    """Real and imaginary parts of ``f[t] = Σ_{k<t} λ^(t-1-k) u[k]`` per mode; (n, m + n_extra, T).
 
-    The x0 columns hold ``λ^t`` in the column of their own clip and zero elsewhere.
+    The x0 columns hold ``λ^t`` in the column of their own clip and zero elsewhere. Time is the
+    last axis so that every filter writes one contiguous row (the (T, n (m + n_extra)) regressor
+    is the transposed reshape, Fortran-ordered, with no copy).
     """
     T, m, n = u.shape[0], u.shape[1], eigenvalues.size
-    series = np.zeros((T, n, m + n_extra))
-    powers_t = np.arange(T)
+    series = np.zeros((n, m + n_extra, T))
+    signals = np.ascontiguousarray(u.T)  # (m, T): lfilter along the last axis writes rows
     for q in np.flatnonzero(eigenvalues.imag >= 0):  # one filter per mode or conjugate pair
-        lam = eigenvalues[q] if eigenvalues[q].imag > 0 else eigenvalues[q].real
-        filtered = scipy.signal.lfilter([0.0, 1.0], [1.0, -lam], u, axis=0) if m else np.zeros((T, 0))
-        free = lam ** powers_t
-        series[:, q, :m] = filtered.real
+        pair = eigenvalues[q].imag > 0
+        lam = eigenvalues[q] if pair else eigenvalues[q].real
+        filtered = scipy.signal.lfilter([0.0, 1.0], [1.0, -lam], signals, axis=-1) if m else np.zeros((0, T))
+        free = _powers(lam, T)
+        series[q, :m] = filtered.real
         if n_extra:
-            series[:, q, m + clip_index] = free.real
-        if eigenvalues[q].imag > 0:
-            series[:, q + 1, :m] = filtered.imag
+            series[q, m + clip_index] = free.real
+        if pair:
+            series[q + 1, :m] = filtered.imag
             if n_extra:
-                series[:, q + 1, m + clip_index] = free.imag
+                series[q + 1, m + clip_index] = free.imag
     return series
+
+
+def _powers(lam, n_frames: int) -> np.ndarray:
+    """``λ^t`` for t = 0 .. n_frames - 1 (real or complex like λ) by a running product: a complex or
+    negative ``λ ** t`` goes through ``exp(t log λ)`` per frame, over ten times slower (relative error
+    about t eps either way)."""
+    factors = np.full(n_frames, lam)
+    if n_frames:
+        factors[0] = 1.0
+    return np.cumprod(factors)
 
 
 def _normal_equations_modal(A, C, ys, us, n_extra, basis_u, modal):
@@ -979,9 +1035,13 @@ def _normal_equations_modal(A, C, ys, us, n_extra, basis_u, modal):
     n = A.shape[0]
     W = C @ V
     products = _ProjectedProducts(basis_u)
+    keep = n * (us[0].shape[1] + n_extra) * sum(y.shape[0] for y in ys) <= _KEPT_SERIES_CELLS
+    kept = []
     for k, (y, u) in enumerate(zip(ys, us)):
         series = _modal_series(eigenvalues, u, n_extra, k)
-        products.add(series.reshape(series.shape[0], -1), y @ W)
+        products.add(series.reshape(-1, series.shape[-1]).T, y @ W)
+        if keep:
+            kept.append(series)
     width = us[0].shape[1] + n_extra
     temporal = products.gram().reshape(n, width, n, width)
     projected = products.cross().reshape(n, n, width)  # (output mode w, mode i, column j)
@@ -992,7 +1052,25 @@ def _normal_equations_modal(A, C, ys, us, n_extra, basis_u, modal):
             weight = np.outer(sign[:, c], sign[:, c2]) * spatial[np.ix_(column[:, c], column[:, c2])]
             gram += weight[:, None, :, None] * temporal[source[:, c]][:, :, source[:, c2], :]
     rhs = sum(sign[:, c, None] * projected[column[:, c], source[:, c], :] for c in (0, 1))
-    return gram.reshape(n * width, n * width), rhs.ravel(), V
+    return gram.reshape(n * width, n * width), rhs.ravel(), V, (kept if keep else None)
+
+
+def _modal_states(series, theta: np.ndarray, modal) -> np.ndarray:
+    """(sum of T_k, n) the clips' states under the parameters ``theta`` (n, width) of
+    :func:`_normal_equations_modal`, from its per-clip modal series (n, width, T_k): the regressors
+    of the state itself, so no second recursion runs.
+
+    Slot q's parameters act through ``Σ_c sign[q, c] V[:, column[q, c]] series[source[q, c]]``;
+    ``source[:, 0]`` is the identity and ``source[:, 1]`` swaps the slots of each conjugate pair.
+    """
+    _, V, source, column, sign = modal
+    swap = source[:, 1]
+    out = []
+    for clip_series in series:
+        own = np.matmul(theta[:, None, :], clip_series)[:, 0, :]  # (n, T): θ[q] · series[q]
+        paired = np.matmul(theta[swap][:, None, :], clip_series)[:, 0, :][swap]  # θ[q] · series[swap[q]]
+        out.append((V[:, column[:, 0]] @ (sign[:, 0, None] * own) + V[:, column[:, 1]] @ (sign[:, 1, None] * paired)).T)
+    return np.vstack(out)
 
 
 def _normal_equations_direct(A, C, ys, us, n_extra, basis_u):
@@ -1096,14 +1174,15 @@ def _solve_symmetric(gram: np.ndarray, rhs: np.ndarray, notes=None) -> np.ndarra
     return solution / scale
 
 
-def refit_cd(A, B, x0s, ys, us, direct, penalty=None):
+def refit_cd(A, B, x0s, ys, us, direct, penalty=None, states=None):
     """C and D by least squares on the simulated state ``[X U_d] [C D_d]ᵀ ≈ Y`` (A, B, x0 fixed).
 
     ``direct`` (m,) bool marks the input columns with feedthrough; ``penalty`` (m,), optional, the
-    ridge weight of each input column's D (C is not penalised).
+    ridge weight of each input column's D (C is not penalised); ``states`` (sum of T_k, n), optional,
+    the clips' state sequences under A, B, x0 when already simulated (:func:`estimate_bdx0` returns them).
     """
     n, m = A.shape[0], B.shape[1]
-    states = np.vstack([_state_sequence(A, u @ B.T, x0) for u, x0 in zip(us, x0s)])
+    states = _clip_states(A, B, x0s, us) if states is None else states
     regressor = np.hstack([states, np.vstack(us)[:, direct]])
     C, D = np.zeros((ys[0].shape[1], n)), np.zeros((ys[0].shape[1], m))
     if regressor.shape[1]:
@@ -1111,10 +1190,6 @@ def refit_cd(A, B, x0s, ys, us, direct, penalty=None):
         solution = _ridge_lstsq(regressor, np.vstack(ys), weights).T
         C, D[:, direct] = solution[:, :n], solution[:, n:]
     return C, D
-
-
-def _simulate_clips(A, B, C, D, x0s, us):
-    return [_state_sequence(A, u @ B.T, x0) @ C.T + u @ D.T for u, x0 in zip(us, x0s)]
 
 
 def _fit_percent(ys, y_hats) -> np.ndarray:

@@ -239,11 +239,43 @@ def test_modal_and_direct_normal_equations_agree():
     ys = [rng.standard_normal((60, 3)), rng.standard_normal((40, 3))]
     basis = sysid._column_space(np.vstack(us)).basis
     modal = sysid._modal_basis(true.A)
-    gram_m, rhs_m, V = sysid._normal_equations_modal(true.A, true.C, ys, us, 2, basis, modal)
+    gram_m, rhs_m, V, series = sysid._normal_equations_modal(true.A, true.C, ys, us, 2, basis, modal)
     gram_d, rhs_d, _ = sysid._normal_equations_direct(true.A, true.C, ys, us, 2, basis)
     theta_m = np.linalg.solve(gram_m, rhs_m).reshape(4, 4)
     theta_d = np.linalg.solve(gram_d, rhs_d).reshape(4, 4)
     np.testing.assert_allclose(V @ theta_m, theta_d, rtol=1e-7, atol=1e-9)
+    # the kept series give the states of those parameters without a second recursion
+    B, x0s = V @ theta_m[:, :2], (V @ theta_m[:, 2:]).T
+    np.testing.assert_allclose(sysid._modal_states(series, theta_m, modal), sysid._clip_states(true.A, B, x0s, us),
+                               rtol=1e-10, atol=1e-10)
+
+
+def test_estimate_bdx0_returns_the_states_of_its_parameters():
+    rng = np.random.default_rng(111)
+    true = known_system(rng, EIGENVALUES, 2, 3)
+    us = [np.c_[rng.standard_normal((80, 2)), np.ones(80)], np.c_[rng.standard_normal((50, 2)), np.ones(50)]]
+    ys = [rng.standard_normal((80, 3)), rng.standard_normal((50, 3))]
+    direct = np.ones(3, dtype=bool)
+    assert sysid._modal_basis(true.A) is not None
+    B, D, x0s, states = sysid.estimate_bdx0(true.A, true.C, ys, us, direct, True)
+    np.testing.assert_allclose(states, sysid._clip_states(true.A, B, x0s, us), rtol=1e-9, atol=1e-9)
+
+
+def test_least_squares_by_normal_equations_matches_the_svd_and_falls_back_when_ill_conditioned():
+    rng = np.random.default_rng(112)
+    regressor = rng.standard_normal((300, 6)) * np.array([1e-3, 1.0, 10.0, 1e3, 1.0, 0.1])
+    target = rng.standard_normal((300, 4))
+    np.testing.assert_allclose(sysid._ridge_lstsq(regressor, target),
+                               np.linalg.lstsq(regressor, target, rcond=None)[0], rtol=1e-10, atol=1e-12)
+    penalty = np.full(6, 2.0)
+    stacked = np.vstack([regressor, np.diag(np.sqrt(penalty))])
+    np.testing.assert_allclose(sysid._ridge_lstsq(regressor, target, penalty),
+                               np.linalg.lstsq(stacked, np.vstack([target, np.zeros((6, 4))]), rcond=None)[0],
+                               rtol=1e-10, atol=1e-12)
+    collinear = np.c_[regressor, regressor[:, 1]]  # rank 6 of 7: the minimum-norm solution, by the SVD
+    assert sysid._normal_equations_solution(collinear, target) is None
+    np.testing.assert_allclose(sysid._ridge_lstsq(collinear, target),
+                               np.linalg.lstsq(collinear, target, rcond=None)[0], atol=1e-10)
 
 
 def test_horizon_rule():
