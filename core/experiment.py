@@ -8,6 +8,7 @@ drains it.
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Iterator, Mapping, Sequence
@@ -29,6 +30,14 @@ MODELS = ("auto",) + validation.MODELS
 # nearest clip's model. bench/generation.py: the group model halves the held-out error on the four
 # CMU walks (3 training clips) and loses on the three-performer HDM05 actions (2 training clips).
 GROUP_MODEL_MIN_TRAINING = 3
+# The order validation of a held-out clip leaves each training clip out in turn. With this many clips
+# left in a fold it is nested (_nested_folds): the fold builds its references, prior and inputs from
+# its own training clips, each referenced by the others only, as the held-out clip's fold is, and its
+# fits serve two held-out clips. With two left, each would be in its own reference (the paper's
+# inclusion), unlike the fold it stands for, so smaller groups validate on the held-out clip's fold
+# (the clip left out still shapes its references); measured on the CMU walks, nesting there made every
+# input worse (4.37 -> 4.44-4.75 deg).
+NESTED_MIN_TRAINING = 3
 ORDER_RULES = ("auto", "in-sample", "hankel")  # besides a fixed integer order
 _SYSID_ORDER = {"in-sample": "auto", "hankel": "gap"}  # rules the identification applies itself
 GENERATION_PRIOR = "average"  # what prior "auto" means in generation (measured best, see Settings.prior)
@@ -510,6 +519,8 @@ class Experiment:
         self._orders: dict = {}
         self._group_models: dict = {}
         self._own_inputs: dict = {}  # inputs made from their clip alone, the same in every fold (_input)
+        self._nested_fits: dict = {}  # (kind, block, excluded clips, ridge) -> {order: LDS} (_nested_folds)
+        self._nested_scored: dict = {}  # (kind, block, excluded clips) -> {clip: (y, u)} (_nested_folds)
         self.result = ExperimentResult(self.settings, tuple(c.name for c in self.group), None,
                                        {name: [str(self.group[0].channels[i]) for i in cols]
                                         for name, cols in self.block_columns.items()})
@@ -563,8 +574,14 @@ class Experiment:
         clips' alignment and units) in generation, the references warped onto it in reconstruction.
         Every cell keeps its own input; a long group then holds one fold at a time, not all."""
         if evaluation == "generation":
-            self._training_alignments.pop(target, None)
-            self._folds.pop(target, None)
+            # nested folds {h, j} keep only their fits and scored clips (made at the first of h, j) for the other
+            done = [key for key in self._training_alignments if key == target or
+                    (isinstance(key, frozenset) and target in key)]
+            for key in done:
+                self._training_alignments.pop(key, None)
+                self._folds.pop(key, None)
+            self._nested_fits = {key: fits for key, fits in self._nested_fits.items() if max(key[2]) != target}
+            self._nested_scored = {key: data for key, data in self._nested_scored.items() if max(key[2]) != target}
         elif self._alignment is not None:
             self._alignment.forget(target)
 
@@ -582,10 +599,16 @@ class Experiment:
         """The DTW band of every alignment: ``settings.band`` with "auto" resolved for the longest clip."""
         return limits.resolve_band(self.settings.band, max(clip.n_frames for clip in self.group))
 
-    def _training_alignment(self, target: int) -> signals.GroupAlignment:
+    def _training_clips(self, target) -> list[int]:
+        """The clips of generation fold ``target``: every clip but ``target`` (an int), or but every clip of
+        ``target`` (a frozenset: a nested fold of the order validation, :meth:`_nested_folds`)."""
+        excluded = target if isinstance(target, frozenset) else (target,)
+        return [k for k in range(len(self.group)) if k not in excluded]
+
+    def _training_alignment(self, target) -> signals.GroupAlignment:
         """The DTW work of the group without clip ``target`` (generation's training clips)."""
         if target not in self._training_alignments:
-            others = [clip for k, clip in enumerate(self.group) if k != target]
+            others = [self.group[k] for k in self._training_clips(target)]
             # its own orientation and feature map: nothing of the held-out clip but its timing
             self._training_alignments[target] = signals.GroupAlignment(others, band=self._band())
         return self._training_alignments[target]
@@ -744,7 +767,7 @@ class Experiment:
         key = (target, decay)
         if key not in self._offset_sums:
             start, numerators, denominators = self.settings.warm_frames, [], []
-            for k in (k for k in range(len(self.group)) if k != target):
+            for k in self._training_clips(target):
                 deviation = self._deviation("training", target, k, self._offset_reference(target, k))
                 offset, persisting = deviation[:start].mean(axis=0), deviation[start:]
                 weight = self._decay_weights(decay, k)[start:]
@@ -760,7 +783,7 @@ class Experiment:
         alignment = self._training_alignment(target)
         if self.settings.prior_for("generation") == "none" or len(alignment.group) >= 3:
             return self._reference_prior("training", target, clip)
-        index = clip - (clip > target)
+        index = self._training_clips(target).index(clip)
         return alignment.warped_member(1 - index, index, representation=self.settings.representation,
                                        alignment=self._alignment_of("training"))
 
@@ -829,7 +852,7 @@ class Experiment:
         """
         if scope == "training":
             alignment = self._training_alignment(target)
-            return alignment, clip - (clip > target), len(alignment.group) >= 3
+            return alignment, self._training_clips(target).index(clip), len(alignment.group) >= 3
         return self._get_alignment(), clip, self.settings.references_exclude_clip
 
     def _input_channel_names(self, clip: Motion, columns: np.ndarray, n_inputs: int) -> list[str]:
@@ -958,18 +981,63 @@ class Experiment:
         key = (evaluation, target, kind, block)
         if key not in self._orders:
             s = self.settings
-            ys, us = self._training_data(pool, kind, columns, scope, target)
             rotations = np.flatnonzero(self.group[0].rotation_mask[columns])
             options = dict(method=s.method, feedthrough=s.feedthrough, stable=s.stable, horizon=s.horizon,
                            scaling=s.scaling)
+            model = s.model_for(evaluation, len(self.group))
             try:
-                self._orders[key] = validation.choose_order(
-                    ys, us, model=s.model_for(evaluation, len(self.group)), warm_frames=s.warm_frames, rotation_columns=rotations,
-                    candidates=s.candidate_orders(evaluation), identify_options=options, ridges=s.ridges())
+                if evaluation == "generation" and model == "group" and len(pool) - 1 >= NESTED_MIN_TRAINING:
+                    self._orders[key] = validation.choose_order_on_folds(
+                        self._nested_folds(target, kind, block, columns, pool), rule="leave-one-clip-out",
+                        warm_frames=s.warm_frames, rotation_columns=rotations,
+                        candidates=s.candidate_orders(evaluation), identify_options=options, ridges=s.ridges())
+                else:
+                    ys, us = self._training_data(pool, kind, columns, scope, target)
+                    self._orders[key] = validation.choose_order(
+                        ys, us, model=model, warm_frames=s.warm_frames, rotation_columns=rotations,
+                        candidates=s.candidate_orders(evaluation), identify_options=options, ridges=s.ridges())
             except ValueError as error:
                 names = ", ".join(f"'{self.group[k].name}'" for k in pool)
                 raise ValueError(f"clip {names}, block '{block}', input '{kind}': order selection: {error}") from None
         return self._orders[key]
+
+    def _nested_folds(self, target: int, kind: str, block: str, columns: np.ndarray, pool) -> list:
+        """The folds that choose held-out clip ``target``'s orders: each training clip j is left out in
+        turn and generated exactly as ``target`` is, from the clips without both (their own references,
+        prior, chart, performer-offset factors and inputs; j gives only its timing and warm frames).
+
+        The fold without {target, j} is the fold without {j, target}: at the first of the two held-out
+        clips its models are identified and both its scored clips made, and the second reuses them
+        (:meth:`_release` frees the fold's alignment after the first and the rest after the second), which
+        halves the validation's identifications.
+        """
+        folds = []
+        for j in pool:
+            excluded = frozenset((target, j))
+            fit = functools.partial(self._nested_fit, kind, block, columns, excluded)
+            folds.append(validation.Fold(fit, [self._nested_scored_clips(kind, columns, block, excluded)[j]]))
+        return folds
+
+    def _nested_scored_clips(self, kind: str, columns: np.ndarray, block: str, excluded: frozenset) -> dict:
+        """{clip: (y, u or None)} each clip of ``excluded`` generated from the nested fold without both."""
+        key = (kind, block, excluded)
+        if key not in self._nested_scored:
+            units = self._fold("held-out", excluded)[1]
+            scored = {}
+            for j in sorted(excluded):
+                u = self._input(kind, "held-out", excluded, j, columns)
+                scored[j] = ((units[j] - self._prior("held-out", excluded, j))[:, columns], u if u.shape[1] else None)
+            self._nested_scored[key] = scored
+        return self._nested_scored[key]
+
+    def _nested_fit(self, kind, block, columns, excluded: frozenset, orders, options) -> dict:
+        """{order: LDS} of the nested fold without ``excluded``, identified once (:meth:`_nested_folds`)."""
+        key = (kind, block, excluded, options.get("ridge", 0.0))
+        if key not in self._nested_fits:
+            ys, us = self._training_data(self._training_clips(excluded), kind, columns, "training", excluded)
+            self._nested_fits[key] = sysid.identify_orders(ys, None if all(u is None for u in us) else us,
+                                                           orders=orders, **options)
+        return self._nested_fits[key]
 
     def _baselines(self, target: int) -> dict:
         clip = self.group[target]

@@ -8,8 +8,9 @@ frames only, and scored on the frames after them.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -21,6 +22,7 @@ STATIC_ORDER = 0  # no states: the pose as the input's instantaneous image (sysi
 NULL_ORDER = -1  # no model at all: zero output, so generation is the prior (and performer offset) alone
 ORDER_CANDIDATES = (STATIC_ORDER, 1, 2, 3, 4, 6, 8, 12, 16)
 MODELS = ("per-clip", "group")
+LEAVE_ONE_OUT_MIN_CLIPS = 3  # group models leave a clip out from three clips; fewer hold out each clip's tail
 TAIL_FRACTION = 0.3  # share of each clip held out when there are too few clips to leave one out
 ORDER_TOLERANCE = 0.01  # the smallest order within 1 % of the best held-out error wins
 
@@ -105,7 +107,7 @@ def held_out_error(y: np.ndarray, estimate: np.ndarray, rotation_columns: np.nda
 
 def _folds(n_clips: int, model: str) -> tuple[str, list[tuple[list[int], list[int]]]]:
     """(rule, [(training clips, scored clips)]) for the clips 0..n_clips-1."""
-    if model == "group" and n_clips >= 3:
+    if model == "group" and n_clips >= LEAVE_ONE_OUT_MIN_CLIPS:
         return "leave-one-clip-out", [([k for k in range(n_clips) if k != held], [held]) for held in range(n_clips)]
     if model == "per-clip" and n_clips >= 2:
         return "cross-clip", [([k], [j for j in range(n_clips) if j != k]) for k in range(n_clips)]
@@ -162,13 +164,7 @@ def choose_order(ys: Sequence[np.ndarray], us: Sequence[np.ndarray | None], *, m
     ridges = sorted(float(r) for r in ridges)
     choices = [_choose_order_at(ys, us, model, warm_frames, rotation_columns, candidates,
                                 {**(identify_options or {}), "ridge": ridge}) for ridge in ridges]
-    if len(choices) == 1:
-        return choices[0]
-    errors = {ridge: min(choice.curve.values()) for ridge, choice in zip(ridges, choices)}
-    best = min(errors.values())
-    ridge = min(r for r, error in errors.items() if error <= best * (1.0 + ORDER_TOLERANCE))
-    chosen = choices[ridges.index(ridge)]
-    return OrderChoice(chosen.order, chosen.curve, chosen.rule, ridge, errors)
+    return _best_ridge(ridges, choices)
 
 
 def _choose_order_at(ys, us, model, warm_frames, rotation_columns, candidates, options) -> OrderChoice:
@@ -181,19 +177,64 @@ def _choose_order_at(ys, us, model, warm_frames, rotation_columns, candidates, o
         ys, us = list(heads[0]) + list(tails[0]), list(heads[1]) + list(tails[1])
         n = len(cut)
         folds = [(list(range(n)), list(range(n, 2 * n)))]
+    specs = [Fold(functools.partial(_identify_fold, [ys[k] for k in train], [us[k] for k in train]),
+                  [(ys[j], us[j]) for j in test]) for train, test in folds]
+    return _order_by_folds(specs, rule, warm_frames, rotation_columns, candidates, options)
+
+
+@dataclass(frozen=True)
+class Fold:
+    """One validation fold: ``fit(orders, options)`` gives ``{order: LDS}`` identified on the fold's
+    training clips (:func:`core.sysid.identify_orders` keywords in ``options``); ``scored`` holds the
+    (y (n_frames, n_outputs), u (n_frames, n_inputs) or None) clips its models generate."""
+
+    fit: Callable[[Sequence[int], dict], dict]
+    scored: Sequence[tuple]
+
+
+def choose_order_on_folds(folds: Sequence[Fold], *, rule: str, warm_frames: int, rotation_columns: np.ndarray,
+                          candidates: Sequence[int] = ORDER_CANDIDATES, identify_options: dict | None = None,
+                          ridges: Sequence[float] = (0.0,)) -> OrderChoice:
+    """:func:`choose_order` on folds the caller builds: for validation whose folds' training data are
+    not one set of clips with some left out (nested generation, where each fold builds its references,
+    prior and inputs from its own training clips), and whose fits the caller may share between folds.
+    ``rule`` names the scheme in the :class:`OrderChoice`; the rest is as in :func:`choose_order`."""
+    ridges = sorted(float(r) for r in ridges)
+    choices = [_order_by_folds(folds, rule, warm_frames, rotation_columns, candidates,
+                               {**(identify_options or {}), "ridge": ridge}) for ridge in ridges]
+    return _best_ridge(ridges, choices)
+
+
+def _best_ridge(ridges, choices) -> OrderChoice:
+    """The choice of the ridge of the least held-out error (the smaller within ``ORDER_TOLERANCE``)."""
+    if len(choices) == 1:
+        return choices[0]
+    errors = {ridge: min(choice.curve.values()) for ridge, choice in zip(ridges, choices)}
+    best = min(errors.values())
+    ridge = min(r for r, error in errors.items() if error <= best * (1.0 + ORDER_TOLERANCE))
+    chosen = choices[ridges.index(ridge)]
+    return OrderChoice(chosen.order, chosen.curve, chosen.rule, ridge, errors)
+
+
+def _identify_fold(ys, us, orders, options) -> dict:
+    return sysid.identify_orders(ys, _inputs(us), orders=orders, **options)
+
+
+def _order_by_folds(folds: Sequence[Fold], rule, warm_frames, rotation_columns, candidates, options) -> OrderChoice:
+    """The smallest order within ``ORDER_TOLERANCE`` of the least mean held-out error over ``folds``."""
     errors: dict[int, list[float]] = {}
     fitted_orders = [n for n in candidates if n != NULL_ORDER]
-    for train, test in folds:
-        models = sysid.identify_orders([ys[k] for k in train], _inputs([us[k] for k in train]),
-                                       orders=fitted_orders, **options) if fitted_orders else {}
+    for fold in folds:
+        models = dict(fold.fit(fitted_orders, options)) if fitted_orders else {}  # a copy: fits may be shared
         if NULL_ORDER in candidates:
-            models[NULL_ORDER] = null_model(ys[0].shape[1], 0 if us[0] is None else us[0].shape[1])
+            y, u = fold.scored[0]
+            models[NULL_ORDER] = null_model(y.shape[1], 0 if u is None else u.shape[1])
         for n, fitted in models.items():
             errors.setdefault(n, []).extend(
-                held_out_error(ys[j], warm_start(fitted, ys[j], us[j], warm_frames), rotation_columns, warm_frames)
-                for j in test)
-    expected = len(folds) and sum(len(test) for _, test in folds)
-    curve = {n: float(np.mean(e)) for n, e in errors.items() if len(e) == expected}
+                held_out_error(y, warm_start(fitted, y, u, warm_frames), rotation_columns, warm_frames)
+                for y, u in fold.scored)
+    expected = sum(len(fold.scored) for fold in folds)
+    curve = {n: float(np.mean(e)) for n, e in errors.items() if expected and len(e) == expected}
     if not curve:
         raise ValueError(f"no order of {tuple(candidates)} is allowed in every fold; the clips are too short")
     best = min(curve.values())

@@ -284,6 +284,57 @@ def test_auto_order_is_validated_and_reported(group):
         assert set(choice["curve"]) <= {"-1", "0", "1", "2", "3", "4"}  # -1: no model, 0: static, in generation
 
 
+def _five_walks():
+    return synthetic.make_group("walk", 5, n_frames=(60, 72), seed=5)
+
+
+def test_five_clips_validate_on_nested_folds_whose_fits_serve_two_held_out_clips(monkeypatch):
+    """From four training clips each validation fold is nested: it leaves out the held-out clip and one more,
+    and the fold without {h, j} is the fold without {j, h}, so it is identified once for both held-out clips."""
+    group = _five_walks()
+    calls = []
+    original = sysid.identify_orders
+
+    def counted(ys, *args, **kwargs):
+        calls.append(len(ys))
+        return original(ys, *args, **kwargs)
+
+    monkeypatch.setattr(experiment.sysid, "identify_orders", counted)
+    result = experiment.run(group, inputs=("sine",), evaluate=("generation",), warm_frames=WARM, model="group",
+                            max_order=4)
+    n_blocks = len(result.get(group[0].name, "sine", "generation").block_orders)
+    assert calls == [3] * (10 * n_blocks)  # C(5, 2) pairs of left-out clips per block, three training clips each
+    for clip in group:
+        for choice in result.get(clip.name, "sine", "generation").order_validation.values():
+            assert choice["rule"] == "leave-one-clip-out"
+
+
+def test_a_nested_fold_never_sees_the_clip_it_scores_nor_the_held_out_clip():
+    """The models of the fold without {0, 1} score clip 1 for held-out clip 0: changing clip 0 or clip 1 after
+    their warm frames changes none of them, and the fold's scored data are clip 1's."""
+    group = _five_walks()
+
+    def fold_models(clips):
+        run = experiment.Experiment(clips, experiment.Settings(inputs=("sine",), evaluate=("generation",),
+                                                               warm_frames=WARM, model="group", max_order=4))
+        block, columns = next(iter(run.block_columns.items()))
+        fold = run._nested_folds(0, "sine", block, columns, [1, 2, 3, 4])[0]
+        return fold.fit([1, 2], dict(method="moesp", feedthrough=True, stable=True, horizon="auto",
+                                     scaling="channel", ridge=0.0)), fold.scored[0][0]
+
+    models, scored = fold_models(group)
+    for changed_clip in (0, 1):
+        values = group[changed_clip].values.copy()
+        values[WARM:] += 5.0 * np.sin(np.arange(values.shape[0] - WARM) / 3.0)[:, None]
+        changed = list(group)
+        changed[changed_clip] = group[changed_clip].with_values(values)
+        other_models, other_scored = fold_models(changed)
+        for n in models:
+            for name in ("A", "B", "C", "D", "output_offset"):
+                np.testing.assert_allclose(getattr(models[n], name), getattr(other_models[n], name), err_msg=name)
+        assert np.allclose(scored, other_scored) == (changed_clip == 0)  # clip 1's frames are the scored ones
+
+
 def test_paper_preset_is_matlab_n4sid_on_raw_euler(group):
     settings = experiment.preset_settings("paper", inputs=("sine",))
     assert (settings.feedthrough, settings.order, settings.max_order, settings.unwrap) == (False, "hankel", 10, False)
