@@ -988,7 +988,7 @@ class Experiment:
             try:
                 if evaluation == "generation" and model == "group" and len(pool) - 1 >= NESTED_MIN_TRAINING:
                     self._orders[key] = validation.choose_order_on_folds(
-                        self._nested_folds(target, kind, block, columns, pool), rule="leave-one-clip-out",
+                        self._nested_folds(target, kind, block, columns, pool), rule="nested leave-one-clip-out",
                         warm_frames=s.warm_frames, rotation_columns=rotations,
                         candidates=s.candidate_orders(evaluation), identify_options=options, ridges=s.ridges())
                 else:

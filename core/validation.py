@@ -38,8 +38,9 @@ class OrderChoice:
     curve : dict of int to float
         Mean held-out rotation RMSE [deg] of every candidate order that all folds allow.
     rule : str
-        ``"leave-one-clip-out"``, ``"cross-clip"`` (per-clip models: fitted on one clip, scored on
-        each other clip) or ``"held-out tail"``.
+        ``"leave-one-clip-out"``, ``"nested leave-one-clip-out"`` (:func:`choose_order_on_folds` in
+        generation: each fold left out is generated as the held-out clip is), ``"cross-clip"``
+        (per-clip models: fitted on one clip, scored on each other clip) or ``"held-out tail"``.
     """
 
     order: int

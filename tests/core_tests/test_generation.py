@@ -306,7 +306,7 @@ def test_five_clips_validate_on_nested_folds_whose_fits_serve_two_held_out_clips
     assert calls == [3] * (10 * n_blocks)  # C(5, 2) pairs of left-out clips per block, three training clips each
     for clip in group:
         for choice in result.get(clip.name, "sine", "generation").order_validation.values():
-            assert choice["rule"] == "leave-one-clip-out"
+            assert choice["rule"] == "nested leave-one-clip-out"
 
 
 def test_a_nested_fold_never_sees_the_clip_it_scores_nor_the_held_out_clip():
