@@ -27,8 +27,10 @@ EVALUATIONS = ("reconstruction", "generation")
 MODELS = ("auto",) + validation.MODELS
 # "auto": the paper's per-clip models for reconstruction; in generation the group model when at least
 # GROUP_MODEL_MIN_TRAINING clips train it (its order is then validated by leaving one out), else the
-# nearest clip's model. bench/generation.py: the group model halves the held-out error on the four
-# CMU walks (3 training clips) and loses on the three-performer HDM05 actions (2 training clips).
+# nearest clip's model. bench/generation.py: when this rule was set, the group model halved the
+# held-out error on the four CMU walks (3 training clips) and lost on the three-performer HDM05
+# actions (2 training clips). With today's defaults the two tie on the walks but for the sine input
+# (per-clip 4.37, group 4.48 deg; README, per-clip against group models).
 GROUP_MODEL_MIN_TRAINING = 3
 # The order validation of a held-out clip leaves each training clip out in turn. With this many clips
 # left in a fold it is nested (_nested_folds): the fold builds its references, prior and inputs from
