@@ -1037,8 +1037,7 @@ class Experiment:
         key = (kind, block, excluded, options.get("ridge", 0.0))
         if key not in self._nested_fits:
             ys, us = self._training_data(self._training_clips(excluded), kind, columns, "training", excluded)
-            self._nested_fits[key] = sysid.identify_orders(ys, None if all(u is None for u in us) else us,
-                                                           orders=orders, **options)
+            self._nested_fits[key] = validation.identify_fold(ys, us, orders, options)
         return self._nested_fits[key]
 
     def _baselines(self, target: int) -> dict:

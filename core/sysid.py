@@ -926,10 +926,10 @@ def _normal_equations_solution(regressor: np.ndarray, target: np.ndarray, penalt
     gram = regressor.T @ regressor
     if penalty is not None:
         gram[np.diag_indices(k)] += np.asarray(penalty, dtype=np.float64)
-    scale = np.sqrt(np.diag(gram))
-    if not np.all(np.isfinite(scale)) or np.any(scale == 0):
+    diagonal = np.diag(gram)
+    if not np.all(np.isfinite(diagonal)) or np.any(diagonal <= 0):
         return None
-    scaled = gram / np.outer(scale, scale)
+    scaled, scale = _jacobi_scaled(gram)
     factor, info = scipy.linalg.lapack.dpotrf(scaled, lower=0)
     if info != 0:
         return None
@@ -1160,9 +1160,7 @@ def _solve_symmetric(gram: np.ndarray, rhs: np.ndarray, notes=None) -> np.ndarra
     Cholesky first; when it fails (not positive definite in floating point) a
     minimum-norm least-squares solution, noted in ``notes`` (a list) when given.
     """
-    scale = np.sqrt(np.maximum(np.diag(gram), 0.0))
-    scale[scale == 0] = 1.0
-    scaled = gram / np.outer(scale, scale)
+    scaled, scale = _jacobi_scaled(gram)
     scaled[np.diag_indices_from(scaled)] += 1e-10
     try:
         solution = scipy.linalg.cho_solve(scipy.linalg.cho_factor(scaled), rhs / scale)
@@ -1172,6 +1170,14 @@ def _solve_symmetric(gram: np.ndarray, rhs: np.ndarray, notes=None) -> np.ndarra
             notes.append(f"B, D, x0 normal equations ({gram.shape[0]} unknowns) not positive definite: "
                          "Cholesky failed, least-squares solution used (parameters poorly determined)")
     return solution / scale
+
+
+def _jacobi_scaled(gram: np.ndarray):
+    """(scaled, scale): the symmetric (k, k) ``gram`` with unit diagonal, ``gram / outer(scale, scale)``,
+    and its (k,) ``scale`` = sqrt of the diagonal (1 where that is zero)."""
+    scale = np.sqrt(np.maximum(np.diag(gram), 0.0))
+    scale[scale == 0] = 1.0
+    return gram / np.outer(scale, scale), scale
 
 
 def refit_cd(A, B, x0s, ys, us, direct, penalty=None, states=None):

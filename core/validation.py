@@ -162,14 +162,13 @@ def choose_order(ys: Sequence[np.ndarray], us: Sequence[np.ndarray | None], *, m
     """
     if model not in MODELS:
         raise ValueError(f"unknown model {model!r}; choose from {MODELS}")
-    ridges = sorted(float(r) for r in ridges)
-    choices = [_choose_order_at(ys, us, model, warm_frames, rotation_columns, candidates,
-                                {**(identify_options or {}), "ridge": ridge}) for ridge in ridges]
-    return _best_ridge(ridges, choices)
+    rule, folds = _clip_folds(ys, us, model)
+    return choose_order_on_folds(folds, rule=rule, warm_frames=warm_frames, rotation_columns=rotation_columns,
+                                 candidates=candidates, identify_options=identify_options, ridges=ridges)
 
 
-def _choose_order_at(ys, us, model, warm_frames, rotation_columns, candidates, options) -> OrderChoice:
-    """:func:`choose_order` at one ridge penalty (in ``options``)."""
+def _clip_folds(ys, us, model) -> tuple[str, list]:
+    """(rule, [Fold]) of :func:`choose_order`'s scheme on the clips ``ys``, ``us``."""
     rule, folds = _folds(len(ys), model)
     if not folds:
         cut = [int(round(y.shape[0] * (1.0 - TAIL_FRACTION))) for y in ys]
@@ -178,9 +177,8 @@ def _choose_order_at(ys, us, model, warm_frames, rotation_columns, candidates, o
         ys, us = list(heads[0]) + list(tails[0]), list(heads[1]) + list(tails[1])
         n = len(cut)
         folds = [(list(range(n)), list(range(n, 2 * n)))]
-    specs = [Fold(functools.partial(_identify_fold, [ys[k] for k in train], [us[k] for k in train]),
-                  [(ys[j], us[j]) for j in test]) for train, test in folds]
-    return _order_by_folds(specs, rule, warm_frames, rotation_columns, candidates, options)
+    return rule, [Fold(functools.partial(identify_fold, [ys[k] for k in train], [us[k] for k in train]),
+                       [(ys[j], us[j]) for j in test]) for train, test in folds]
 
 
 @dataclass(frozen=True)
@@ -217,7 +215,9 @@ def _best_ridge(ridges, choices) -> OrderChoice:
     return OrderChoice(chosen.order, chosen.curve, chosen.rule, ridge, errors)
 
 
-def _identify_fold(ys, us, orders, options) -> dict:
+def identify_fold(ys, us, orders, options) -> dict:
+    """{order: LDS} from :func:`core.sysid.identify_orders` on a fold's training clips (``us`` entries None
+    for output-only clips), ``options`` its keywords: what a :class:`Fold`'s ``fit`` usually does."""
     return sysid.identify_orders(ys, _inputs(us), orders=orders, **options)
 
 
