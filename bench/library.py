@@ -31,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from distributed import Client, LocalCluster  # noqa: E402
 
-from core import synthetic  # noqa: E402
+from core import owned_output, synthetic  # noqa: E402
 from core.experiment import Settings  # noqa: E402
 from motion_library import layout, runner  # noqa: E402
 from motion_library.group_task import GroupOptions  # noqa: E402
@@ -86,10 +86,11 @@ def timed_run(groups, options: GroupOptions, out: Path, workers: int) -> dict:
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
                       silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
         start_up = time.perf_counter() - started
-        jobs, kept = runner.prepare(groups, options, out)
-        began = time.perf_counter()
-        outcome = runner.run_library(client, jobs, kept, options, out, progress=False)
-        wall = time.perf_counter() - began
+        with owned_output.hold(out, "bench/library.py"):
+            jobs, kept = runner.prepare(groups, options, out)
+            began = time.perf_counter()
+            outcome = runner.run_library(client, jobs, kept, options, out, progress=False)
+            wall = time.perf_counter() - began
         peaks = sorted(client.run(_peak_rss_mib).values())
         overhead = None
         if workers == 2:

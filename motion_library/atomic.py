@@ -1,74 +1,62 @@
-"""Files and folders that appear whole or not at all: a temporary name, then one rename."""
+"""Files and folders that appear whole or not at all, replacing only what Motion LDS itself wrote.
+
+The rules of what a run may touch in its output folder are :mod:`core.owned_output`'s; this
+module applies them to the library's index files and group folders.
+"""
 
 from __future__ import annotations
 
 import os
 import shutil
-import tempfile
-import uuid
 from pathlib import Path
 
-TEMPORARY_PREFIX = ".tmp-"
-OLD_PREFIX = ".old-"
+from core import owned_output
 
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-def _as_created(path: Path, mode: int) -> None:
-    """mkstemp/mkdtemp create private (0600/0700) entries; published ones get the usual permissions."""
-    os.chmod(path, mode & ~_umask())
+WRITER = "motion_lds_library"
 
 
 def write_atomically(path: Path, text: str) -> None:
-    """A temporary file beside ``path``, then ``os.replace``: readers see the old or the new file, whole."""
-    descriptor, temporary = tempfile.mkstemp(prefix=f"{TEMPORARY_PREFIX}{path.name}-", dir=path.parent)
-    try:
-        with os.fdopen(descriptor, "w", encoding="utf-8") as stream:
-            stream.write(text)
-        _as_created(Path(temporary), 0o666)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    """Write one top-level file of the output folder whole, if it is absent or Motion LDS's own."""
+    owned_output.write_owned(path.parent, path.name, text.encode("utf-8"), WRITER)
 
 
-def publish_folder(out: Path, name: str, texts: dict[str, str]) -> Path:
+def publish_folder(out: Path, name: str, texts: dict[str, str], inputs: dict[str, str] | None = None) -> Path:
     """Write ``texts`` ({file name: text}, in order) into ``out/<name>/`` as a whole.
 
-    The files go into a temporary folder that is then renamed; an existing folder is first
-    renamed aside and deleted afterwards, so ``out/<name>`` is at every moment absent, the
-    old complete folder, or the new complete one.
+    The files and the folder's mark (their hashes and the ``inputs``, {path: sha256}, they were
+    made from) go into a staging folder that is then renamed. An existing ``out/<name>`` is
+    replaced only when it is a folder Motion LDS published and holds nothing else: it is
+    renamed aside and removed afterwards, so ``out/<name>`` is at every moment absent, the old
+    complete folder, or the new complete one.
+
+    Raises
+    ------
+    core.owned_output.OutputError
+        ``out/<name>`` exists and is not Motion LDS's own; nothing is written.
     """
-    staging = Path(tempfile.mkdtemp(prefix=f"{TEMPORARY_PREFIX}{name}-", dir=out))
-    aside = out / f"{OLD_PREFIX}{name}-{uuid.uuid4().hex[:8]}"
-    try:
-        for file_name, text in texts.items():
-            (staging / file_name).write_text(text, encoding="utf-8")
-        _as_created(staging, 0o777)
+    owned_output.check_replaceable(out, [name])
+    files = {file_name: text.encode("utf-8") for file_name, text in texts.items()}
+    with owned_output.staged_in(out, "group") as staging:
+        for file_name, data in files.items():
+            (staging / file_name).write_bytes(data)
+        (staging / owned_output.STAGING_MARK).unlink()
+        (staging / owned_output.FOLDER_MARK).write_bytes(owned_output.folder_mark(files, inputs, WRITER))
+        owned_output.as_published(staging)
         target = out / name
+        aside = None
         if target.exists():
+            owned_output.check_replaceable(out, [name])  # again, just before it is moved
+            aside = out / owned_output.temporary_name("aside")
             os.replace(target, aside)
+            (aside / owned_output.STAGING_MARK).write_text("set aside\n", encoding="utf-8")
         try:
             os.replace(staging, target)
         except OSError:
-            if aside.exists() and not target.exists():  # put the old complete folder back
+            if aside is not None and not target.exists():  # put the old complete folder back
+                (aside / owned_output.STAGING_MARK).unlink()
                 os.replace(aside, target)
             raise
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-    shutil.rmtree(aside, ignore_errors=True)
+    if aside is not None:
+        shutil.rmtree(aside, ignore_errors=True)
     return target
 
-
-def remove_leftovers(out: Path) -> None:
-    """Temporary and set-aside entries of interrupted writers (never a published group or index file)."""
-    for path in out.iterdir():
-        if path.name.startswith((TEMPORARY_PREFIX, OLD_PREFIX)):
-            if path.is_dir():
-                shutil.rmtree(path, ignore_errors=True)
-            else:
-                path.unlink(missing_ok=True)

@@ -123,7 +123,7 @@ def _identify_and_publish(job: GroupJob, hashes: dict[str, str], key: str, start
     if figures.has_input_channels(result):
         texts["inputs.svg"] = figures.inputs_figure(result)
     texts[ENTRY_FILE] = json.dumps(entry, indent=1, allow_nan=False) + "\n"  # last: its presence means complete
-    publish_folder(Path(job.out), group.name, texts)
+    publish_folder(Path(job.out), group.name, texts, inputs=hashes)
     return entry
 
 

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import index
-from .atomic import remove_leftovers
+from core import owned_output
+
 from .group_task import GroupJob, GroupOptions, failed_entry, file_sha256, group_key, read_entry, run_group
 from .layout import Group
 from .progress import ProgressBar
@@ -127,9 +128,15 @@ def _earlier_failures(out: Path) -> dict[str, dict]:
 
 def prepare(groups: list[Group], options: GroupOptions, out: Path, *,
             retry_failed: bool = False) -> tuple[list[GroupJob], list[dict]]:
-    """Create ``out``, remove leftovers of interrupted writers, and :func:`plan` the run."""
-    out.mkdir(parents=True, exist_ok=True)
-    remove_leftovers(out)
+    """Check that ``out`` (held by this run) may take the index, remove stale staging, and :func:`plan` the run.
+
+    Raises
+    ------
+    core.owned_output.OutputError
+        An index file in ``out`` was not written by Motion LDS.
+    """
+    owned_output.check_replaceable(out, index.INDEX_FILES)
+    owned_output.remove_stale_staging(out)
     return plan(groups, options, out, retry_failed=retry_failed)
 
 
@@ -164,8 +171,7 @@ def run_library(client, jobs: list[GroupJob], kept: list[dict], options: GroupOp
     finally:
         bar.close()
     document = index.write_index(out, entries.values(), described, remaining)
-    if not interrupted:
-        remove_leftovers(out)
+    owned_output.remove_stale_staging(out)  # of workers that died mid-task
     return LibraryRun(document, interrupted)
 
 

@@ -41,15 +41,17 @@ PRESET_NAMES = ("default", "paper")  # core.experiment.PRESETS, named before the
 SHARED_WITH_COMPARED = ("inputs", "blocks", "evaluate", "warm_frames", "band", "horizon")
 
 
-def _load_choices():
-    """core/choices.py of this checkout, read before numpy, scipy or the extension are loaded."""
-    spec = importlib.util.spec_from_file_location("motion_lds_choices", REPO_ROOT / "core" / "choices.py")
+def _load_core_module(name: str):
+    """A stdlib-only module of this checkout's core, read before numpy, scipy or the extension are loaded."""
+    spec = importlib.util.spec_from_file_location(f"motion_lds_{name}", REPO_ROOT / "core" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
 
 
-CHOICES = _load_choices()
+CHOICES = _load_core_module("choices")
+OWNED = _load_core_module("owned_output")
+WRITER = "motion_lds_batch"
 PAPER_INPUTS = ",".join(CHOICES.PAPER_INPUTS)
 
 
@@ -524,26 +526,55 @@ def _medoid(ext, motions) -> str:
     return motions[ext.core.signals.GroupAlignment(motions).medoid].name
 
 
-def publish(paths: list[Path], out: Path) -> list[Path]:
-    """Move finished files into ``out`` (each os.replace is atomic on one file system)."""
-    out.mkdir(parents=True, exist_ok=True)
-    published = []
-    for path in paths:
-        target = out / path.name
-        os.replace(path, target)
-        published.append(target)
+def check_output_folders(args) -> dict[str, Path]:
+    """{flag: folder} of the run's outputs, refused when one is, holds or lies inside an input."""
+    outputs = {"--out": Path(args.out).resolve()}
+    if args.save_models:
+        outputs["--save-models"] = Path(args.save_models).resolve()
+    for flag, folder in outputs.items():
+        if folder.exists() and not folder.is_dir():
+            raise BatchError(f"motion_lds_batch: {flag} '{folder}' exists and is not a folder")
+    inputs = [*args.bvh, *args.amc, *args.asf, *([args.load_models] if args.load_models else [])]
+    try:
+        OWNED.check_apart(outputs, inputs)
+    except OWNED.OutputError as error:
+        raise BatchError(f"motion_lds_batch: {error}") from None
+    return outputs
+
+
+@contextlib.contextmanager
+def holding(folders):
+    """Hold every output folder for this run (one run per folder); stale staging of dead runs is removed."""
+    with contextlib.ExitStack() as stack:
+        try:
+            for folder in dict.fromkeys(folders):
+                stack.enter_context(OWNED.hold(folder, WRITER))
+                OWNED.remove_stale_staging(folder)
+        except OWNED.OutputError as error:
+            raise BatchError(f"motion_lds_batch: {error}") from None
+        yield
+
+
+def check_replaceable(folder: Path, names) -> None:
+    """Refuse, before anything is written, to replace an entry Motion LDS did not write."""
+    try:
+        OWNED.check_replaceable(folder, names)
+    except OWNED.OutputError as error:
+        raise BatchError(f"motion_lds_batch: {error}") from None
+
+
+def publish(outputs: list[Path], out: Path, models: list[Path], models_folder: Path | None) -> list[Path]:
+    """Move the finished outputs into ``out`` and the model files into ``models_folder``; every target is
+    checked before the first move, and each move (os.replace) is atomic on one file system."""
+    check_replaceable(out, [path.name for path in outputs])
+    if models:
+        check_replaceable(models_folder, [path.name for path in models])
+    for path in models:  # temporary files are private; published ones follow the user's umask
+        OWNED.as_published(path)
+    published = OWNED.move_owned(outputs, out, WRITER)
+    if models:
+        published += OWNED.move_owned(models, models_folder, WRITER)
     return published
-
-
-def check_output_folder(out: Path) -> tuple[Path, Path]:
-    """(output folder, the folder to stage files in): the nearest existing one, which must be writable."""
-    out = out.resolve()
-    if out.exists() and not out.is_dir():
-        raise BatchError(f"motion_lds_batch: output '{out}' exists and is not a folder")
-    existing = out if out.exists() else next(p for p in out.parents if p.exists())
-    if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
-        raise BatchError(f"motion_lds_batch: output folder '{out}' cannot be written")
-    return out, existing
 
 
 @contextlib.contextmanager
@@ -584,10 +615,21 @@ def silenced(enabled: bool = True, *, stderr: bool = False):
 
 
 def run(args, say) -> int:
-    out, writable = check_output_folder(Path(args.out))
-    if args.save_models:
-        check_output_folder(Path(args.save_models))
     check_files(args)
+    outputs = check_output_folders(args)
+    out, models_folder = outputs["--out"], outputs.get("--save-models")
+    with writing_into(out), holding(outputs.values()):
+        check_replaceable(out, [*OUTPUTS, "sheet.png"])
+        with OWNED.staged_in(out, "batch") as staging:
+            ext, job, compared, report, published = run_staged(args, say, out, models_folder, staging)
+    group_name = bpy_group_name()
+    say("wrote " + ", ".join(str(p) for p in published))
+    print_tables(ext, job, compared, report, group_name)
+    return 0
+
+
+def run_staged(args, say, out: Path, models_folder: Path | None, staging: Path):
+    """Read, identify, generate and write everything into ``staging``, then publish it."""
     import bpy  # noqa: F401  (after argument checks, so --help and bad arguments are fast)
 
     ext = load_extension(say)
@@ -600,31 +642,37 @@ def run(args, say) -> int:
     files.check_same_rate([*args.bvh, *args.amc], [m.fps for m in motions_bvh] + [args.amc_fps] * len(motions_amc))
     frames = [m.n_frames for m in [*motions_bvh, *motions_amc]]
     group_name = args.name or files.group_name([*args.bvh, *args.amc])
+    scratch = staging / "scratch"
+    scratch.mkdir()
+    with silenced():  # the importers' own parse/progress chatter
+        objects = import_clips(ext, args, motions_bvh, max(frames), scratch)
+    say(f"imported {len(objects)} clips: " + ", ".join(f"{o.name} ({n} frames)" for o, n in zip(objects, frames)))
+    shutil.rmtree(scratch)
+    with silenced():
+        configure(ext, args, objects, group_name)
+    loaded = load_models(ext, args)
+    job = identify(ext, args, say)
+    compared = run_compared(ext, args, job, say)
+    generated = generate_clips(ext, args, job, loaded, staging, say)
+    models = []
+    if models_folder is not None:
+        models = ext.core.model_file.save_all(model_sources(ext, job), staging / "models")
+    with writing_into(out), silenced(args.quiet):
+        report = report_document(ext, args, job, compared)
+        paths = write_outputs(ext, args, job, report, compared, staging, say)
     with writing_into(out):
-        staging = Path(tempfile.mkdtemp(prefix=".motion_lds-", dir=writable))  # same file system: atomic moves
-    try:
-        with silenced():  # the importers' own parse/progress chatter
-            objects = import_clips(ext, args, motions_bvh, max(frames), staging)
-        say(f"imported {len(objects)} clips: " + ", ".join(f"{o.name} ({n} frames)" for o, n in zip(objects, frames)))
-        for scratch_file in staging.iterdir():
-            scratch_file.unlink()
-        with silenced():
-            configure(ext, args, objects, group_name)
-        loaded = load_models(ext, args)
-        job = identify(ext, args, say)
-        compared = run_compared(ext, args, job, say)
-        generated = generate_clips(ext, args, job, loaded, staging, say)
-        models = model_sources(ext, job) if args.save_models else []
-        with writing_into(out), silenced(args.quiet):
-            report = report_document(ext, args, job, compared)
-            paths = write_outputs(ext, args, job, report, compared, staging, say)
-        with writing_into(out):
-            published = publish(generated + paths, out)
-        if models:
-            published += ext.core.model_file.save_all(models, Path(args.save_models))
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-    say("wrote " + ", ".join(str(p) for p in published))
+        published = publish(generated + paths, out, models, models_folder)
+    return ext, job, compared, report, published
+
+
+def bpy_group_name() -> str:
+    import bpy
+
+    return bpy.context.scene.motion_lds.group_name
+
+
+def print_tables(ext, job, compared: dict, report: dict, group_name: str) -> None:
+    """The final tables: mean rotation RMSE per clip and input per evaluation, and of a compared preset."""
     result = job.experiment.result
     print(f"\n{group_name}: mean rotation RMSE per clip and input (medoid {result.medoid})")
     print("\n\n".join(result.format_table(evaluation) for evaluation in result.settings.evaluate))
@@ -633,7 +681,6 @@ def run(args, say) -> int:
         print("\n\n".join(other.format_table(evaluation) for evaluation in other.settings.evaluate))
     if compared:
         print("\n" + ext.core.report.presets_table(report))
-    return 0
 
 
 def _show_warnings(say) -> None:

@@ -21,8 +21,8 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 if str(REPO_ROOT) not in sys.path:  # the core and motion_library packages of this checkout
     sys.path.insert(0, str(REPO_ROOT))
 
-from core import experiment, group_files, signals  # noqa: E402
-from motion_library import atomic, layout, runner  # noqa: E402
+from core import experiment, group_files, owned_output, signals  # noqa: E402
+from motion_library import layout, runner  # noqa: E402
 from motion_library.group_task import GroupOptions  # noqa: E402
 
 PROGRAM = "motion_lds_library"
@@ -104,14 +104,16 @@ def find_groups(args) -> list[layout.Group]:
     return layout.groups_from_manifest(args.manifest) if args.manifest else layout.groups_from_folder(args.library)
 
 
-def output_folder(path: str) -> Path:
-    out = Path(path).resolve()
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise runner.LibraryError(f"{PROGRAM}: output folder '{out}' cannot be created ({error.strerror})") from None
-    if not out.is_dir():
+def output_folder(args, groups: list[layout.Group]) -> Path:
+    """The resolved --out, refused when it is, holds or lies inside the library, the manifest or a listed file."""
+    out = Path(args.out).resolve()
+    if out.exists() and not out.is_dir():
         raise runner.LibraryError(f"{PROGRAM}: output '{out}' is not a folder")
+    inputs = [args.library] if args.library else [args.manifest, *(f for g in groups for f in g.files)]
+    try:
+        owned_output.check_apart({"--out": out}, inputs)
+    except owned_output.OutputError as error:
+        raise runner.LibraryError(f"{PROGRAM}: {error}") from None
     return out
 
 
@@ -120,15 +122,24 @@ def run(args) -> int:
         options, groups = group_options(args), find_groups(args)
     except ValueError as error:
         raise runner.LibraryError(f"{PROGRAM}: {error}") from None
-    out = output_folder(args.out)
+    out = output_folder(args, groups)
+    try:
+        with owned_output.hold(out, PROGRAM):
+            return run_held(args, options, groups, out)
+    except owned_output.OutputError as error:
+        raise runner.LibraryError(f"{PROGRAM}: {error}") from None
+
+
+def run_held(args, options, groups: list[layout.Group], out: Path) -> int:
+    """The run, while this process holds ``out``."""
     jobs, kept = runner.prepare(groups, options, out, retry_failed=args.retry_failed)
     # nothing to compute: no cluster to start
     cluster = runner.connect(args.scheduler, args.workers) if jobs else contextlib.nullcontext()
     with cluster as client:
         outcome = runner.run_library(client, jobs, kept, options, out, progress=not args.quiet)
+    # the embedded workers are gone now, so their staging is stale; a remote cluster's is another host's
+    owned_output.remove_stale_staging(out)
     if outcome.interrupted:
-        if not args.scheduler:  # the embedded workers are gone: nothing can still be writing
-            atomic.remove_leftovers(out)
         outcome = runner.record_published(out, jobs, outcome)
         done = len(outcome.document["groups"])
         print(f"{PROGRAM}: interrupted; {done} of {len(groups)} groups complete in {out}; "

@@ -9,9 +9,6 @@ import csv
 import importlib.util
 import io
 import json
-import os
-import subprocess
-import sys
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
@@ -21,17 +18,12 @@ import pytest
 
 import bpy
 
+from tests.blender.batch_process import RECORD, SCRIPT, run_batch
+
 REPO_ROOT = Path(__file__).resolve().parents[2]
-SCRIPT = REPO_ROOT / "scripts" / "motion_lds_batch.py"
 SCHEMA = json.loads((REPO_ROOT / "docs" / "report.schema.json").read_text())
 INPUTS = ("median", "average", "pose_distance", "sine")
 SVG = "{http://www.w3.org/2000/svg}"
-
-
-def run_batch(arguments, profile, timeout=300):
-    environment = dict(os.environ, BLENDER_USER_RESOURCES=str(profile))
-    return subprocess.run([sys.executable, str(SCRIPT), *map(str, arguments)], capture_output=True, text=True,
-                          env=environment, timeout=timeout, cwd=REPO_ROOT)
 
 
 @pytest.fixture(scope="module")
@@ -51,8 +43,10 @@ def batch_run(extension, samples, tmp_path_factory):
 
 def test_every_output_is_written(batch_run):
     out, completed = batch_run
-    assert sorted(p.name for p in out.iterdir()) == sorted(
-        ["report.json", "report.csv", "rmse.svg", "inputs.svg", "result.blend", "sheet.png"])
+    outputs = ["report.json", "report.csv", "rmse.svg", "inputs.svg", "result.blend", "sheet.png"]
+    assert sorted(p.name for p in out.iterdir()) == sorted([*outputs, ".motion_lds-owned.json"])
+    record = json.loads((out / ".motion_lds-owned.json").read_text())
+    assert record["program"] == "motion_lds" and sorted(record["files"]) == sorted(outputs)
     assert "installed extension bl_ext.user_default.motion_lds" in completed.stdout
     for kind in INPUTS:
         assert f"walk_performer1: {kind}" in completed.stdout  # a progress line per clip and input
@@ -161,7 +155,7 @@ def test_compare_preset_puts_both_presets_in_one_report(extension, samples, tmp_
     completed = run_batch(["--bvh", *samples, "--out", out, "--inputs", "median,pose_distance", "--order", "2",
                            "--normalize", "max", "--compare-preset", "paper"], extension.profile)
     assert completed.returncode == 0, completed.stderr
-    assert sorted(p.name for p in out.iterdir()) == sorted(
+    assert sorted(p.name for p in out.iterdir() if p.name != RECORD) == sorted(
         ["report.json", "report.csv", "rmse.svg", "inputs.svg", "presets.svg", "result.blend"])
     report = json.loads((out / "report.json").read_text())
     jsonschema.validate(report, SCHEMA)
@@ -298,9 +292,11 @@ def test_unwritable_output_and_bad_arguments_exit_2(samples, extension, tmp_path
     taken = tmp_path / "taken"
     (taken / "report.json").mkdir(parents=True)  # an output name already used by a folder
     completed = run_batch(["--bvh", *samples[:2], "--out", taken, "--inputs", "pose_distance"], extension.profile)
-    assert completed.returncode == 2 and f"output folder '{taken}' cannot be written" in completed.stderr
+    assert completed.returncode == 2, completed.stderr
+    assert f"'{taken / 'report.json'}' exists and is a folder Motion LDS did not write" in completed.stderr
     assert ".motion_lds-" not in completed.stderr, completed.stderr
-    assert completed.stderr.strip().splitlines()[-1].startswith("motion_lds_batch: output folder")
+    assert len(completed.stderr.strip().splitlines()) == 1
+    assert (taken / "report.json").is_dir() and sorted(p.name for p in taken.iterdir()) == ["report.json"]
     completed = run_batch(["--bvh", *samples[:2], "--out", tmp_path / "c", "--inputs", "median,bogus"],
                           extension.profile)
     assert completed.returncode == 2 and "bogus" in completed.stderr

@@ -1,9 +1,6 @@
 """scripts/motion_lds_batch.py --generate, --save-models and --load-models: real bpy processes, real files."""
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import jsonschema
@@ -13,15 +10,10 @@ import pytest
 import bpy
 from bpy_extras.io_utils import axis_conversion
 
+from tests.blender.batch_process import RECORD, run_batch
+
 REPO_ROOT = Path(__file__).resolve().parents[2]
-SCRIPT = REPO_ROOT / "scripts" / "motion_lds_batch.py"
 BASE = ["--inputs", "pose_distance,sine", "--order", "4", "--blocks", "none", "--quiet"]
-
-
-def run_batch(arguments, profile, timeout=300):
-    environment = dict(os.environ, BLENDER_USER_RESOURCES=str(profile))
-    return subprocess.run([sys.executable, str(SCRIPT), *map(str, arguments)], capture_output=True, text=True,
-                          env=environment, timeout=timeout, cwd=REPO_ROOT)
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +61,7 @@ def test_the_bvh_files_hold_the_generated_armatures_of_the_blend(generated, core
 
 
 def test_every_model_is_saved_and_the_blend_holds_the_generated_armatures(generated, core):
-    names = sorted(p.name for p in (generated / "models").iterdir())
+    names = sorted(p.name for p in (generated / "models").iterdir() if p.name != RECORD)
     assert names == sorted(f"walk_performer{k}__{kind}__reconstruction.json" for k in (1, 2, 3)
                            for kind in ("pose_distance", "sine"))
     schema = json.loads((REPO_ROOT / "docs" / "model.schema.json").read_text())
@@ -96,7 +88,7 @@ def test_rotation_vector_models_are_saved_valid_and_generate_the_same_files_when
     first = run_batch([*common, "--out", tmp_path / "first", "--save-models", tmp_path / "models"], extension.profile)
     assert first.returncode == 0, first.stderr
     schema = json.loads((REPO_ROOT / "docs" / "model.schema.json").read_text())
-    for path in (tmp_path / "models").iterdir():
+    for path in (p for p in (tmp_path / "models").iterdir() if p.name != RECORD):
         document = json.loads(path.read_text())
         jsonschema.validate(document, schema)
         assert document["representation"] == "rotation_vector" and len(document["chart_reference"]) > 0

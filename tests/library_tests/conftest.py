@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from core import synthetic
+from core import owned_output, synthetic
+from tests import untouched
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = REPO_ROOT / "scripts" / "motion_lds_library.py"
@@ -31,8 +32,9 @@ def write_library(root: Path, n_groups: int, *, corrupt: bool, n_frames=(60, 75)
 
 
 def run_cli(arguments, timeout=240, **kwargs):
-    return subprocess.run([sys.executable, str(SCRIPT), *map(str, arguments)], capture_output=True, text=True,
-                          timeout=timeout, cwd=REPO_ROOT, **kwargs)
+    """The library CLI as a process; it must leave its inputs and the unrelated files in --out as they were."""
+    return untouched.run_untouched([sys.executable, SCRIPT], arguments, capture_output=True, text=True,
+                                   timeout=timeout, cwd=REPO_ROOT, **kwargs)
 
 
 def read_index(out: Path) -> dict:
@@ -55,8 +57,13 @@ def assert_group_complete(folder: Path) -> dict:
     return report
 
 
+BOOKKEEPING = (owned_output.RECORD_FILE, owned_output.LOCK_FILE)
+
+
 def assert_no_leftovers(out: Path) -> None:
-    assert not [p.name for p in out.iterdir() if p.name.startswith((".tmp-", ".old-"))]
+    """No staging is left: the only entries of Motion LDS's own besides the outputs are its record and lock."""
+    assert not [p.name for p in out.iterdir()
+                if p.name.startswith(owned_output.PREFIX) and p.name not in BOOKKEEPING]
 
 
 @pytest.fixture(scope="session")

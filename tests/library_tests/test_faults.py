@@ -11,6 +11,7 @@ import time
 import pytest
 from distributed import Client, LocalCluster
 
+from core import owned_output
 from core.experiment import Settings
 from motion_library import layout, runner
 from motion_library.group_task import GroupOptions
@@ -49,11 +50,12 @@ def test_a_killed_worker_process_is_replaced_and_the_library_ends_complete(helpe
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                       silence_logs=logging.CRITICAL) as cluster, Client(cluster) as client:
         before = set(client.run(os.getpid).values())
-        jobs, kept = runner.prepare(groups, OPTIONS, out)
-        killed = []
-        killer = threading.Thread(target=_kill_a_busy_worker, args=(client, out, killed), daemon=True)
-        killer.start()
-        outcome = runner.run_library(client, jobs, kept, OPTIONS, out, progress=False)
+        with owned_output.hold(out, "test"):
+            jobs, kept = runner.prepare(groups, OPTIONS, out)
+            killed = []
+            killer = threading.Thread(target=_kill_a_busy_worker, args=(client, out, killed), daemon=True)
+            killer.start()
+            outcome = runner.run_library(client, jobs, kept, OPTIONS, out, progress=False)
         killer.join(timeout=5)
         assert client.wait_for_workers(2, timeout=60) is None
         after = set(client.run(os.getpid).values())

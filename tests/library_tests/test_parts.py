@@ -6,6 +6,7 @@ import xml.etree.ElementTree as ElementTree
 
 import pytest
 
+from core import owned_output
 from core.experiment import Settings
 from motion_library import atomic, index, layout
 from motion_library.group_task import GroupJob, GroupOptions, group_key, read_entry, run_group
@@ -52,13 +53,8 @@ def test_manifest_groups_files_relative_to_it_and_names_bad_lines(tmp_path):
 def test_publishing_replaces_a_folder_whole_and_leaves_nothing_behind(tmp_path):
     atomic.publish_folder(tmp_path, "g", {"a.txt": "old", "b.txt": "old"})
     atomic.publish_folder(tmp_path, "g", {"a.txt": "new"})
-    assert sorted(p.name for p in (tmp_path / "g").iterdir()) == ["a.txt"]
+    assert sorted(p.name for p in (tmp_path / "g").iterdir()) == [owned_output.FOLDER_MARK, "a.txt"]
     assert (tmp_path / "g" / "a.txt").read_text() == "new"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["g"]
-    (tmp_path / ".tmp-g-x").mkdir()
-    (tmp_path / ".old-g-y").mkdir()
-    (tmp_path / ".tmp-library.json-z").write_text("partial")
-    atomic.remove_leftovers(tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["g"]
 
 
