@@ -35,6 +35,7 @@ import numpy as np
 
 from ._files import read_text_file
 from .kinematics import continuous_euler, euler_to_matrix, matrix_to_euler
+from .limits import MAX_MAGNITUDE
 from .motion import LOCATION, ROTATION, Channel, Motion, Skeleton
 
 _AXIS_LETTERS = "XYZ"
@@ -109,6 +110,8 @@ class _Tokens:
                 raise self.error(f"{what} needs {count} numbers, found '{word}'", line) from None
         if not np.all(np.isfinite(values)):
             raise self.error(f"{what} has a non-finite value {values}", line)
+        if np.max(np.abs(values)) > MAX_MAGNITUDE:
+            raise self.error(f"{what} has a value beyond the supported magnitude {MAX_MAGNITUDE:.0e}: {values}", line)
         return np.array(values, dtype=np.float64)
 
 
@@ -339,11 +342,13 @@ def _make_channels(joints, raw: np.ndarray, source: str, rows) -> tuple[tuple[Ch
                     shift.append(joint.offset[axis] if prop == LOCATION else 0.0)
                     scale.append(1.0 if prop == LOCATION else np.pi / 180.0)
     values = raw[:, columns]
-    bad = ~np.isfinite(values)
+    bad = ~(np.abs(values) <= MAX_MAGNITUDE)  # NaN, infinity, or beyond what the core computes with
     if bad.any():
         frame, column = np.argwhere(bad)[0]
         raise ValueError(f"BVH file '{source}', line {rows[frame][0]}: frame {frame + 1}, channel "
-                         f"{channels[column]} is {values[frame, column]}")
+                         f"{channels[column]} is {values[frame, column]:.3g}"
+                         + ("" if np.isnan(values[frame, column]) or np.isinf(values[frame, column])
+                            else f", beyond the supported magnitude {MAX_MAGNITUDE:.0e}"))
     return tuple(channels), (values - np.array(shift)) * np.array(scale)
 
 

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..limits import MAX_MAGNITUDE
 from .asf import ROOT, ROTATION_DOFS, AsfSkeleton, read_text
 
 
@@ -134,7 +135,7 @@ def _amc_bulk(body: str, dof: dict):
         return None
     if not np.array_equal(frames, frames[0] + np.arange(frames.size)):
         return None
-    if not all(np.isfinite(array).all() for array in columns.values()):
+    if not all((np.abs(array) <= MAX_MAGNITUDE).all() for array in columns.values()):  # NaN, inf, huge
         return None
     return frames, {name: columns.get(name, np.zeros((frames.size, 0))) for name in dof
                     if name in columns or not dof[name]}
@@ -189,6 +190,9 @@ def _amc_lines(lines: list[str], body_start: int, dof: dict, source: str):
             raise error(f"bone '{name}' in frame {frames[-1]} has a value that is not a number", index) from None
         if not np.isfinite(values).all():
             raise error(f"bone '{name}' in frame {frames[-1]} has a NaN or infinite value", index)
+        if max(map(abs, values), default=0.0) > MAX_MAGNITUDE:
+            raise error(f"bone '{name}' in frame {frames[-1]} has a value beyond the supported magnitude "
+                        f"{MAX_MAGNITUDE:.0e}", index)
         current[name] = values
     if current is None:
         raise error("has no frames", last_index)

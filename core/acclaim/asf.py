@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._files import read_text_file
+from ..limits import MAX_MAGNITUDE
 from ..motion import EULER_ORDERS
 
 ROOT = "root"
@@ -164,7 +165,8 @@ class _AsfLines:
         where = f", line {line}" if line is not None else ""
         return ValueError(f"ASF file '{self.source}'{where}: {message}")
 
-    def floats(self, tokens, count: int, what: str, line: int) -> np.ndarray:
+    def floats(self, tokens, count: int, what: str, line: int, *, infinite: bool = False) -> np.ndarray:
+        """``count`` numbers within MAX_MAGNITUDE; ``infinite``: +-inf allowed too (open limits)."""
         if len(tokens) < count:
             raise self.error(f"{what} needs {count} numbers, found {len(tokens)}", line)
         try:
@@ -173,6 +175,12 @@ class _AsfLines:
             raise self.error(f"{what} is not a number: {' '.join(tokens[:count])!r}", line) from None
         if np.isnan(values).any():
             raise self.error(f"{what} is NaN", line)
+        huge = np.abs(values) > MAX_MAGNITUDE
+        if infinite:
+            huge &= np.isfinite(values)
+        if huge.any():
+            raise self.error(f"{what} is {values[huge][0]:.3g}, beyond the supported magnitude {MAX_MAGNITUDE:.0e}",
+                             line)
         return values
 
 
@@ -347,7 +355,10 @@ def _bone_field(lines: _AsfLines, block: dict, key: str, tokens, number: int) ->
     if key in block:
         raise lines.error(f"bone field {key!r} given twice", number)
     if key == "id":
-        block[key] = int(lines.floats(tokens[1:], 1, "bone id", number)[0])
+        value = float(lines.floats(tokens[1:], 1, "bone id", number)[0])
+        if not value.is_integer():
+            raise lines.error(f"bone id must be a whole number, found {tokens[1]!r}", number)
+        block[key] = int(value)
     elif key == "name":
         if len(tokens) != 2:
             raise lines.error("bone name must be one word", number)
@@ -387,7 +398,7 @@ def _finish_bone(lines: _AsfLines, block: dict, end_line: int, units: AcclaimUni
         if len(tokens) != 2 * len(dof):
             raise lines.error(f"bone '{block['name']}' has {len(dof)} dof but {len(tokens)} limit values "
                               f"(expected {2 * len(dof)})", number)
-        limits = lines.floats(tokens, len(tokens), "bone limits", number).reshape(-1, 2)
+        limits = lines.floats(tokens, len(tokens), "bone limits", number, infinite=True).reshape(-1, 2)
         rotations = np.array([d in ROTATION_DOFS for d in dof], dtype=bool)
         limits[rotations] = _angles(limits[rotations], units)
     block["dof"] = dof

@@ -357,6 +357,13 @@ def at(frame, bone=None):
     ("  angle deg", "  angle grad", ["unknown angle unit"]),
     ("  end\n:hierarchy", "\n:hierarchy", ["has no 'end'"]),
     ("   order TX TY TZ RZ RY RX\n", "", ["root has no 'order'"]),
+    # extremes: each named against the ASF file and its line, with the limit the BVH reader shares
+    ("     id 1\n", "     id inf\n", ["bone id is inf", "1e+100", f"line {line_of(ASF, 'id 1')}"]),
+    ("     id 1\n", "     id 1.5\n", ["whole number"]),
+    ("position 1 2 3", "position 1e308 2 3", ["root position is 1e+308", f"line {line_of(ASF, 'position 1 2 3')}"]),
+    ("orientation 10 -5 15", "orientation inf -5 15", ["root orientation is inf"]),
+    ("     length 4.5\n", "     length 1e101\n", ["bone length is 1e+101"]),
+    ("    limits (-10.0 170.0)", "    limits (-10.0 1e300)", ["bone limits is 1e+300"]),
 ])
 def test_bad_asf(tmp_path, old, new, words):
     assert old in ASF
@@ -399,6 +406,9 @@ def frame_lines(values):
     (lambda ls: ls.__delitem__(slice(-2, None)), ["frame 6 has no line for bone 'femur'", "truncated"]),
     (lambda ls: ls.__setitem__(at(2, "head"), ls[at(2, "spine")]), ["frame 2 gives bone 'spine' twice"]),
     (lambda ls: ls.__setitem__(2, ":POSITIONS"), ["unknown keyword ':POSITIONS'", "line 3"]),
+    (lambda ls: ls.__setitem__(at(2, "tibia"), "tibia 1e300"),
+     ["beyond the supported magnitude 1e+100", "frame 2", f"line {at(2, 'tibia') + 1}"]),
+    (lambda ls: ls.__setitem__(at(1, "root"), "root 1e308 0 0 0 0 0"), ["beyond the supported magnitude", "frame 1"]),
 ])
 def test_bad_amc(tmp_path, skeleton, values, edit, words):
     _, lines = frame_lines(values)
@@ -428,6 +438,11 @@ def test_bad_amc_files(tmp_path, skeleton):
         acclaim.parse_amc(binary, skeleton)
     with pytest.raises(ValueError, match="expected a frame number"):
         acclaim.parse_amc(":DEGREES\nroot 1 2 3 4 5 6\n", skeleton)
+
+
+def test_open_limits_may_be_infinite():
+    skeleton = acclaim.parse_asf(ASF.replace("    limits (-10.0 170.0)", "    limits (-inf inf)", 1))
+    assert np.isinf(skeleton.bone("tibia").limits).all()
 
 
 def test_stretch_dof_is_refused_for_blender():

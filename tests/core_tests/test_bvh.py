@@ -289,6 +289,10 @@ BAD_TEXTS = [
     ("bad_frame_time", TINY.replace("Frame Time: 0.04", "Frame Time: -1"), r"frame time must be a positive number"),
     ("zero_frames", TINY.replace("Frames: 2", "Frames: 0"), r"'Frames: 0', the clip has no frames"),
     ("stray_token", TINY.replace("  JOINT Leg", "  Bone Leg"), r"line 15: unexpected 'Bone' in the hierarchy"),
+    ("huge_value", TINY.replace("-170", "1e300"),
+     rf"line {_frame_line(2)}: frame 2, channel Leg\.rotation_euler\[1\] is 1e\+300, beyond the supported magnitude"),
+    ("huge_offset", TINY.replace("OFFSET 0.0 10.0 0.0", "OFFSET 0.0 1e308 0.0"),
+     r"line 8: OFFSET has a value beyond the supported magnitude 1e\+100"),
 ]
 
 
@@ -306,8 +310,17 @@ def test_missing_file(tmp_path):
 
 
 def test_directory_is_not_readable(tmp_path):
-    with pytest.raises(ValueError, match="cannot be read"):
+    with pytest.raises(ValueError, match=r"is not a regular file \(a folder\)"):
         read_bvh(tmp_path)
+
+
+def test_non_regular_files_are_refused_without_blocking(tmp_path):
+    fifo = tmp_path / "pipe.bvh"
+    os.mkfifo(fifo)  # opening a FIFO for reading would wait for a writer forever
+    with pytest.raises(ValueError, match=rf"'{re.escape(str(fifo))}': is not a regular file \(a FIFO\)"):
+        read_bvh(fifo)
+    with pytest.raises(ValueError, match=r"'/dev/zero': is not a regular file \(a character device\)"):
+        read_bvh("/dev/zero")
 
 
 def test_binary_file(tmp_path):
