@@ -25,7 +25,7 @@ from typing import Sequence
 
 import numpy as np
 
-from . import blas_threads, rotations, signals
+from . import blas_threads, guard, rotations, signals
 from .choices import ALIGNMENTS
 from .experiment import MIN_GENERATION_CLIPS, _from_identification_units, _identification_units
 from .lds import LDS
@@ -674,7 +674,8 @@ def generate(source: SourceModel, driving: DrivingInput, group: Sequence[Motion]
     ------
     ValueError
         NaN or infinite input, too few frames, warm frames not fewer than the frames, a prior model
-        driven without a prior of the input's length.
+        driven without a prior of the input's length; a generated clip outside the guard rails of
+        :func:`core.guard.check_generated` (an unstable model).
     """
     u = _checked_values(source, driving)
     prior = _checked_prior(source, driving, u.shape[0])
@@ -689,9 +690,9 @@ def generate(source: SourceModel, driving: DrivingInput, group: Sequence[Motion]
     x0 = model.x0 if use_model_x0 else warm_state(model, start[:warm] - prior[:warm],
                                                    None if u_model is None else u[:warm])
     y = model.simulate(u_model, x0, n_frames=u.shape[0]) + prior
-    return Motion(name=f"{template.name} {driving.label}",
-                  values=_from_identification_units(start_clip, y, source.chart_for(template)),
-                  channels=template.channels, fps=template.fps, skeleton=template.skeleton,
+    values = _from_identification_units(start_clip, y, source.chart_for(template))
+    guard.check_generated(values, template.channels, group, driving.label)
+    return Motion(name=f"{template.name} {driving.label}", values=values, channels=template.channels, fps=template.fps, skeleton=template.skeleton,
                   frame_start=template.frame_start,
                   metadata={"generated_from": source.clip, "input": source.kind, "mode": driving.label})
 

@@ -17,12 +17,14 @@ import json
 import os
 import re
 import tempfile
+import warnings
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
 from . import lds as lds_io
+from ._files import check_regular, chmod_as_created
 from . import signals
 from .experiment import EVALUATIONS
 from .generate import SourceModel
@@ -40,6 +42,10 @@ _SCHEMA_1_DEFAULTS = {"representation": "euler", "chart_reference": None, "refer
 _SCHEMA_3_KEYS = ("alignment",)
 _SCHEMA_2_DEFAULTS = {"alignment": "closed"}  # the only alignment before schema 3
 _INPUT_KEYS = ("kind", "normalize", "names")
+
+
+class ModelWarning(UserWarning):
+    """A model file that loads but cannot be trusted as it is (an unstable A)."""
 
 
 def to_document(source: SourceModel) -> dict:
@@ -201,6 +207,7 @@ def save_all(sources: Sequence[SourceModel], folder, *, names: Sequence[str] | N
         try:
             with os.fdopen(handle, "w", encoding="utf-8") as stream:
                 stream.write(text)
+            chmod_as_created(partial)
             os.replace(partial, folder / name)
         except BaseException:
             Path(partial).unlink(missing_ok=True)
@@ -210,9 +217,14 @@ def save_all(sources: Sequence[SourceModel], folder, *, names: Sequence[str] | N
 
 
 def load(path) -> SourceModel:
-    """Read one model file; ValueError naming the file for anything that is not a valid model."""
+    """Read one model file; ValueError naming the file for anything that is not a valid model.
+
+    Warns (:class:`ModelWarning`) when the model is unstable (spectral radius of A above 1): its
+    output grows without bound, so long generated clips are refused by :mod:`core.guard`.
+    """
     path = Path(path)
     try:
+        check_regular(path)
         with open(path, encoding="utf-8") as stream:
             document = json.load(stream)
     except UnicodeDecodeError:
@@ -220,7 +232,18 @@ def load(path) -> SourceModel:
     except json.JSONDecodeError as error:
         raise ValueError(f"'{path.name}' is not a Motion LDS model file (invalid JSON at line {error.lineno})") \
             from None
-    return from_document(document, path.name)
+    except RecursionError:  # json nests one Python call per level
+        raise ValueError(f"'{path.name}' is not a Motion LDS model file (JSON nested too deeply)") from None
+    except OSError as error:
+        raise ValueError(f"'{path.name}': cannot be read ({error.strerror or error})") from None
+    except ValueError as error:
+        raise ValueError(f"'{path.name}': {error}") from None
+    source = from_document(document, path.name)
+    radius = source.model.spectral_radius
+    if radius > 1.0:
+        warnings.warn(f"'{path.name}': the model is unstable (spectral radius {radius:.4g} > 1); its output grows "
+                      "without bound over long clips", ModelWarning, stacklevel=2)
+    return source
 
 
 def load_all(folder) -> list[SourceModel]:

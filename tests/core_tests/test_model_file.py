@@ -1,7 +1,9 @@
 """core.model_file: saved models round-trip exactly and refuse corrupt, foreign and mismatched files."""
 
 import json
+import os
 import re
+import stat
 
 import numpy as np
 import pytest
@@ -134,3 +136,49 @@ def test_a_model_that_cannot_be_written_leaves_the_folder_untouched(result, grou
     with pytest.raises(ValueError):
         model_file.save_all([source, unwritable], tmp_path / "nan", names=["a.json", "b.json"])
     assert not (tmp_path / "nan").exists()
+
+
+def test_model_files_follow_the_umask_like_every_other_output(result, group, tmp_path):
+    source = gen.source_model(result, group[0].name, "sine")
+    previous = os.umask(0o022)
+    try:
+        path = model_file.save(source, tmp_path / "model.json")
+        other = tmp_path / "report.json"
+        other.write_text("{}")
+    finally:
+        os.umask(previous)
+    assert stat.S_IMODE(path.stat().st_mode) == stat.S_IMODE(other.stat().st_mode) == 0o644
+
+
+def test_non_regular_model_files_are_refused_without_blocking(tmp_path):
+    fifo = tmp_path / "pipe.json"
+    os.mkfifo(fifo)  # opening it for reading would wait for a writer forever
+    with pytest.raises(ValueError, match=r"'pipe.json': is not a regular file \(a FIFO\)"):
+        model_file.load(fifo)
+    with pytest.raises(ValueError, match=r"'zero': is not a regular file \(a character device\)"):
+        model_file.load("/dev/zero")
+
+
+def test_deeply_nested_json_is_one_error_naming_the_file(tmp_path):
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 200_000 + "]" * 200_000)
+    with pytest.raises(ValueError, match=r"^'deep.json' is not a Motion LDS model file \(JSON nested too deeply\)$"):
+        model_file.load(deep)
+
+
+def _with_radius(path, radius):
+    """Rescale the saved model's A to spectral radius ``radius``."""
+    document = json.loads(path.read_text())
+    entry = document["lds"]["A"]
+    a = np.array(entry["data"], dtype=float).reshape(entry["shape"])
+    entry["data"] = (a * radius / max(abs(np.linalg.eigvals(a)))).ravel().tolist()
+    path.write_text(json.dumps(document))
+    return path
+
+
+def test_an_unstable_model_warns_on_load_and_a_stable_one_does_not(saved, recwarn):
+    _, paths = saved
+    model_file.load(paths[0])
+    assert not [w for w in recwarn if issubclass(w.category, model_file.ModelWarning)]
+    with pytest.warns(model_file.ModelWarning, match=r"'.*\.json': the model is unstable \(spectral radius 2 > 1\)"):
+        model_file.load(_with_radius(paths[0], 2.0))
