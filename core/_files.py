@@ -9,7 +9,8 @@ import stat
 _AN_LETTERS = frozenset("AEFHILMNORSX")
 
 
-def read_text_file(path, kind: str, source: str | None = None, *, fallback_encoding: str | None = None) -> str:
+def read_text_file(path, kind: str, source: str | None = None, *, fallback_encoding: str | None = None,
+                   keep_bom: bool = False) -> str:
     """The text of a ``kind`` file (e.g. ``"BVH"``), decoded as UTF-8 with or without a BOM.
 
     Parameters
@@ -21,6 +22,8 @@ def read_text_file(path, kind: str, source: str | None = None, *, fallback_encod
         Names the file in error messages; default ``path``.
     fallback_encoding : str, optional
         Decodes a file that is not UTF-8; ``None``: such a file is an error.
+    keep_bom : bool
+        Leave a UTF-8 byte-order mark as the text's first character (``"\ufeff"``) instead of dropping it.
 
     Returns
     -------
@@ -50,7 +53,7 @@ def read_text_file(path, kind: str, source: str | None = None, *, fallback_encod
         raise ValueError(f"{kind} file '{source}': is binary (NUL byte at offset {nul}), "
                          f"not {article} {kind} text file")
     try:
-        return data.decode("utf-8-sig")
+        return data.decode("utf-8" if keep_bom else "utf-8-sig")
     except UnicodeDecodeError as exc:
         if fallback_encoding is None:
             raise ValueError(f"{kind} file '{source}': is not UTF-8 text "

@@ -35,7 +35,7 @@ import numpy as np
 
 from ._files import read_text_file
 from .kinematics import continuous_euler, euler_to_matrix, matrix_to_euler
-from .limits import MAX_MAGNITUDE
+from .limits import MAX_MAGNITUDE, check_fps
 from .motion import LOCATION, ROTATION, Channel, Motion, Skeleton
 
 _AXIS_LETTERS = "XYZ"
@@ -136,7 +136,7 @@ def read_bvh(path, *, name: str | None = None, skip_frames: int = 0) -> Motion:
     Motion
         ``values`` (n_frames - skip_frames, n_channels): locations [file units],
         rotations [rad]; ``metadata``: ``source``, ``frame_time`` [s], ``end_sites``,
-        ``skip_frames``.
+        ``skip_frames``, ``blender_layout_problem`` (:func:`blender_layout_problem`).
 
     Raises
     ------
@@ -145,7 +145,7 @@ def read_bvh(path, *, name: str | None = None, skip_frames: int = 0) -> Motion:
         malformed hierarchy, unknown channel, wrong row length, NaN, frame count mismatch.
     """
     source = os.fspath(path)
-    text = read_text_file(source, "BVH")
+    text = read_text_file(source, "BVH", keep_bom=True)  # parse_bvh notes the BOM Blender's importer cannot read
     if name is None:
         name = os.path.splitext(os.path.basename(source))[0]
     return parse_bvh(text, name, source=source, skip_frames=skip_frames)
@@ -158,6 +158,8 @@ def parse_bvh(text: str, name: str, *, source: str | None = None, skip_frames: i
     """
     source = name if source is None else source
     text = text.replace("\r\n", "\n").replace("\r", "\n")
+    layout = blender_layout_problem(text)
+    text = text.removeprefix("\ufeff")
     if not text.strip():
         raise ValueError(f"BVH file '{source}': is empty")
     match = _MOTION_LINE.search(text)
@@ -173,9 +175,49 @@ def parse_bvh(text: str, name: str, *, source: str | None = None, skip_frames: i
     channels, values = _make_channels(joints, raw, source, rows)
     if not 0 <= skip_frames < frame_count:
         raise ValueError(f"BVH file '{source}': skip_frames={skip_frames} must be in [0, {frame_count})")
-    metadata = {"source": source, "frame_time": frame_time, "end_sites": end_sites, "skip_frames": skip_frames}
+    metadata = {"source": source, "frame_time": frame_time, "end_sites": end_sites, "skip_frames": skip_frames,
+                "blender_layout_problem": layout}
     return Motion(name=name, values=values[skip_frames:], channels=channels,
                   fps=_fps_from_frame_time(frame_time, time_token), skeleton=skeleton, metadata=metadata)
+
+
+def blender_layout_problem(text: str) -> str | None:
+    """Why Blender's BVH importer would misread ``text`` that this reader reads, or None.
+
+    Blender's ``io_anim_bvh`` reads the hierarchy line by line: a ROOT/JOINT line, then it skips one
+    line (the ``{``), reads OFFSET from the next and CHANNELS from the one after; braces count only
+    alone on their line, MOTION only alone on its line; a joint with one or two rotation channels
+    reads the missing ones from the wrong column. It opens the file without decoding a UTF-8 BOM.
+    A file with any of these is valid BVH: hand Blender a copy :func:`write_bvh` writes instead.
+
+    Parameters
+    ----------
+    text : str
+        The file's text with its line endings normalised to ``\n`` (a BOM, if any, still first).
+    """
+    if text.startswith("\ufeff"):
+        return "it starts with a UTF-8 byte-order mark"
+    lines = [(number, line.split()) for number, line in enumerate(text.split("\n"), start=1)]
+    lines = [(number, words) for number, words in lines if words]
+    for index, (number, words) in enumerate(lines):
+        keyword = words[0].upper()
+        if keyword == "MOTION":
+            return None if len(words) == 1 else f"line {number}: MOTION shares its line with other words"
+        if any(brace in word for word in words for brace in "{}") and len(words) > 1:
+            return f"line {number}: a brace shares its line with other words"
+        if keyword not in ("ROOT", "JOINT", "END"):
+            continue
+        if keyword == "END" and (len(words) < 2 or words[1].upper() != "SITE"):
+            return f"line {number}: 'End' without 'Site'"
+        last = "}" if keyword == "END" else "CHANNELS"
+        block = [following for _, following in lines[index + 1:index + 4]]
+        if len(block) < 3 or block[0] != ["{"] or block[1][0].upper() != "OFFSET" or len(block[1]) != 4 \
+                or block[2][0].upper() != last:
+            return f"line {number}: {words[0]} is not followed by '{{', OFFSET and {last} on lines of their own"
+        rotations = sum(word.lower().endswith("rotation") for word in block[2][2:]) if last == "CHANNELS" else 0
+        if rotations not in (0, 3):
+            return f"line {number}: joint '{' '.join(words[1:])}' has {rotations} rotation channels, not 3"
+    return None
 
 
 def _parse_hierarchy(tokens: _Tokens) -> list[_Joint]:
@@ -268,6 +310,7 @@ def _parse_motion_header(motion_text: str, first_line: int, source: str):
         frame_time = float("nan")
     if not (np.isfinite(frame_time) and frame_time > 0):
         raise ValueError(f"{where}, line {time_line}: frame time must be a positive number, found '{time_words[2]}'")
+    check_fps(1.0 / frame_time, f"{where}, line {time_line}: 'Frame Time: {time_words[2]}'")
     frame_count = int(frames_words[1])
     if frame_count == 0:
         raise ValueError(f"{where}, line {frames_line}: 'Frames: 0', the clip has no frames")

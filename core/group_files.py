@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Sequence
 
 from . import acclaim, bvh
+from .limits import check_fps
 from .motion import Motion
 
 DEFAULT_AMC_FPS = 120.0  # [Hz] AMC files do not store their rate; CMU and HDM05 record at 120
@@ -75,8 +76,11 @@ def read_group(bvh_files: Sequence = (), asf_files: Sequence = (), amc_files: Se
     Raises
     ------
     ValueError
-        Naming the file: unreadable or malformed files, clips of different skeletons or frame rates.
+        Naming the file: unreadable or malformed files, clips of different skeletons or frame rates; an
+        ``amc_fps`` outside :data:`core.limits.MIN_FPS` to :data:`core.limits.MAX_FPS`.
     """
+    if amc_files:
+        check_fps(amc_fps, "AMC frame rate")
     if amc_files and not asf_files:
         raise ValueError(f"'{amc_files[0]}': AMC motions need their ASF skeleton file")
     if asf_files and not amc_files:

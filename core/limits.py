@@ -1,4 +1,5 @@
-"""Bounds the core works within: the largest value magnitude, and the default DTW band of long clips."""
+"""Bounds the core works within: the largest value magnitude, frame rates and clip lengths, and the
+default DTW band of long clips."""
 
 from __future__ import annotations
 
@@ -56,3 +57,30 @@ def auto_band(n_frames: int) -> int | None:
 def resolve_band(band, n_frames: int) -> int | None:
     """``band`` as DTW takes it: "auto" -> :func:`auto_band` of ``n_frames``; None or a radius unchanged."""
     return auto_band(n_frames) if band == "auto" else band
+
+
+# [Hz] Frame rates of motion capture and animation: 24 to 480 in practice. Outside, a rate is a unit
+# mistake (a frame time in ms, 1e-7 s) that would make clips of absurd lengths in seconds.
+MIN_FPS, MAX_FPS = 1.0, 1000.0
+
+# [frames] The longest clip the core makes: 1e6 frames (2.3 hours at 120 fps, about 0.75 GB for 93 channels).
+# Generation modes are checked against it before any work, so a factor like 1e12 is refused at once
+# instead of asking for petabytes.
+MAX_FRAMES = 1_000_000
+
+
+def check_fps(fps, what: str) -> float:
+    """``fps`` [Hz] as a float when within [MIN_FPS, MAX_FPS]; ValueError naming ``what`` otherwise.
+
+    ``what`` names where the rate comes from (``"--amc-fps"``, ``"BVH file 'a.bvh', line 30"``).
+    """
+    if not (isinstance(fps, (int, float)) and not isinstance(fps, bool) and MIN_FPS <= fps <= MAX_FPS):
+        raise ValueError(f"{what}: frame rate {fps:g} fps is outside {MIN_FPS:g}-{MAX_FPS:g} fps"
+                         if isinstance(fps, (int, float)) else f"{what}: frame rate {fps!r} is not a number")
+    return float(fps)
+
+
+def check_frames(n_frames, what: str) -> None:
+    """ValueError naming ``what`` when a clip of ``n_frames`` [frames] would exceed MAX_FRAMES (NaN too)."""
+    if not n_frames <= MAX_FRAMES:
+        raise ValueError(f"{what} would make {n_frames:.4g} frames, more than the limit of {MAX_FRAMES:,} frames")

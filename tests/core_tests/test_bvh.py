@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from core import kinematics, synthetic
+from core import bvh, kinematics, synthetic
 from core.bvh import format_bvh, parse_bvh, read_bvh, with_identity_rest, write_bvh
 from core.motion import Channel, Motion, Skeleton
 
@@ -289,6 +289,9 @@ BAD_TEXTS = [
     ("bad_frame_time", TINY.replace("Frame Time: 0.04", "Frame Time: -1"), r"frame time must be a positive number"),
     ("zero_frames", TINY.replace("Frames: 2", "Frames: 0"), r"'Frames: 0', the clip has no frames"),
     ("stray_token", TINY.replace("  JOINT Leg", "  Bone Leg"), r"line 15: unexpected 'Bone' in the hierarchy"),
+    ("frame_rate", TINY.replace("Frame Time: 0.04", "Frame Time: 1e-7"),
+     r"'Frame Time: 1e-7': frame rate 1e\+07 fps is outside 1-1000 fps"),
+    ("slow_rate", TINY.replace("Frame Time: 0.04", "Frame Time: 2"), r"frame rate 0.5 fps is outside 1-1000 fps"),
     ("huge_value", TINY.replace("-170", "1e300"),
      rf"line {_frame_line(2)}: frame 2, channel Leg\.rotation_euler\[1\] is 1e\+300, beyond the supported magnitude"),
     ("huge_offset", TINY.replace("OFFSET 0.0 10.0 0.0", "OFFSET 0.0 1e308 0.0"),
@@ -375,3 +378,33 @@ def test_with_identity_rest_inverts_a_rest_rotated_armature_and_its_axes():
     np.testing.assert_allclose(parse_bvh(format_bvh(back), "back").values, clip.values, atol=1e-5)
     with pytest.raises(ValueError, match="axes must be a 3 x 3 rotation"):
         with_identity_rest(armature, axes=np.ones((3, 3)))
+
+
+# --- what Blender's importer reads (io_anim_bvh reads the hierarchy line by line) -----------------
+
+@pytest.mark.parametrize("text, problem", [
+    ("\ufeff" + TINY, "UTF-8 byte-order mark"),
+    (TINY.replace("ROOT Hips\n{", "ROOT Hips {"), "line 2: a brace shares its line"),
+    (TINY.replace("  JOINT Leg\n  {", "  JOINT Leg\n\n  {   "), None),  # blank lines and spaces are fine
+    (TINY.replace("      OFFSET 0 -8 0\n    }", "      OFFSET 0 -8 0 }"), "End is not followed by '{', OFFSET and }"),
+    (TINY.replace("CHANNELS 3 Xrotation Zrotation Yrotation", "CHANNELS 2 Xrotation Zrotation"),
+     "joint 'Spine' has 2 rotation channels, not 3"),
+    (TINY.replace("\n", "\r\n"), None),
+    (TINY.replace("MOTION\n", "MOTION Frames: 2\n", 1), "MOTION shares its line"),
+])
+def test_blender_layout_problem_names_what_blender_would_misread(text, problem):
+    found = bvh.blender_layout_problem(text.replace("\r\n", "\n"))
+    assert found == problem if problem is None else problem in found
+
+
+def test_files_blender_misreads_still_read_here_and_say_so(tmp_path):
+    expected = read_bvh(_write_text(tmp_path, TINY, "plain.bvh"))
+    assert expected.metadata["blender_layout_problem"] is None
+    for name, text in (("bom.bvh", "\ufeff" + TINY), ("brace.bvh", TINY.replace("ROOT Hips\n{", "ROOT Hips {"))):
+        motion = read_bvh(_write_text(tmp_path, text, name))
+        np.testing.assert_array_equal(motion.values, expected.values)
+        assert motion.skeleton.bone_names == expected.skeleton.bone_names
+        assert motion.metadata["blender_layout_problem"]
+        written = tmp_path / f"normalised-{name}"
+        write_bvh(motion, written)  # the copy handed to Blender instead
+        assert bvh.blender_layout_problem(written.read_text()) is None

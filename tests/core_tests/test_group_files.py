@@ -71,3 +71,6 @@ def test_read_group_of_acclaim_files_one_skeleton_per_performer(tmp_path):
         group_files.read_group(amc_files=amc)
     with pytest.raises(ValueError, match="without any AMC"):
         group_files.read_group(asf_files=[tmp_path / "ann.asf"])
+    for rate in (float("nan"), float("inf"), -120.0, 0.5, 2000.0):
+        with pytest.raises(ValueError, match=r"^AMC frame rate: frame rate .* fps is outside 1-1000 fps$"):
+            group_files.read_group(asf_files=[tmp_path / "ann.asf"], amc_files=amc[:1], amc_fps=rate)
