@@ -2,7 +2,8 @@
 
 A model driven by a new input is an extrapolation. An unstable A (spectral radius above 1), or a
 stable one with huge gains, turns any input into values that grow without bound; such a clip must be
-refused in one line naming the mode, the frame and the bone, never written as a success.
+refused in one line naming the mode, the frame and the bone, never written as a success. And a mode
+whose clip would be longer than :data:`core.limits.MAX_FRAMES` is refused before any work.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .limits import check_frames
 from .motion import LOCATION, Channel, Motion
 
 # How far a generated channel may leave its source clips' envelope: ENVELOPE_FACTOR times the channel's
@@ -93,3 +95,36 @@ def _envelope(channels: Sequence[Channel], source_motions: Sequence[Motion],
     scale = ENVELOPE_FACTOR * max(1.0, n_frames / longest)
     allowed = np.where(known, scale * np.maximum(half, floor), np.inf)
     return 0.5 * (highs + lows), allowed
+
+
+def check_mode_length(text: str, n_source_frames: int) -> None:
+    """ValueError before any work when the generation mode ``text`` would exceed MAX_FRAMES frames.
+
+    Parameters
+    ----------
+    text : str
+        A mode as :func:`core.generate.parse_mode` reads it (``"time:2"``, ``"sine:period=40,cycles=5"``).
+    n_source_frames : int
+        The longest clip of the group [frames]: ``time`` stretches it, and ``extend`` adds cycles of its
+        period, which is shorter than the clip.
+
+    Numbers that do not parse are left to the mode's own builder, which names them.
+    """
+    from .generate import parse_mode  # generate calls this module: import on use
+
+    mode, arguments = parse_mode(text)
+    factors = {"time": lambda f: f[0] * n_source_frames, "extend": lambda f: (1.0 + f[0]) * n_source_frames,
+               "reference": lambda f: f[0], "sine": lambda f: f["period"] * f["cycles"]}
+    factors["pose_distance"] = factors["sine"]
+    if mode not in factors:
+        return
+    try:
+        if mode in ("sine", "pose_distance"):
+            numbers = {name: float(value) for name, _, value in
+                       (item.partition("=") for item in arguments[0].split(","))}
+            numbers = {"period": abs(numbers["period"]), "cycles": abs(numbers["cycles"])}
+        else:
+            numbers = [abs(float(arguments[-1]))]
+    except (ValueError, KeyError):
+        return
+    check_frames(factors[mode](numbers), f"generation mode {text!r}")

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import dataclasses
 import importlib
 import importlib.util
@@ -39,17 +40,20 @@ PRESET_NAMES = ("default", "paper")  # core.experiment.PRESETS, named before the
 # What a compared preset shares with the primary run: the group, its inputs and blocks, what is evaluated
 # and how the data are cut; every identification option comes from the preset itself.
 SHARED_WITH_COMPARED = ("inputs", "blocks", "evaluate", "warm_frames", "band", "horizon")
+FULL_DISK_BYTES = 1 << 20  # [bytes] less free space than this where a save failed: say the disk is full
+EXIT_INTERRUPTED = 130  # the shell's status for SIGINT
 
 
-def _load_choices():
-    """core/choices.py of this checkout, read before numpy, scipy or the extension are loaded."""
-    spec = importlib.util.spec_from_file_location("motion_lds_choices", REPO_ROOT / "core" / "choices.py")
+def _load_core_file(stem: str):
+    """core/<stem>.py of this checkout (a module without imports), read before numpy, scipy or the extension."""
+    spec = importlib.util.spec_from_file_location(f"motion_lds_{stem}", REPO_ROOT / "core" / f"{stem}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
 
 
-CHOICES = _load_choices()
+CHOICES = _load_core_file("choices")
+TEXT = _load_core_file("text")
 PAPER_INPUTS = ",".join(CHOICES.PAPER_INPUTS)
 
 
@@ -196,7 +200,8 @@ def script_arguments() -> list[str]:
 
 
 SUBMODULES = ("core.bvh", "core.acclaim", "core.experiment", "core.group_files", "core.signals", "core.report",
-              "core.figures", "core.generate", "core.model_file", "operators.action_io", "operators.bridge",
+              "core.figures", "core.generate", "core.guard", "core.limits", "core.model_file",
+              "operators.action_io", "operators.bridge",
               "operators.identify", "operators.import_acclaim", "operators.sheet", "operators.generate")
 
 
@@ -280,11 +285,20 @@ def read_clips(ext, args) -> list:
 
 
 def check_files(args) -> None:
+    """Every input exists, is a regular file (a FIFO would block the readers), is readable, and is given once."""
+    seen = {}
     for path in [*args.bvh, *args.amc, *args.asf]:
-        if not Path(path).is_file():
+        if not Path(path).exists():
             raise BatchError(f"motion_lds_batch: '{path}': no such file")
+        if not Path(path).is_file():
+            raise BatchError(f"motion_lds_batch: '{path}': not a regular file")
         if not os.access(path, os.R_OK):
             raise BatchError(f"motion_lds_batch: '{path}': not readable")
+        identity = os.stat(path)
+        key = (identity.st_dev, identity.st_ino)  # the same file under two names, links included
+        if key in seen:
+            raise BatchError(f"motion_lds_batch: '{path}' and '{seen[key]}' are the same file; give each clip once")
+        seen[key] = path
 
 
 def import_clips(ext, args, motions_bvh, frame_total, scratch: Path) -> list:
@@ -297,14 +311,16 @@ def import_clips(ext, args, motions_bvh, frame_total, scratch: Path) -> list:
     objects = []
     for path, motion in zip(args.bvh, motions_bvh):
         source = Path(path).resolve()
-        if args.skip_frames:  # the importer reads whole files: give it the clip without its leading frames
+        # the importer reads whole files, in one layout: give it the clip without its leading frames, and a
+        # file it would misread (a BOM, a brace beside ROOT) as the copy the core writes of what it read
+        if args.skip_frames or motion.metadata["blender_layout_problem"]:
             source = scratch / source.name
             ext.core.bvh.write_bvh(motion, source)
         result = bpy.ops.import_anim.bvh(filepath=str(source), update_scene_fps=True, update_scene_duration=False)
         if result != {'FINISHED'}:
             raise BatchError(f"motion_lds_batch: '{path}': Blender's BVH importer failed")
         obj = context.view_layer.objects.active
-        obj.name = Path(path).stem
+        obj.name = TEXT.printable(Path(path).stem)  # clip names are printed: no terminal escapes
         objects.append(obj)
     for path in args.amc:
         context.scene.render.fps, context.scene.render.fps_base = round(args.amc_fps), 1.0
@@ -312,7 +328,7 @@ def import_clips(ext, args, motions_bvh, frame_total, scratch: Path) -> list:
         obj = ext.operators.import_acclaim.load(context, str(skeleton),
                                                 [str(Path(path).resolve())], amc_fps=args.amc_fps,
                                                 report=lambda *_: None)
-        obj.name = Path(path).stem
+        obj.name = TEXT.printable(Path(path).stem)
         objects.append(obj)
     context.scene.frame_start, context.scene.frame_end = 1, frame_total
     return objects
@@ -435,9 +451,37 @@ def write_outputs(ext, args, job, report: dict, compared: dict, staging: Path, s
         with silenced(stderr=True):  # Blender's render chatter and the headless EGL warning
             paths.append(render_sheet(ext, args, job, staging / "sheet.png"))
     with silenced():
-        bpy.ops.wm.save_as_mainfile(filepath=str(staging / "result.blend"), copy=True, check_existing=False)
+        save_blend(staging / "result.blend")
     paths.append(staging / "result.blend")
     return paths
+
+
+def save_blend(path: Path) -> None:
+    """A copy of the scene as ``path``; OSError when Blender cannot write it.
+
+    Blender reports a failed save (a full disk included) as RuntimeError("Error: No such file or
+    directory"), from renaming the partial file it could not complete; the free space says why.
+    """
+    import bpy
+
+    try:
+        bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True, check_existing=False)
+    except RuntimeError as error:
+        reason = str(error).strip().removeprefix("Error: ").splitlines()[0]
+        free = shutil.disk_usage(path.parent).free
+        hint = f"; the disk is full ({free} bytes free)" if free < FULL_DISK_BYTES else ""
+        raise OSError(errno.EIO, f"Blender could not save {path.name} ({reason}){hint}") from None
+
+
+def check_model_targets(ext, models, folder: Path) -> None:
+    """Refuse before publishing anything when a model file cannot replace what --save-models holds."""
+    if folder.exists() and not folder.is_dir():
+        raise BatchError(f"motion_lds_batch: --save-models '{folder}' exists and is not a folder")
+    for source in models:
+        target = folder / ext.core.model_file.file_name(source)
+        if target.exists() and not target.is_file():
+            raise BatchError(f"motion_lds_batch: --save-models: '{target}' exists and is not a file; the "
+                             f"{source.kind} model of clip '{source.clip}' cannot be saved there")
 
 
 def render_sheet(ext, args, job, path: Path) -> Path:
@@ -593,13 +637,16 @@ def run(args, say) -> int:
     ext = load_extension(say)
     for text in args.generate:  # mode texts are checked before any work
         ext.core.generate.parse_mode(text)
+    ext.core.limits.check_fps(args.amc_fps, "--amc-fps")
     motions_bvh, motions_amc = read_clips(ext, args)
     files = ext.core.group_files
     if len(motions_bvh) > 1:  # Acclaim clips share their one ASF; mixed groups are checked on the armatures
         files.check_same_skeleton([(p, m.skeleton.bone_names) for p, m in zip(args.bvh, motions_bvh)])
     files.check_same_rate([*args.bvh, *args.amc], [m.fps for m in motions_bvh] + [args.amc_fps] * len(motions_amc))
     frames = [m.n_frames for m in [*motions_bvh, *motions_amc]]
-    group_name = args.name or files.group_name([*args.bvh, *args.amc])
+    for text in args.generate:  # a length beyond the frame limit is refused before the clips are imported
+        ext.core.guard.check_mode_length(text, max(frames))
+    group_name = TEXT.printable(args.name or files.group_name([*args.bvh, *args.amc]))
     with writing_into(out):
         staging = Path(tempfile.mkdtemp(prefix=".motion_lds-", dir=writable))  # same file system: atomic moves
     try:
@@ -618,6 +665,8 @@ def run(args, say) -> int:
         with writing_into(out), silenced(args.quiet):
             report = report_document(ext, args, job, compared)
             paths = write_outputs(ext, args, job, report, compared, staging, say)
+        if models:
+            check_model_targets(ext, models, Path(args.save_models))
         with writing_into(out):
             published = publish(generated + paths, out)
         if models:
@@ -651,16 +700,24 @@ def main() -> int:
         status = run(args, say)
         say(f"done in {time.perf_counter() - started:.1f} s")
         return status
+    except KeyboardInterrupt:  # staging is removed on the way out; --out gets nothing from this run
+        _error_line("motion_lds_batch: interrupted; nothing was written to the output folder")
+        return EXIT_INTERRUPTED
     except BatchError as error:
-        print(error, file=sys.stderr)
+        _error_line(str(error))
     except (ValueError, OSError) as error:
-        print(f"motion_lds_batch: {error}", file=sys.stderr)
+        _error_line(f"motion_lds_batch: {error}")
     except RuntimeError as error:  # bpy.ops reports an operator's ERROR as RuntimeError("Error: ...")
-        print(f"motion_lds_batch: {str(error).strip().removeprefix('Error: ').splitlines()[0]}", file=sys.stderr)
+        _error_line(f"motion_lds_batch: {str(error).strip().removeprefix('Error: ').splitlines()[0]}")
     except Exception as error:  # a bug, not bad input: still one line, and a different status
-        print(f"motion_lds_batch: internal error: {type(error).__name__}: {error}", file=sys.stderr)
+        _error_line(f"motion_lds_batch: internal error: {type(error).__name__}: {error}")
         return 1
     return 2
+
+
+def _error_line(message: str) -> None:
+    """The one line of an error on stderr: file and clip names in it cannot break the line or the terminal."""
+    print(TEXT.printable(message), file=sys.stderr, flush=True)
 
 
 if __name__ == "__main__":

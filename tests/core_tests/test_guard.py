@@ -1,6 +1,7 @@
 """core.guard: generated motion stays finite and near its sources, or generation is refused naming mode, frame, bone."""
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
@@ -78,3 +79,18 @@ def test_non_finite_values_are_refused_and_unknown_channels_only_for_that():
         guard.check_generated(values, CHANNELS, _sources(), "m")
     other = (Channel("tail", "location", 0), Channel("tail", "rotation_euler", 0))
     guard.check_generated(np.array([[1e50, -1e50]]), other, _sources(), "m")
+
+
+@pytest.mark.parametrize("text", ["time:1e12", "reference:median:1e14", "reference:median:100000000000000",
+                                  "sine:period=40,cycles=1e12", "pose_distance:cycles=1e9,period=40",
+                                  "extend:1000000", "time:nan"])
+def test_modes_beyond_the_frame_limit_are_refused_before_any_work(text):
+    with pytest.raises(ValueError, match=rf"^generation mode '{re.escape(text)}' would make .* frames, more than "
+                                         r"the limit of 1,000,000 frames$"):
+        guard.check_mode_length(text, 500)
+
+
+@pytest.mark.parametrize("text", ["time:2", "extend:3", "reference:median:400", "sine:period=40,cycles=5",
+                                  "scale:1e12", "transfer:other", "sine:period=x,cycles=5"])
+def test_modes_within_the_limit_pass(text):
+    guard.check_mode_length(text, 500)
