@@ -6,13 +6,17 @@ clips itself, so the library must be visible at the same paths on every worker.
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
+import sys
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 from core import experiment, figures, group_files, report
+from core._files import check_regular
 
 from .atomic import publish_folder
 from .layout import SKELETON_SUFFIX, Group
@@ -45,14 +49,20 @@ class GroupOptions:
 
 
 def file_sha256(path) -> str:
-    """Hex SHA-256 of a file's bytes, or ``"missing"`` when it cannot be read (its group then fails)."""
+    """Hex SHA-256 of a file's bytes, or ``"missing"`` when it cannot be read (its group then fails).
+
+    A FIFO or device is never opened (it would block, or never end): ``"not a regular file"``.
+    """
     digest = hashlib.sha256()
     try:
+        check_regular(path)
         with open(path, "rb") as stream:
             for block in iter(lambda: stream.read(1 << 20), b""):
                 digest.update(block)
     except OSError:
         return "missing"
+    except ValueError:
+        return "not a regular file"
     return digest.hexdigest()
 
 
@@ -72,28 +82,55 @@ class GroupJob:
     out: str
 
 
-def run_group(job: GroupJob) -> dict:
+def run_group(job: GroupJob, *, verbose: bool = False) -> dict:
     """Run one group and publish ``OUT/<group>/``; returns its index entry (never raises for bad input).
 
     A bad file or a failed identification gives ``status "failed"`` with a one-line ``error``;
-    nothing is written for that group.
+    nothing is written for that group. A fault of the machine (a full disk, memory) is marked
+    ``"transient": true``: a rerun retries it. The entry's ``warnings`` count the warnings per kind
+    (IdentificationWarning, ...) with the first of each; ``verbose`` also prints every one to stderr.
     """
     started = time.perf_counter()
     hashes = {path: file_sha256(path) for path in job.group.files}
     key = group_key(hashes, job.options)
-    try:
-        entry = _identify_and_publish(job, hashes, key, started, time.process_time())
-    except (ValueError, OSError) as error:
-        return failed_entry(job.group.name, _one_line(error), key, time.perf_counter() - started)
-    except Exception as error:  # a bug or an exhausted resource, not bad input: still one line
-        return failed_entry(job.group.name, f"internal error: {type(error).__name__}: {_one_line(error)}", key,
-                            time.perf_counter() - started)
-    return entry
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            entry = _identify_and_publish(job, hashes, key, started, time.process_time(), caught)
+        except OSError as error:  # publishing: the disk, not the input
+            entry = failed_entry(job.group.name, _one_line(error), key, time.perf_counter() - started,
+                                 transient=error.errno in TRANSIENT_ERRNOS)
+        except ValueError as error:
+            entry = failed_entry(job.group.name, _one_line(error), key, time.perf_counter() - started)
+        except Exception as error:  # a bug or an exhausted resource, not bad input: still one line
+            entry = failed_entry(job.group.name, f"internal error: {type(error).__name__}: {_one_line(error)}", key,
+                                 time.perf_counter() - started, transient=isinstance(error, MemoryError))
+    if verbose:
+        for warning in caught:
+            print(f"group '{job.group.name}': {warning.category.__name__}: {warning.message}", file=sys.stderr)
+    return {"warnings": warning_counts(caught), **entry}
 
 
-def failed_entry(name: str, error: str, key: str | None, seconds: float) -> dict:
+# Faults of the machine rather than of the input: a later run may well succeed.
+TRANSIENT_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.ENOMEM, errno.EAGAIN, errno.EBUSY})
+
+
+def warning_counts(caught) -> list[dict]:
+    """``[{"category", "count", "first"}]`` per warning class, in order of first appearance."""
+    counts: dict[str, dict] = {}
+    for warning in caught:
+        name = warning.category.__name__
+        counts.setdefault(name, {"category": name, "count": 0, "first": " ".join(str(warning.message).split())})
+        counts[name]["count"] += 1
+    return list(counts.values())
+
+
+def failed_entry(name: str, error: str, key: str | None, seconds: float, *, transient: bool = False) -> dict:
+    """The index entry of a failed group; ``transient``: a fault a rerun retries (the message says so)."""
+    if transient:
+        error += " (a fault of the machine, not of the files: the next run retries this group)"
     return {"name": name, "status": "failed", "clips": None, "frames": None, "seconds": round(seconds, 3),
-            "error": error, "mean_rotation_rmse_deg": {}, "key": key}
+            "error": error, "mean_rotation_rmse_deg": {}, "key": key, "transient": transient}
 
 
 def _one_line(error: BaseException) -> str:
@@ -101,7 +138,8 @@ def _one_line(error: BaseException) -> str:
     return text or type(error).__name__
 
 
-def _identify_and_publish(job: GroupJob, hashes: dict[str, str], key: str, started: float, cpu_started: float) -> dict:
+def _identify_and_publish(job: GroupJob, hashes: dict[str, str], key: str, started: float, cpu_started: float,
+                          caught: list) -> dict:
     group, options = job.group, job.options
     clips = [*group.files_with_suffix(".bvh"), *group.files_with_suffix(".amc")]
     motions = group_files.read_group(group.files_with_suffix(".bvh"), group.files_with_suffix(SKELETON_SUFFIX),
@@ -117,7 +155,7 @@ def _identify_and_publish(job: GroupJob, hashes: dict[str, str], key: str, start
              "frames": int(sum(m.n_frames for m in run.group)), "seconds": round(time.perf_counter() - started, 3),
              "error": None, "mean_rotation_rmse_deg": mean_rotation_rmse(result), "key": key,
              "generation_baselines_deg": result.mean_baselines(),
-             "cpu_seconds": round(time.process_time() - cpu_started, 3)}
+             "cpu_seconds": round(time.process_time() - cpu_started, 3), "warnings": warning_counts(caught)}
     texts = {"report.json": report.report_json(document), "report.csv": report.report_csv(document),
              "rmse.svg": figures.rmse_figure(result)}
     if figures.has_input_channels(result):

@@ -7,6 +7,8 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from .index import INDEX_FILES
+
 CLIP_SUFFIXES = (".bvh", ".amc")
 SKELETON_SUFFIX = ".asf"
 MANIFEST_COLUMNS = ("group", "file")
@@ -32,11 +34,16 @@ class Group:
 
 
 def check_group_name(name: str, where: str) -> str:
-    """A group name becomes a folder name: no separators, not hidden, not empty."""
+    """A group name becomes a folder name: no separators, not hidden, not empty, not an index file's name."""
     name = name.strip()
     if not name or name.startswith(".") or any(sep in name for sep in ("/", "\\", "\0")):
         raise ValueError(f"{where}: group name {name!r} cannot be a folder name "
                          "(empty, starts with '.', or holds a path separator)")
+    # a group folder beside the index would take an index file's place; case-insensitive file systems
+    # hold one of Library.json and library.json
+    if name.lower() in INDEX_FILES:
+        raise ValueError(f"{where}: group name {name!r} is the name of one of the library's index files "
+                         f"({', '.join(INDEX_FILES)}); rename the group")
     return name
 
 

@@ -36,15 +36,16 @@ def default_workers() -> int:
 
 
 @contextlib.contextmanager
-def connect(scheduler: str | None = None, workers: int | None = None):
+def connect(scheduler: str | None = None, workers: int | None = None, *, verbose: bool = False):
     """A Dask client: of an existing cluster at ``scheduler`` (tcp://HOST:PORT), or of an embedded LocalCluster.
 
     The embedded cluster has ``workers`` single-threaded worker processes (default: one per core)
-    and is closed on exit.
+    and is closed on exit; its workers log only criticals, or warnings and errors when ``verbose``.
     """
     from distributed import Client, LocalCluster
 
     if scheduler:
+        check_address(scheduler)
         try:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT)
         except (OSError, TimeoutError) as error:
@@ -53,10 +54,29 @@ def connect(scheduler: str | None = None, workers: int | None = None):
             check_workers(client, scheduler)
             yield client
         return
+    # the workers' own logging: a worker still beating its heart while the cluster closes (after Ctrl-C, or
+    # late on a busy machine) logs the lost scheduler as an ERROR with a traceback; the run says what failed
     cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
-                           dashboard_address=":0", silence_logs=logging.ERROR)
+                           dashboard_address=":0", silence_logs=logging.WARNING if verbose else logging.CRITICAL)
     with contextlib.closing(cluster), contextlib.closing(Client(cluster)) as client:
         yield client
+
+
+def check_address(scheduler: str) -> None:
+    """LibraryError unless ``scheduler`` is an address Dask can connect to (scheme, host and port 1-65535)."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+    from distributed.comm.registry import backends
+
+    try:
+        scheme, location = parse_address(scheduler)
+        if scheme not in backends:
+            raise ValueError(f"unknown scheme {scheme!r}; known: {', '.join(sorted(backends))}")
+        host, port = parse_host_port(location) if scheme in ("tcp", "tls") else (location, None)
+        if not host or (port is not None and not 1 <= int(port) <= 65535):
+            raise ValueError("no host" if not host else f"port {port} is not in 1-65535")
+    except (ValueError, TypeError) as error:
+        raise LibraryError(f"--scheduler {scheduler!r} is not a scheduler address such as tcp://HOST:8786 "
+                           f"({' '.join(str(error).split())})") from None
 
 
 def _quiet_shutdown() -> None:
@@ -116,11 +136,13 @@ def plan(groups: list[Group], options: GroupOptions, out: Path, *,
 
 
 def _earlier_failures(out: Path) -> dict[str, dict]:
-    """{group: entry} of the failures in ``out/library.json``; a task that died has no key and is retried."""
+    """{group: entry} of the failures in ``out/library.json``; a task that died has no key, and a transient
+    failure (a full disk) is no failure of the files: both are retried."""
     try:
         document = json.loads((out / "library.json").read_text(encoding="utf-8"))
         groups = document["groups"]
-        return {g["name"]: g for g in groups if g.get("status") == "failed" and g.get("key")}
+        return {g["name"]: g for g in groups
+                if g.get("status") == "failed" and g.get("key") and not g.get("transient")}
     except (OSError, ValueError, KeyError, TypeError):
         return {}
 
@@ -134,11 +156,12 @@ def prepare(groups: list[Group], options: GroupOptions, out: Path, *,
 
 
 def run_library(client, jobs: list[GroupJob], kept: list[dict], options: GroupOptions, out: Path, *,
-                progress: bool = True) -> LibraryRun:
+                progress: bool = True, verbose: bool = False) -> LibraryRun:
     """Compute ``jobs`` on ``client`` (None when there is none), keep the ``kept`` entries, and write the index.
 
     Ctrl-C (KeyboardInterrupt) cancels the remaining tasks and returns ``interrupted=True``;
-    the index then lists the finished groups and names the remaining ones.
+    the index then lists the finished groups and names the remaining ones. ``verbose``: the tasks print
+    every warning (each entry counts them either way).
     """
     entries = {entry["name"]: entry for entry in kept}
     remaining = {job.group.name for job in jobs}
@@ -147,8 +170,8 @@ def run_library(client, jobs: list[GroupJob], kept: list[dict], options: GroupOp
     bar = ProgressBar(len(jobs) + len(kept), sum(e["status"] == "skipped" for e in kept),
                       sum(e["status"] == "failed" for e in kept), enabled=progress)
     bar.draw()
-    futures = {client.submit(run_group, job, key=f"motion-lds-group-{job.group.name}-{uuid.uuid4().hex}"): job
-               for job in jobs}
+    futures = {client.submit(run_group, job, verbose=verbose,
+                             key=f"motion-lds-group-{job.group.name}-{uuid.uuid4().hex}"): job for job in jobs}
     interrupted = False
     try:
         for future in _as_completed(futures):

@@ -21,7 +21,8 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 if str(REPO_ROOT) not in sys.path:  # the core and motion_library packages of this checkout
     sys.path.insert(0, str(REPO_ROOT))
 
-from core import experiment, group_files, signals  # noqa: E402
+from core import experiment, group_files, limits, signals  # noqa: E402
+from core.text import printable  # noqa: E402
 from motion_library import atomic, layout, runner  # noqa: E402
 from motion_library.group_task import GroupOptions  # noqa: E402
 
@@ -76,13 +77,20 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     cluster.add_argument("--retry-failed", action="store_true",
                          help="recompute failed groups even when their files and settings are unchanged")
     cluster.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    cluster.add_argument("--verbose", action="store_true",
+                         help="print every warning of every group (each group's entry in library.json counts them, "
+                              "with the first of each kind) and the workers' own error logs")
     args = parser.parse_args(argv)
     if bool(args.library) == bool(args.manifest):
         raise runner.LibraryError(f"{PROGRAM}: give either a LIBRARY folder or --manifest CSV")
     if args.workers is not None and (args.workers < 1 or args.scheduler):
         raise runner.LibraryError(f"{PROGRAM}: --workers must be at least 1 and does not go with --scheduler")
-    if args.skip_frames < 0 or not args.amc_fps > 0:
-        raise runner.LibraryError(f"{PROGRAM}: --skip-frames must be at least 0 and --amc-fps positive")
+    if args.skip_frames < 0:
+        raise runner.LibraryError(f"{PROGRAM}: --skip-frames must be at least 0")
+    try:
+        limits.check_fps(args.amc_fps, "--amc-fps")
+    except ValueError as error:
+        raise runner.LibraryError(f"{PROGRAM}: {error}") from None
     return args
 
 
@@ -123,9 +131,9 @@ def run(args) -> int:
     out = output_folder(args.out)
     jobs, kept = runner.prepare(groups, options, out, retry_failed=args.retry_failed)
     # nothing to compute: no cluster to start
-    cluster = runner.connect(args.scheduler, args.workers) if jobs else contextlib.nullcontext()
+    cluster = runner.connect(args.scheduler, args.workers, verbose=args.verbose) if jobs else contextlib.nullcontext()
     with cluster as client:
-        outcome = runner.run_library(client, jobs, kept, options, out, progress=not args.quiet)
+        outcome = runner.run_library(client, jobs, kept, options, out, progress=not args.quiet, verbose=args.verbose)
     if outcome.interrupted:
         if not args.scheduler:  # the embedded workers are gone: nothing can still be writing
             atomic.remove_leftovers(out)
@@ -135,7 +143,7 @@ def run(args) -> int:
               "run the same command again to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
     for entry in outcome.failed:
-        print(f"{PROGRAM}: group '{entry['name']}' failed: {entry['error']}", file=sys.stderr)
+        print(printable(f"{PROGRAM}: group '{entry['name']}' failed: {entry['error']}"), file=sys.stderr)
     if not args.quiet:
         totals = outcome.document["totals"]
         print(f"{len(groups)} groups: {totals['ok']} computed, {totals['skipped']} skipped (up to date), "
@@ -147,7 +155,7 @@ def main(argv: list[str]) -> int:
     try:
         return run(parse_arguments(argv))
     except runner.LibraryError as error:
-        print(error, file=sys.stderr)
+        print(printable(str(error)), file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:  # outside the run loop (e.g. while the cluster was starting)
         print(f"{PROGRAM}: interrupted; run the same command again to resume", file=sys.stderr)

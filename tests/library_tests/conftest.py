@@ -82,3 +82,7 @@ def environment_with_checkout():
 def helpers():
     """This module's helper functions, for the test modules (conftest is not importable by name)."""
     return sys.modules[__name__]
+
+
+def read_group_entry(folder: Path) -> dict:
+    return json.loads((folder / "group.json").read_text())
