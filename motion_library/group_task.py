@@ -25,6 +25,8 @@ LIBRARY_FORMAT = 1  # bump when a group's outputs change for the same inputs and
 ENTRY_FILE = "group.json"  # the group's line of the index, inside its atomically published folder
 BLENDER_NONE = "none (core only)"
 REPORT_FILES = ("report.json", "report.csv", "rmse.svg")
+# Faults of the machine rather than of the input: a later run may well succeed.
+TRANSIENT_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.ENOMEM, errno.EAGAIN, errno.EBUSY})
 
 
 @dataclass(frozen=True)
@@ -109,10 +111,6 @@ def run_group(job: GroupJob, *, verbose: bool = False) -> dict:
         for warning in caught:
             print(f"group '{job.group.name}': {warning.category.__name__}: {warning.message}", file=sys.stderr)
     return {"warnings": warning_counts(caught), **entry}
-
-
-# Faults of the machine rather than of the input: a later run may well succeed.
-TRANSIENT_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.ENOMEM, errno.EAGAIN, errno.EBUSY})
 
 
 def warning_counts(caught) -> list[dict]:

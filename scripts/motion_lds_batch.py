@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import errno
 import dataclasses
+import errno
 import importlib
 import importlib.util
 import os
