@@ -4,12 +4,15 @@ Ctrl-C (130), a full disk, a --save-models name taken by a folder, files Blender
 misread, numbers beyond their bounds, the same file twice, names holding terminal escapes (2 or 0).
 """
 
+import json
 import os
+import re
 import signal
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -137,3 +140,23 @@ def test_terminal_escapes_in_names_are_printed_escaped(extension, samples, tmp_p
     missing = tmp_path / "gone\x1b[2J.bvh"
     completed = run_batch(["--bvh", missing, samples[1], "--out", tmp_path / "out2"], extension.profile)
     assert completed.returncode == 2 and "gone\\x1b[2J.bvh" in one_line(completed)
+
+
+def test_an_unstable_model_file_warns_and_its_generation_is_refused(extension, samples, tmp_path):
+    models = tmp_path / "models"
+    completed = run_batch(["--bvh", *samples, "--out", tmp_path / "first", *FAST, "--save-models", models],
+                          extension.profile)
+    assert completed.returncode == 0, completed.stderr
+    for path in models.glob("*.json"):  # spectral radius 2: 3.5e73 deg were written before the guard
+        document = json.loads(path.read_text())
+        entry = document["lds"]["A"]
+        a = np.array(entry["data"]).reshape(entry["shape"])
+        entry["data"] = (a * 2.0 / max(abs(np.linalg.eigvals(a)))).ravel().tolist()
+        path.write_text(json.dumps(document))
+    out = tmp_path / "out"
+    completed = run_batch(["--bvh", *samples, "--out", out, *FAST, "--load-models", models, "--generate", "time:2"],
+                          extension.profile)
+    assert completed.returncode == 2
+    assert re.search(r"^motion_lds_batch: generate time 2: generated frame \d+, bone '\w+': ", one_line(completed))
+    assert "warning: ModelWarning:" in completed.stdout and "spectral radius 2 > 1" in completed.stdout
+    assert not out.exists()
