@@ -7,13 +7,16 @@ the other for them.
 import bpy
 from bpy.props import IntProperty
 
+from .core.options import BY_NAME, DEFAULT_MAX_AUTO_ORDER
+
 
 class MotionLDSPreferences(bpy.types.AddonPreferences):
     """Extension preferences; ``bl_idname`` is the extension's package ("bl_ext.<repo>.motion_lds")."""
 
     bl_idname = __package__
 
-    max_auto_order: IntProperty(name="Maximum Automatic Order", default=24, min=1, max=64,
+    max_auto_order: IntProperty(name=BY_NAME["max_order"].label, default=DEFAULT_MAX_AUTO_ORDER,
+                                min=BY_NAME["max_order"].minimum, max=BY_NAME["max_order"].maximum,
                                 description="Upper bound of the automatic model order of each body-part block")
 
     def draw(self, context):

@@ -10,28 +10,22 @@ from __future__ import annotations
 
 import functools
 import time
-from dataclasses import dataclass, field
-from typing import Callable, Iterator, Mapping, Sequence
+import textwrap
+from dataclasses import dataclass, field, make_dataclass
+from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
 from . import baselines
 from . import blocks as body_parts
-from . import blas_threads, limits, metrics, rotations, signals, sysid, validation
-from .choices import GROUP_INPUTS, METHODS, PAPER_INPUTS, PERFORMER_OFFSETS, PRIORS, RIDGES  # noqa: F401
-from .choices import ALIGNED_INPUTS, ALIGNMENTS, BLOCK_INPUTS, CORE_INPUT_KINDS
+from . import blas_threads, limits, metrics, options, rotations, signals, sysid, validation
+from .choices import ALIGNMENTS, GROUP_INPUTS, METHODS, PAPER_INPUTS, PERFORMER_OFFSETS, PRIORS, RIDGES  # noqa: F401
+from .choices import ALIGNED_INPUTS, BLOCK_INPUTS
+from .options import (DEFAULT_WARM_FRAMES, EVALUATIONS, GENERATION_ALIGNMENT, GENERATION_PRIOR,  # noqa: F401
+                      GROUP_MODEL_MIN_TRAINING, MIN_GENERATION_CLIPS, MODELS, ORDER_RULES, PRESETS)
 from .lds import LDS, combine_blocks
 from .motion import Motion, check_group
 
-EVALUATIONS = ("reconstruction", "generation")
-MODELS = ("auto",) + validation.MODELS
-# "auto": the paper's per-clip models for reconstruction; in generation the group model when at least
-# GROUP_MODEL_MIN_TRAINING clips train it (its order is then validated by leaving one out), else the
-# nearest clip's model. bench/generation.py: when this rule was set, the group model halved the
-# held-out error on the four CMU walks (3 training clips) and lost on the three-performer HDM05
-# actions (2 training clips). With today's defaults the two tie on the walks but for the sine input
-# (per-clip 4.37, group 4.48 deg; README, per-clip against group models).
-GROUP_MODEL_MIN_TRAINING = 3
 # The order validation of a held-out clip leaves each training clip out in turn. With this many clips
 # left in a fold it is nested (_nested_folds): the fold builds its references, prior and inputs from
 # its own training clips, each referenced by the others only, as the held-out clip's fold is, and its
@@ -40,211 +34,32 @@ GROUP_MODEL_MIN_TRAINING = 3
 # (the clip left out still shapes its references); measured on the CMU walks, nesting there made every
 # input worse (4.37 -> 4.44-4.75 deg).
 NESTED_MIN_TRAINING = 3
-ORDER_RULES = ("auto", "in-sample", "hankel")  # besides a fixed integer order
 _SYSID_ORDER = {"in-sample": "auto", "hankel": "gap"}  # rules the identification applies itself
-GENERATION_PRIOR = "average"  # what prior "auto" means in generation (measured best, see Settings.prior)
-GENERATION_ALIGNMENT = "open"  # what alignment "auto" means in generation (measured best, see Settings.alignment)
-DEFAULT_WARM_FRAMES = 10
 RIDGE_CANDIDATES = (0.0, 0.1, 1.0, 10.0)  # lambdas ridge "auto" validates (relative to unit-variance data)
 OFFSET_DECAYS = (0.25, 0.5, 1.0, 2.0, 4.0, np.inf)  # time constants [s] "warm_decay" tries
 OFFSET_GROUPINGS = ("warm_global", "warm", "warm_channel")  # what "warm_auto" chooses from (held-out on training)
 OFFSET_POOLING = (0.25, 1.0, 4.0)  # pooling weights "warm_pooled" chooses from (held-out on training)
-MIN_GENERATION_CLIPS = 3
-
-
-# The paper's protocol as MATLAB's n4sid runs it by default: D = 0, order from the Hankel singular
-# values in 1..10, x0 estimated, stability not enforced (n4sidOptions EnforceStability false);
-# raw Euler channels; inputs unnormalised (the sine and pose distance are max 1 by construction);
-# root included; one model per clip.
-PRESETS = {
-    "default": {},
-    "paper": {"feedthrough": False, "stable": False, "order": "hankel", "max_order": 10, "unwrap": False,
-              "normalize": "none", "exclude_root": False, "model": "per-clip", "prior": "none", "representation": "euler",
-              "performer_offset": "none", "scaling": "channel", "alignment": "closed"},
-}
+if MODELS != ("auto",) + validation.MODELS:
+    raise ImportError(f"core.options.MODELS {MODELS} and core.validation.MODELS {validation.MODELS} differ")
 
 
 class ExperimentCancelled(Exception):
     """Raised by :func:`run` when ``should_cancel()`` returned True; nothing is returned."""
 
 
-@dataclass(frozen=True)
-class Settings:
-    """Options of one experiment; ``None`` means "not set" and is never a number.
-
-    Attributes
-    ----------
-    inputs : tuple of str
-        Input kinds from :data:`core.signals.INPUT_KINDS` or :data:`core.choices.RESEARCH_INPUTS`
-        (``"phase"``, ``"principal"``: :meth:`core.signals.GroupAlignment.aligned_input_onto`;
-        ``"block_pose_distance"``: :func:`core.signals.block_pose_distance`, one channel per block).
-    blocks : "auto", "none" or mapping
-        Body-part partition: automatic from bone names, one block for the whole body,
-        or ``{block name: bone names}``.
-    order : "auto", "in-sample", "hankel" or int
-        Model order per block. ``"auto"``: chosen per block and input kind by held-out
-        generation error (:func:`core.validation.choose_order`), on the clips the model may
-        see; ``"in-sample"``: the identification's own rule, best simulation fit on the
-        identification data (the first release's default; it overfits); ``"hankel"``: the
-        largest gap of the Hankel singular values up to ``max_order`` (MATLAB n4sid's rule).
-    horizon : "auto" or int
-        Block-Hankel horizon [frames].
-    normalize : str
-        Input normalisation, one of :data:`core.signals.NORMALIZATIONS`.
-    exclude_root : bool
-        Drop the root bone's channels from multi-channel inputs (the paper's future work).
-        The output always keeps every channel, so errors stay comparable.
-    band : "auto", int or None
-        Sakoe-Chiba radius [frames] of every DTW; None for unconstrained; "auto" (default):
-        unconstrained up to ``core.limits.AUTO_BAND_FRAMES`` frames, then
-        :func:`core.limits.auto_band` of the longest clip, so long groups stay sub-quadratic.
-    references_exclude_clip : bool
-        Reconstruction only: build a clip's median/average/DBA input from the *other* clips
-        (at least 3). The paper includes the clip, so the medoid's median input is the clip
-        itself. This changes the input only; the model is still fitted to the clip (in-sample).
-        Generation always uses the other clips for everything.
-    max_order : int or None
-        Upper bound of the order per block (automatic rules); None for the default.
-    evaluate : tuple of str
-        Evaluations from :data:`EVALUATIONS`: ``"reconstruction"`` (the paper's protocol, each
-        clip's model fitted to that clip: in-sample) and/or ``"generation"`` (leave one
-        performer out: models and references from the other clips, the held-out clip generated
-        from its own input with x0 from its first ``warm_frames`` frames).
-    warm_frames : int
-        Frames [frames] of a generated clip that its initial state is estimated from. They are
-        excluded from the generation errors' means.
-    model : {"auto", "per-clip", "group"}
-        ``"per-clip"`` (the paper): one LDS per clip and block. ``"group"``: one LDS per block
-        shared by the clips, identified jointly, with an x0 per clip. In generation a per-clip
-        model is the model of the other clip nearest by DTW distance. ``"auto"``: per-clip for
-        reconstruction (the paper's protocol); in generation group when at least
-        :data:`GROUP_MODEL_MIN_TRAINING` clips train it, else per-clip.
-    unwrap : bool
-        Make Euler angles continuous before identifying (2*pi wraps and branch flips, see
-        :meth:`core.motion.Motion.unwrapped`); False identifies the raw channels (the paper).
-    prior : {"auto", "none", "median", "average", "dba"}
-        A group reference, warped onto each clip like the inputs (from the same clips), that
-        the model's output is taken relative to: the LDS is identified on ``y - prior`` and
-        the prior is added back to its simulation, so the reference is a fixed feedthrough
-        and the states model the performer's deviation from it. ``"none"``: the paper.
-        ``"auto"`` (default): none in reconstruction (the paper's protocol) and
-        :data:`GENERATION_PRIOR` in generation, where it generated every shared group best
-        (README, "Generation against the no-model baselines"); see :meth:`prior_for`.
-    representation : str
-        Rotations of the identified output y, the multi-channel inputs and the prior, one of
-        :data:`core.signals.REPRESENTATIONS`: ``"euler"`` (the paper: Euler angles [deg]) or
-        ``"rotation_vector"`` (default: per bone, the rotation vector [deg] relative to the
-        mean orientation of the clips the model is identified on, free of Euler branches and
-        gimbal lock; the simulated output goes back to Euler angles frame by frame nearest the
-        clip's own). Rotation vectors generated every shared mocap group better than Euler
-        angles did (README, "Generation against the no-model baselines").
-    performer_offset : {"none", "warm", "warm_global", "warm_channel", "warm_decay", "warm_auto", "warm_pooled"}
-        Generation only. ``"warm"`` (default, measured best): a constant per-channel offset of
-        the performer from the prior, measured on the held-out clip's warm-start frames (the only frames of it a
-        generator may see) and shrunk towards zero by factors fitted on the training clips, one for
-        each body-part block's rotations and one for its locations (:meth:`Experiment._offset_shrink`),
-        is added to the prior, so the states model the deviation from the performer's own posture.
-        Performers differ most by posture (the heading of a circling jog, the depth of a squat);
-        ``"none"``: the paper. ``"warm_global"`` (the first release's "warm") fits one factor for all
-        rotations and one for all locations; ``"warm_channel"`` one per channel; ``"warm_decay"`` the
-        global factors as ``a exp(-t / T)`` over the scored frames with ``T`` from
-        :data:`OFFSET_DECAYS` [s]; ``"warm_auto"`` takes the grouping of :data:`OFFSET_GROUPINGS` that
-        predicts each training clip best from factors fitted on the other training clips;
-        ``"warm_pooled"`` fits a factor per channel pulled towards its block's
-        (:meth:`Experiment._channel_factors`), the pull from :data:`OFFSET_POOLING` chosen the same way.
-        README, "Generation against the no-model baselines", has every one's figures.
-    ridge : "none", "auto" or float
-        Ridge penalty ``lambda * n_frames * (|B|^2 + |D|^2)`` of the input gains in the
-        identification's scaled units (:func:`core.sysid.identify`); ``"auto"`` chooses lambda from
-        :data:`RIDGE_CANDIDATES` with the order by held-out error on the clips the model may see
-        (needs ``order="auto"``).
-    null_candidate : bool
-        Generation with a prior and ``order="auto"``: the validation also tries no model at all
-        (:data:`core.validation.NULL_ORDER`, zero output: the prior and the performer offset alone),
-        so an LDS is kept only where it generates held-out training clips better. Default True: with
-        the per-block offset it generated every shared group better than the LDS orders alone (README).
-    scaling : str
-        Channel weights of the identification, one of :data:`core.sysid.SCALINGS` (see
-        :func:`core.sysid.identify`): ``"channel"`` (unit variance per channel), ``"block"``
-        (one scale per block) or ``"floor"`` (per channel with a variance floor).
-    alignment : {"auto", "closed", "centred", "open"}
-        How the group references (median, average, DBA: inputs and prior) are DTW-aligned to the
-        clip they are warped onto (:meth:`core.signals.GroupAlignment.warp_options`): ``"closed"``,
-        the classic ends-to-ends DTW (the paper's); ``"centred"``, each sequence less its own mean,
-        so a performer's posture offset does not bend the timing; ``"open"``, centred and the clip
-        may begin and end up to :data:`core.signals.OPEN_END_FRACTION` of the reference inside it
-        (clips cut at other phases). ``"auto"`` (default): closed in reconstruction (the paper's
-        protocol), :data:`GENERATION_ALIGNMENT` in generation, which generated every shared group
-        better (README); see :meth:`alignment_for`. The no-model baselines keep the closed DTW,
-        as they were defined.
-    """
-
-    inputs: tuple[str, ...] = PAPER_INPUTS
-    blocks: object = "auto"
-    order: object = "auto"
-    method: str = "moesp"
-    feedthrough: bool = True
-    stable: bool = True
-    normalize: str = "none"
-    exclude_root: bool = False
-    horizon: object = "auto"
-    band: object = "auto"
-    references_exclude_clip: bool = False
-    max_order: int | None = None
-    evaluate: tuple[str, ...] = ("reconstruction",)
-    warm_frames: int = DEFAULT_WARM_FRAMES
-    model: str = "auto"
-    prior: str = "auto"
-    unwrap: bool = True
-    representation: str = "rotation_vector"
-    performer_offset: str = "warm"
-    scaling: str = "channel"
-    ridge: object = "none"
-    null_candidate: bool = True
-    alignment: str = "auto"
+class _SettingsRules:
+    """What :class:`Settings` adds to its fields (made from :data:`core.options.OPTIONS`)."""
 
     def __post_init__(self) -> None:
-        for name in ("inputs", "evaluate"):
-            value = getattr(self, name)
-            object.__setattr__(self, name, (value,) if isinstance(value, str) else tuple(value))
-        _check_choices("input kind", self.inputs, CORE_INPUT_KINDS)
-        _check_choices("evaluation", self.evaluate, EVALUATIONS)
-        if self.method not in METHODS:
-            raise ValueError(f"settings: unknown method {self.method!r}; choose from {METHODS}")
-        if self.model not in MODELS:
-            raise ValueError(f"settings: unknown model {self.model!r}; choose from {MODELS}")
-        if self.prior not in PRIORS:
-            raise ValueError(f"settings: unknown prior {self.prior!r}; choose from {PRIORS}")
-        if self.normalize not in signals.NORMALIZATIONS:
-            raise ValueError(f"settings: unknown normalisation {self.normalize!r}; "
-                             f"choose from {signals.NORMALIZATIONS}")
-        if self.performer_offset not in PERFORMER_OFFSETS:
-            raise ValueError(f"settings: unknown performer offset {self.performer_offset!r}; "
-                             f"choose from {PERFORMER_OFFSETS}")
-        if self.alignment not in ("auto",) + ALIGNMENTS:
-            raise ValueError(f"settings: unknown alignment {self.alignment!r}; choose from {('auto',) + ALIGNMENTS}")
-        if self.scaling not in sysid.SCALINGS:
-            raise ValueError(f"settings: unknown scaling {self.scaling!r}; choose from {sysid.SCALINGS}")
-        if self.representation not in signals.REPRESENTATIONS:
-            raise ValueError(f"settings: unknown representation {self.representation!r}; "
-                             f"choose from {signals.REPRESENTATIONS}")
-        if not (self.ridge in RIDGES or _non_negative_number(self.ridge)):
-            raise ValueError(f"settings: ridge must be one of {RIDGES} or a number >= 0, got {self.ridge!r}")
+        for option in options.OPTIONS:
+            try:
+                value = option.check(getattr(self, option.name))
+            except ValueError as error:
+                raise ValueError(f"settings: {error}") from None
+            object.__setattr__(self, option.name, value)
         if self.ridge == "auto" and self.order != "auto":
             raise ValueError(f"settings: ridge 'auto' is chosen with the order; it needs order 'auto', "
                              f"got {self.order!r}")
-        if self.order not in ORDER_RULES and not _positive_int(self.order):
-            raise ValueError(f"settings: order must be one of {ORDER_RULES} or a positive integer, got {self.order!r}")
-        if self.horizon != "auto" and not _positive_int(self.horizon):
-            raise ValueError(f"settings: horizon must be 'auto' or a positive integer, got {self.horizon!r}")
-        for name in ("max_order", "warm_frames"):
-            value = getattr(self, name)
-            if not (value is None and name == "max_order") and not _positive_int(value):
-                raise ValueError(f"settings: {name} must be a positive integer, got {value!r}")
-        if not (self.band in ("auto", None) or isinstance(self.band, (int, np.integer)) and self.band >= 0):
-            raise ValueError(f"settings: band must be 'auto', None or a non-negative integer, got {self.band!r}")
-        if not (self.blocks in ("auto", "none") or isinstance(self.blocks, Mapping)):
-            raise ValueError(f"settings: blocks must be 'auto', 'none' or a mapping, got {self.blocks!r}")
 
     def candidate_orders(self, evaluation: str) -> tuple[int, ...]:
         """Orders the automatic rule tries, up to ``max_order``.
@@ -281,16 +96,8 @@ class Settings:
         return "per-clip"
 
     def as_dict(self) -> dict:
-        """Plain-data form for reports (JSON-safe)."""
-        blocks = self.blocks if isinstance(self.blocks, str) else {k: list(v) for k, v in self.blocks.items()}
-        return {"inputs": list(self.inputs), "blocks": blocks, "order": self.order, "method": self.method,
-                "feedthrough": self.feedthrough, "stable": self.stable, "normalize": self.normalize,
-                "exclude_root": self.exclude_root, "horizon": self.horizon, "band": self.band,
-                "references_exclude_clip": self.references_exclude_clip, "max_order": self.max_order,
-                "evaluate": list(self.evaluate), "warm_frames": self.warm_frames, "model": self.model,
-                "prior": self.prior, "unwrap": self.unwrap, "representation": self.representation,
-                "performer_offset": self.performer_offset, "scaling": self.scaling, "ridge": self.ridge,
-                "null_candidate": self.null_candidate, "alignment": self.alignment}
+        """Plain-data form for reports (JSON-safe): every option of :data:`core.options.OPTIONS`."""
+        return {option.name: option.to_json(getattr(self, option.name)) for option in options.OPTIONS}
 
     def ridges(self) -> tuple[float, ...]:
         """The ridge penalties the order validation tries (one unless ``ridge`` is "auto")."""
@@ -299,23 +106,19 @@ class Settings:
         return (0.0 if self.ridge == "none" else float(self.ridge),)
 
 
-def _positive_int(value) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)) and value >= 1
+Settings = make_dataclass(
+    "Settings", [(option.name, object, field(default=option.default)) for option in options.OPTIONS],
+    bases=(_SettingsRules,), frozen=True)
+Settings.__module__ = __name__  # so a pickled Settings (Dask sends them to workers) is found here
+Settings.__doc__ = (
+    """Options of one experiment, one field per :data:`core.options.OPTIONS` entry; ``None`` means "not set".
 
+    Invalid values raise ValueError naming the option and its valid choices. Inputs ``"phase"`` and
+    ``"principal"`` are :meth:`core.signals.GroupAlignment.aligned_input_onto`; ``order="auto"`` is
+    :func:`core.validation.choose_order`; ``band="auto"`` is :func:`core.limits.auto_band`; the performer
+    offsets are :meth:`Experiment._offset_shrink`.
 
-def _non_negative_number(value) -> bool:
-    return (isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
-            and np.isfinite(value) and value >= 0)
-
-
-def _check_choices(what: str, values: tuple, choices: tuple) -> None:
-    if not values:
-        raise ValueError(f"settings: no {what}s chosen; choose from {choices}")
-    for value in values:
-        if value not in choices:
-            raise ValueError(f"settings: unknown {what} {value!r}; choose from {choices}")
-    if len(set(values)) != len(values):
-        raise ValueError(f"settings: {what}s repeated in {values}")
+""" + textwrap.indent(options.settings_doc(), "    "))
 
 
 @dataclass(frozen=True, eq=False)
@@ -1092,16 +895,9 @@ def _from_identification_units(clip: Motion, values: np.ndarray,
     return chart.to_euler(values, branch)
 
 
-def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks="auto", order="auto",
-        method: str = "moesp", feedthrough: bool = True, stable: bool = True, normalize: str = "none",
-        exclude_root: bool = False, horizon="auto", band="auto",
-        references_exclude_clip: bool = False, max_order: int | None = None,
-        evaluate: Sequence[str] = ("reconstruction",), warm_frames: int = DEFAULT_WARM_FRAMES,
-        model: str = Settings.model, prior: str = Settings.prior, representation: str = Settings.representation,
-        performer_offset: str = Settings.performer_offset, scaling: str = Settings.scaling,
-        ridge=Settings.ridge, null_candidate: bool = Settings.null_candidate, alignment: str = Settings.alignment,
+def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *,
         progress: Callable[[int, int, str], None] | None = None,
-        should_cancel: Callable[[], bool] | None = None) -> ExperimentResult:
+        should_cancel: Callable[[], bool] | None = None, **settings) -> ExperimentResult:
     """Reconstruct and/or generate every clip of ``group`` with every input kind.
 
     Parameters
@@ -1110,14 +906,13 @@ def run(group: Sequence[Motion], inputs: Sequence[str] = PAPER_INPUTS, *, blocks
         Clips of one action by several performers, identical channels.
     inputs : sequence of str
         Input kinds (default: the paper's four).
-    blocks, order, method, feedthrough, stable, normalize, exclude_root, horizon, band, \
-references_exclude_clip, max_order, evaluate, warm_frames, model, prior, representation, \
-performer_offset, scaling, ridge, null_candidate, alignment
-        As in :class:`Settings`.
     progress : callable(done, total, message), optional
         Called after every step.
     should_cancel : callable() -> bool, optional
         Polled between steps; True raises :class:`ExperimentCancelled`.
+    **settings
+        Any other field of :class:`Settings` (the options of :data:`core.options.OPTIONS`); an
+        unknown name is a TypeError, as for ``Settings`` itself.
 
     Returns
     -------
@@ -1126,16 +921,9 @@ performer_offset, scaling, ridge, null_candidate, alignment
     Raises
     ------
     ValueError
-        Bad group or settings; the message names the clip, block and channel.
+        Bad group or settings; the message names the clip, block and channel, or the option.
     """
-    settings = Settings(inputs=tuple(inputs), blocks=blocks, order=order, method=method,
-                        feedthrough=feedthrough, stable=stable, normalize=normalize,
-                        exclude_root=exclude_root, horizon=horizon, band=band,
-                        references_exclude_clip=references_exclude_clip, max_order=max_order,
-                        evaluate=tuple(evaluate), warm_frames=warm_frames, model=model, prior=prior,
-                        representation=representation, performer_offset=performer_offset,
-                        scaling=scaling, ridge=ridge, null_candidate=null_candidate, alignment=alignment)
-    return run_settings(group, settings, progress=progress, should_cancel=should_cancel)
+    return run_settings(group, Settings(inputs=inputs, **settings), progress=progress, should_cancel=should_cancel)
 
 
 def run_settings(group: Sequence[Motion], settings: Settings, *,
@@ -1151,8 +939,7 @@ def run_settings(group: Sequence[Motion], settings: Settings, *,
     return experiment.result
 
 
-def preset_settings(name: str, **overrides) -> Settings:
-    """:class:`Settings` of a named preset (:data:`PRESETS`), with ``overrides`` (e.g. inputs) on top."""
-    if name not in PRESETS:
-        raise ValueError(f"unknown preset {name!r}; choose from {tuple(PRESETS)}")
-    return Settings(**{**PRESETS[name], **overrides})
+def preset_settings(name: str, **chosen) -> Settings:
+    """:class:`Settings` of a named preset (:data:`PRESETS`): the preset's values are defaults, and what
+    ``chosen`` sets explicitly wins (:func:`core.options.preset_values`)."""
+    return Settings(**options.preset_values(name, chosen))

@@ -9,8 +9,8 @@ from typing import Sequence
 
 from . import acclaim, bvh
 from .motion import Motion
+from .options import DEFAULT_AMC_FPS
 
-DEFAULT_AMC_FPS = 120.0  # [Hz] AMC files do not store their rate; CMU and HDM05 record at 120
 
 
 def asf_for(amc_path, asf_paths: Sequence) -> str:

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 
+from .options import AUTO_BAND_FRAMES  # [frames] defined with the band option it is the default of
+
 # [data units] Squared distances, Gram matrices and norms of values up to this size stay far from
 # float64 overflow (1.8e308) even summed over millions of cells; motion data is many orders smaller.
 MAX_MAGNITUDE = 1e100
@@ -35,7 +37,6 @@ def check_magnitude(values: np.ndarray, label: str, *, where=None) -> None:
 
 # DTW of long clips: unconstrained up to AUTO_BAND_FRAMES, then a Sakoe-Chiba radius growing like
 # sqrt(n) (AUTO_BAND_FRACTION of the length at the threshold), so the cells n * band grow as n^1.5.
-AUTO_BAND_FRAMES = 2000  # [frames]
 AUTO_BAND_FRACTION = 0.1
 
 

@@ -11,6 +11,7 @@ import bpy
 import numpy as np
 
 from ..core import experiment, figures
+from ..ui.properties import option_values
 from . import sheet
 from .action_io import OWNER_PROPERTY as OWNER_KEY
 from .action_io import key_custom_property, read_motion, skeleton_from_armature, write_action
@@ -29,10 +30,12 @@ class GatheredGroup:
     settings: experiment.Settings
 
 
-def gather_group(settings, *, max_order: int | None = None) -> GatheredGroup:
+def gather_group(settings, *, max_order: int | None = None, chosen: dict | None = None) -> GatheredGroup:
     """Read the scene's motion group and options into core types.
 
-    ``max_order`` bounds the automatic order (the extension's preference).
+    ``max_order`` bounds the automatic order (the extension's preference) unless the preset or
+    ``chosen`` sets it. ``chosen`` ({option: value}, e.g. a command line's) replaces the panel's
+    options; the clips, blocks and preset are the scene's either way.
 
     Raises ValueError (with a message for the user) for an empty group, objects that
     are not armatures or have no action, and mismatched bone sets.
@@ -54,7 +57,7 @@ def gather_group(settings, *, max_order: int | None = None) -> GatheredGroup:
         # e.g. one performer's spine translates a little: give every clip the same channels
         motions = tuple(read_motion(obj, name=_clip_name(obj), location_bones=sorted(location_bones))
                         for obj in objects)
-    return GatheredGroup(objects, motions, _core_settings(settings, objects[0], max_order))
+    return GatheredGroup(objects, motions, _core_settings(settings, objects[0], max_order, chosen))
 
 
 def _location_bones(motions) -> set:
@@ -81,28 +84,19 @@ def _check_same_bones(objects) -> None:
             raise ValueError(f"Armature '{obj.name}' {' and '.join(parts)} (compared with '{reference.name}')")
 
 
-def _core_settings(settings, first_object, max_order) -> experiment.Settings:
-    inputs = tuple(kind for kind in experiment.signals.INPUT_KINDS if kind in settings.inputs)
-    if not inputs:
-        raise ValueError("Choose at least one input kind")
-    chosen = dict(
-        inputs=inputs, blocks=_partition(settings, first_object) if settings.use_blocks else "none",
-        order="auto" if settings.order_auto else settings.order, method=settings.method,
-        feedthrough=settings.feedthrough, stable=settings.stable, normalize=settings.normalize,
-        exclude_root=settings.exclude_root, references_exclude_clip=settings.references_exclude_clip,
-        max_order=max_order, evaluate=tuple(e for e in experiment.EVALUATIONS if e in settings.evaluate),
-        warm_frames=settings.warm_frames, model=settings.model,
-        representation=settings.representation, prior=settings.prior, performer_offset=settings.performer_offset,
-        scaling=settings.scaling, alignment=settings.alignment, band=_band(settings),
-        horizon="auto" if settings.horizon_auto else settings.horizon)
-    return experiment.preset_settings(settings.preset, **{**chosen, **experiment.PRESETS[settings.preset]})
+def _core_settings(settings, first_object, max_order, chosen) -> experiment.Settings:
+    """The run's Settings: the preset's values, under what was chosen explicitly.
 
-
-def _band(settings):
-    """The panel's DTW band as ``experiment.Settings.band`` takes it: "auto", None (full DTW) or a radius [frames]."""
-    if settings.band_mode == "radius":
-        return settings.band_radius
-    return None if settings.band_mode == "none" else "auto"
+    From the panel, the options the preset sets are drawn as the preset's (not editable), so they are
+    not chosen; every other option is.
+    """
+    preset = experiment.PRESETS[settings.preset]
+    if chosen is None:
+        chosen = {name: value for name, value in option_values(settings).items() if name not in preset}
+    defaults = {"blocks": _partition(settings, first_object) if settings.use_blocks else "none"}
+    if "max_order" not in preset:
+        defaults["max_order"] = max_order
+    return experiment.preset_settings(settings.preset, **{**defaults, **chosen})
 
 
 def frame_range(settings) -> tuple[int, int] | None:

@@ -54,20 +54,16 @@ class IdentificationJob:
     the scene; only :meth:`finish` writes, so stopping before it leaves nothing behind.
     """
 
-    def __init__(self, context, *, max_order: int | None = None):
-        """``max_order`` bounds the automatic order; default: the extension's preference."""
+    def __init__(self, context, *, max_order: int | None = None, chosen: dict | None = None):
+        """``max_order`` bounds the automatic order; default: the extension's preference. ``chosen``
+        ({option: value}, a command line's) replaces the panel's options (:func:`bridge.gather_group`)."""
         self.settings = _settings(context)
         if max_order is None and preferences(context) is not None:
             max_order = preferences(context).max_auto_order
-        gathered = bridge.gather_group(self.settings, max_order=max_order)
+        gathered = bridge.gather_group(self.settings, max_order=max_order, chosen=chosen)
         self.frame_range = None  # (first, last) scene frames of every clip, None for whole clips
         self._plan(gathered, gathered.settings, bridge.frame_range(self.settings))
         self.started = time.perf_counter()
-
-    def replan(self, settings, *, frame_range=None) -> None:
-        """Run with other core settings (``experiment.Settings``, e.g. band, horizon) and, if given,
-        only the scene frames ``frame_range = (first, last)`` of every clip. Before :meth:`steps`."""
-        self._plan(self.gathered, settings, frame_range)
 
     def _plan(self, gathered, settings, frame_range) -> None:
         """The experiment on ``gathered``'s clips cut to ``frame_range``; ValueError naming a clip

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import dataclasses
 import importlib
 import importlib.util
 import os
@@ -33,24 +32,28 @@ from pathlib import Path
 REPO_ROOT = Path(__file__).resolve().parent.parent
 INSIDE_BLENDER = "bpy" in sys.modules  # `blender --python` imports bpy before running this file
 EXTENSION_ID = "motion_lds"
-BLOCK_CHOICES = "auto|none|COLLECTION,..."
 OUTPUTS = ("report.json", "report.csv", "rmse.svg", "inputs.svg", "presets.svg", "result.blend")
-PRESET_NAMES = ("default", "paper")  # core.experiment.PRESETS, named before the core can be imported
 # What a compared preset shares with the primary run: the group, its inputs and blocks, what is evaluated
 # and how the data are cut; every identification option comes from the preset itself.
 SHARED_WITH_COMPARED = ("inputs", "blocks", "evaluate", "warm_frames", "band", "horizon")
 
 
-def _load_choices():
-    """core/choices.py of this checkout, read before numpy, scipy or the extension are loaded."""
-    spec = importlib.util.spec_from_file_location("motion_lds_choices", REPO_ROOT / "core" / "choices.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def _load_options():
+    """core/options.py of this checkout (the table of options), read before numpy, scipy or the extension
+    are loaded: the core package is loaded under a name of its own, and only its standard-library modules."""
+    name = "motion_lds_batch_core"
+    spec = importlib.util.spec_from_file_location(name, REPO_ROOT / "core" / "__init__.py",
+                                                  submodule_search_locations=[str(REPO_ROOT / "core")])
+    package = importlib.util.module_from_spec(spec)
+    sys.modules[name] = package
+    spec.loader.exec_module(package)
+    return importlib.import_module(f"{name}.options")
 
 
-CHOICES = _load_choices()
-PAPER_INPUTS = ",".join(CHOICES.PAPER_INPUTS)
+OPTIONS = _load_options()
+PRESET_NAMES = tuple(OPTIONS.PRESETS)
+BLOCKS_HELP = ("body-part blocks: automatic bone collections, none (one model), or the named bone collections "
+               "(comma-separated)")
 
 
 class BatchError(Exception):
@@ -71,66 +74,22 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
                         help="Acclaim skeleton(s) of the --amc motions; with several (one per performer, as in "
                              "HDM05), each motion takes the one whose name is the longest prefix of its own")
     source.add_argument("--amc", nargs="+", default=[], metavar="FILE", help="Acclaim motions, one clip each")
-    source.add_argument("--amc-fps", type=float, default=120.0, help="frame rate of the AMC files [Hz] (120)")
+    source.add_argument("--amc-fps", type=float, default=OPTIONS.DEFAULT_AMC_FPS,
+                        help=f"frame rate of the AMC files [Hz] ({OPTIONS.DEFAULT_AMC_FPS:g})")
     source.add_argument("--skip-frames", type=int, default=0, metavar="N",
                         help="drop the first N frames of every BVH clip (CMU BVH: 1, a reference pose)")
-    method = parser.add_argument_group("identification")
-    method.add_argument("--inputs", default=PAPER_INPUTS,
-                        help=f"comma-separated input kinds: {','.join(CHOICES.INPUT_KINDS)} "
-                             f"(default: the paper's four, {PAPER_INPUTS})")
-    method.add_argument("--order", default="auto",
-                        help="model order per block: auto (chosen per block by held-out generation error) or "
-                             "a positive integer")
-    method.add_argument("--method", default=CHOICES.METHODS[0], choices=CHOICES.METHODS)
-    method.add_argument("--blocks", default="auto", metavar=BLOCK_CHOICES,
-                        help="body-part blocks: automatic bone collections, none (one model), or named ones")
-    method.add_argument("--normalize", default=CHOICES.NORMALIZATIONS[0], choices=CHOICES.NORMALIZATIONS)
-    method.add_argument("--exclude-root", action="store_true", help="leave the root out of multi-channel inputs")
-    method.add_argument("--no-feedthrough", action="store_true", help="no direct input-to-output term (D = 0)")
-    method.add_argument("--references-exclude-clip", action="store_true",
-                        help="reconstruction: median/average/dba inputs from the other clips only (needs 3 clips); "
-                             "the model is still fitted to the clip, so this is not a held-out evaluation")
-    method.add_argument("--evaluate", default="reconstruction", metavar="reconstruction|generation|both",
-                        help="comma-separated evaluations: reconstruction (the paper's, in-sample) and/or "
-                             "generation (leave one performer out; needs 3 clips)")
-    method.add_argument("--warm-frames", type=int, default=10, metavar="W",
-                        help="generation: frames of the held-out clip its initial state comes from (10)")
+    method = parser.add_argument_group("identification (docs/options.md)")
+    OPTIONS.add_arguments(method, blocks_help=BLOCKS_HELP)
     method.add_argument("--preset", default="default", choices=PRESET_NAMES,
                         help="paper: the paper's protocol as MATLAB n4sid runs it (D = 0, order from the Hankel "
                              "singular values in 1..10, raw Euler, unnormalised inputs, root included, per-clip); "
-                             "it overrides those options")
+                             "its values are defaults, and the options given explicitly win")
     method.add_argument("--compare-preset", choices=PRESET_NAMES, metavar="|".join(PRESET_NAMES),
                         help="also run the group with this preset's own options (sharing only the clips, "
                              "--inputs, --blocks, --evaluate, --warm-frames, --band, --horizon, --frame-range and "
                              "the --max-order bound) and put both runs in the reports and presets.svg (Figs. 5-6 "
                              "side by side); the other options apply to the --preset run, which alone goes into "
                              "the .blend")
-    method.add_argument("--model", default="auto", choices=("auto", "per-clip", "group"),
-                        help="per-clip (the paper), group (one model per body part for all clips), or auto "
-                             "(default): per-clip for reconstruction; in generation group when 3 or more clips "
-                             "train it, else per-clip")
-    method.add_argument("--representation", choices=CHOICES.REPRESENTATIONS,
-                        help="rotations of the identified output and multi-channel inputs: euler (the paper) or "
-                             "rotation_vector (per bone, relative to the group's mean orientation); default: the "
-                             "core's, chosen by generation error")
-    method.add_argument("--prior", choices=CHOICES.PRIORS,
-                        help="a warped group reference the model describes the deviation from: auto (default: none "
-                             "in reconstruction, the average in generation), none (the paper), median, average, dba")
-    method.add_argument("--performer-offset", choices=CHOICES.PERFORMER_OFFSETS,
-                        help="generation: warm (default) adds the performer's posture offset measured on the warm "
-                             "frames to the prior; none is the paper")
-    method.add_argument("--alignment", choices=("auto",) + CHOICES.ALIGNMENTS,
-                        help="how the median/average/dba references are DTW-aligned to a clip: auto (default: closed "
-                             "in reconstruction, open in generation), closed (the paper), centred (each clip less "
-                             "its mean), open (centred, and a clip may begin and end inside the reference)")
-    method.add_argument("--scaling", choices=CHOICES.SCALINGS,
-                        help="channel weights before the SVD: channel (unit variance each, default), block (one "
-                             "scale per body part) or floor (per channel with a variance floor)")
-    method.add_argument("--max-order", type=int, metavar="N", help="upper bound of the automatic order per block")
-    method.add_argument("--horizon", default="auto", help="block-Hankel horizon [frames]: auto or an integer >= 2")
-    method.add_argument("--band", default="auto",
-                        help="DTW Sakoe-Chiba radius [frames]: auto (unconstrained up to 2000 frames, then growing "
-                             "like the square root of the length), none, or an integer >= 0")
     method.add_argument("--frame-range", nargs=2, type=int, metavar=("START", "END"),
                         help="use only scene frames START..END (inclusive) of every clip (frames start at 1)")
     generate = parser.add_argument_group("generation from a model (generated_*.bvh, also in the .blend)")
@@ -158,22 +117,10 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         raise BatchError("motion_lds_batch: give clips with --bvh FILE... and/or --asf SKELETON.asf --amc FILE...")
     if bool(args.asf) != bool(args.amc):
         raise BatchError("motion_lds_batch: --asf and --amc go together")
-    if args.order != "auto" and not (args.order.isdigit() and int(args.order) >= 1):
-        raise BatchError(f"motion_lds_batch: --order must be 'auto' or a positive integer, not {args.order!r}")
-    args.evaluate = [e.strip() for e in args.evaluate.replace("both", "reconstruction,generation").split(",")
-                     if e.strip()]
-    bad = [e for e in args.evaluate if e not in ("reconstruction", "generation")] or (not args.evaluate and [""])
-    if bad:
-        raise BatchError(f"motion_lds_batch: unknown evaluation {bad[0]!r}; choose reconstruction, generation "
-                         "or reconstruction,generation")
-    if args.warm_frames < 1:
-        raise BatchError("motion_lds_batch: --warm-frames must be at least 1")
-    if args.max_order is not None and not 1 <= args.max_order <= 64:
-        raise BatchError("motion_lds_batch: --max-order must be between 1 and 64")
-    if args.horizon != "auto" and not (args.horizon.isdigit() and int(args.horizon) >= 2):
-        raise BatchError(f"motion_lds_batch: --horizon must be 'auto' or an integer >= 2, not {args.horizon!r}")
-    if args.band not in ("auto", "none") and not args.band.isdigit():
-        raise BatchError(f"motion_lds_batch: --band must be 'auto', 'none' or an integer >= 0, not {args.band!r}")
+    try:
+        args.chosen = OPTIONS.chosen_values(args)  # what the user set explicitly: it wins over the preset
+    except ValueError as error:
+        raise BatchError(f"motion_lds_batch: {error}") from None
     if args.frame_range is not None and not 1 <= args.frame_range[0] <= args.frame_range[1]:
         raise BatchError(f"motion_lds_batch: --frame-range needs 1 <= START <= END, not {args.frame_range}")
     if args.every < 1 or args.skip_frames < 0:
@@ -326,47 +273,33 @@ def configure(ext, args, objects, group_name) -> None:
     for obj in objects:
         settings.members.add().object = obj
     settings.group_name = group_name
-    kinds = [kind.strip() for kind in args.inputs.split(",") if kind.strip()]
-    known = ext.core.signals.INPUT_KINDS
-    unknown = [kind for kind in kinds if kind not in known]
-    if unknown or not kinds:
-        raise BatchError(f"motion_lds_batch: unknown input kind {unknown[0] if unknown else '(none)'!r}; "
-                         f"choose from {','.join(known)}")
-    settings.inputs = set(kinds)
-    settings.order_auto = args.order == "auto"
-    if args.order != "auto":
-        settings.order = int(args.order)
-    settings.evaluate = set(args.evaluate)
-    settings.warm_frames, settings.model, settings.preset = args.warm_frames, args.model, args.preset
-    settings.method, settings.normalize = args.method, args.normalize
-    settings.exclude_root, settings.feedthrough = args.exclude_root, not args.no_feedthrough
-    settings.references_exclude_clip = args.references_exclude_clip
-    for name in ("representation", "prior", "performer_offset", "scaling", "alignment"):
-        if getattr(args, name) is not None:  # None: the core's default, which the panel's property holds
-            setattr(settings, name, getattr(args, name))
-    settings.use_blocks = args.blocks != "none"
-    if args.blocks == "none":
+    settings.preset = args.preset
+    if args.frame_range is not None:
+        settings.use_frame_range = True
+        settings.frame_start, settings.frame_end = 0, args.frame_range[1]
+        settings.frame_start = args.frame_range[0]
+    blocks = args.chosen.get("blocks", "auto")
+    settings.use_blocks = blocks != "none"
+    if blocks == "none":
         return
     bpy.ops.motion_lds.assign_body_parts()
-    if args.blocks != "auto":
-        wanted = [name.strip() for name in args.blocks.split(",") if name.strip()]
+    if blocks != "auto":
         offered = {block.name for block in settings.blocks}
-        missing = [name for name in wanted if name not in offered]
+        missing = [name for name in blocks if name not in offered]
         if missing:
             raise BatchError(f"motion_lds_batch: bone collection '{missing[0]}' not found on '{objects[0].name}' "
                              f"(it has: {', '.join(sorted(offered)) or 'none'})")
         for block in settings.blocks:
-            block.use = block.name in wanted
+            block.use = block.name in blocks
 
 
 def identify(ext, args, say):
+    """The run of the scene's group (members, blocks, frame range and preset from :func:`configure`) with
+    the options given on the command line."""
     import bpy
 
-    job = ext.operators.identify.IdentificationJob(bpy.context, max_order=args.max_order)
-    band = {"auto": "auto", "none": None}.get(args.band) if not args.band.isdigit() else int(args.band)
-    horizon = "auto" if args.horizon == "auto" else int(args.horizon)
-    settings = dataclasses.replace(job.gathered.settings, band=band, horizon=horizon)
-    job.replan(settings, frame_range=None if args.frame_range is None else tuple(args.frame_range))
+    chosen = {name: value for name, value in args.chosen.items() if name != "blocks"}  # blocks: the scene's
+    job = ext.operators.identify.IdentificationJob(bpy.context, chosen=chosen)
     for done, message in job.steps():
         say(f"[{done:>3}/{job.n_steps}] {message}")
     job.finish(bpy.context)
@@ -379,12 +312,13 @@ def compared_settings(ext, args, job):
     import bpy
 
     primary = job.gathered.settings
-    bound = args.max_order
+    shared = {name: getattr(primary, name) for name in SHARED_WITH_COMPARED}
+    bound = args.chosen.get("max_order")
     if bound is None and ext.preferences.preferences(bpy.context) is not None:  # as the job resolves it
         bound = ext.preferences.preferences(bpy.context).max_auto_order
-    shared = {name: getattr(primary, name) for name in SHARED_WITH_COMPARED}
-    own = ext.core.experiment.PRESETS[args.compare_preset]
-    return ext.core.experiment.preset_settings(args.compare_preset, **{**shared, "max_order": bound, **own})
+    if "max_order" not in ext.core.experiment.PRESETS[args.compare_preset]:
+        shared["max_order"] = bound
+    return ext.core.experiment.preset_settings(args.compare_preset, **shared)
 
 
 def run_compared(ext, args, job, say) -> dict:

@@ -21,7 +21,7 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 if str(REPO_ROOT) not in sys.path:  # the core and motion_library packages of this checkout
     sys.path.insert(0, str(REPO_ROOT))
 
-from core import experiment, group_files, signals  # noqa: E402
+from core import experiment, options  # noqa: E402
 from motion_library import atomic, layout, runner  # noqa: E402
 from motion_library.group_task import GroupOptions  # noqa: E402
 
@@ -41,33 +41,14 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     source.add_argument("--manifest", metavar="CSV", help="CSV with columns group,file (files relative to it)")
     source.add_argument("--skip-frames", type=int, default=0, metavar="N",
                         help="drop the first N frames of every BVH clip (CMU BVH: 1, a reference pose)")
-    source.add_argument("--amc-fps", type=float, default=group_files.DEFAULT_AMC_FPS, help="AMC frame rate [Hz]")
-    method = parser.add_argument_group("identification (as in motion_lds_batch)")
-    method.add_argument("--inputs", default=",".join(experiment.PAPER_INPUTS),
-                        help=f"comma-separated input kinds from {','.join(signals.INPUT_KINDS)}")
-    method.add_argument("--order", default="auto",
-                        help="model order per block: auto (chosen by held-out generation error), in-sample, "
-                             "hankel, or a positive integer")
-    method.add_argument("--method", default="moesp", choices=experiment.METHODS)
-    method.add_argument("--blocks", default="auto", choices=("auto", "none"),
-                        help="body-part blocks from the bone names, or one model for the whole body")
-    method.add_argument("--normalize", default="none", choices=signals.NORMALIZATIONS)
-    method.add_argument("--exclude-root", action="store_true", help="leave the root out of multi-channel inputs")
-    method.add_argument("--no-feedthrough", action="store_true", help="no direct input-to-output term (D = 0)")
-    method.add_argument("--references-exclude-clip", action="store_true",
-                        help="reconstruction: median/average/dba inputs from the other clips only (needs 3 clips)")
-    method.add_argument("--evaluate", default="reconstruction", metavar="reconstruction|generation|both",
-                        help="comma-separated evaluations: reconstruction (in-sample) and/or generation "
-                             "(leave one performer out, held-out; needs 3 clips)")
-    method.add_argument("--warm-frames", type=int, default=experiment.DEFAULT_WARM_FRAMES, metavar="W",
-                        help="generation: frames of the held-out clip its initial state comes from "
-                             f"({experiment.DEFAULT_WARM_FRAMES})")
+    source.add_argument("--amc-fps", type=float, default=options.DEFAULT_AMC_FPS,
+                        help=f"AMC frame rate [Hz] ({options.DEFAULT_AMC_FPS:g})")
+    method = parser.add_argument_group("identification (as in motion_lds_batch; docs/options.md)")
+    options.add_arguments(method, blocks_help="body-part blocks: auto (from the bone names) or none (one model "
+                                              "for the whole body)")
     method.add_argument("--preset", default="default", choices=tuple(experiment.PRESETS),
-                        help="paper: the paper's protocol as MATLAB n4sid runs it; it overrides those options")
-    method.add_argument("--model", default="auto", choices=experiment.MODELS,
-                        help="per-clip (the paper), group (one model per body part for all clips), or auto: "
-                             "per-clip for reconstruction, group for generation (default)")
-    method.add_argument("--max-order", type=int, metavar="N", help="upper bound of the automatic order per block")
+                        help="paper: the paper's protocol as MATLAB n4sid runs it; its values are defaults, and the "
+                             "options given explicitly win")
     cluster = parser.add_argument_group("cluster and output")
     cluster.add_argument("--out", required=True, metavar="DIR", help="output folder (OUT/<group>/ and the index)")
     cluster.add_argument("--workers", type=int, metavar="N",
@@ -83,20 +64,19 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         raise runner.LibraryError(f"{PROGRAM}: --workers must be at least 1 and does not go with --scheduler")
     if args.skip_frames < 0 or not args.amc_fps > 0:
         raise runner.LibraryError(f"{PROGRAM}: --skip-frames must be at least 0 and --amc-fps positive")
+    try:
+        args.chosen = options.chosen_values(args)  # what the user set explicitly: it wins over the preset
+    except ValueError as error:
+        raise runner.LibraryError(f"{PROGRAM}: {error}") from None
+    if not isinstance(args.chosen.get("blocks", "auto"), str):
+        raise runner.LibraryError(f"{PROGRAM}: --blocks must be auto or none (named blocks need Blender's bone "
+                                  f"collections), not {args.blocks!r}")
     return args
 
 
 def group_options(args) -> GroupOptions:
-    """The experiment settings of the arguments (as the batch maps them); ValueError names the bad option."""
-    kinds = tuple(kind.strip() for kind in args.inputs.split(",") if kind.strip())
-    order = int(args.order) if args.order.isdigit() else args.order
-    evaluations = tuple(e.strip() for e in args.evaluate.replace("both", "reconstruction,generation").split(",")
-                        if e.strip())
-    chosen = dict(inputs=kinds, blocks=args.blocks, order=order, method=args.method,
-                  feedthrough=not args.no_feedthrough, normalize=args.normalize, exclude_root=args.exclude_root,
-                  references_exclude_clip=args.references_exclude_clip, max_order=args.max_order,
-                  evaluate=evaluations, warm_frames=args.warm_frames, model=args.model)
-    settings = experiment.preset_settings(args.preset, **{**chosen, **experiment.PRESETS[args.preset]})
+    """The experiment settings of the arguments (as the batch makes them); ValueError names the bad option."""
+    settings = experiment.preset_settings(args.preset, **args.chosen)
     return GroupOptions(settings, skip_frames=args.skip_frames, amc_fps=args.amc_fps)
 
 

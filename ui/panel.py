@@ -2,7 +2,8 @@
 
 import bpy
 
-from .properties import INPUT_ITEMS
+from ..core.options import BY_NAME, PRESETS
+from .properties import VALUE, mode_property
 
 
 class MOTION_LDS_UL_members(bpy.types.UIList):
@@ -86,6 +87,42 @@ class MOTION_LDS_PT_body_parts(MotionLDSPanel, bpy.types.Panel):
                              rows=3)
 
 
+def _option(layout, settings, name: str) -> None:
+    """One option of core.options: its property (a number option: its mode and, active when chosen, its
+    number), or when the preset sets it the preset's value, shown as the preset's and not editable."""
+    option = BY_NAME[name]
+    preset = PRESETS[settings.preset]
+    if name in preset:
+        row = layout.row()
+        row.enabled = False
+        row.label(text=f"{option.label}: {_value_text(option, preset[name])} ({settings.preset} preset)")
+        return
+    mode = mode_property(option)
+    if mode is None:
+        layout.prop(settings, name)
+        return
+    row = layout.row(heading=option.label, align=True)
+    row.prop(settings, mode, text="")
+    number = row.row(align=True)
+    number.active = getattr(settings, mode) == VALUE
+    number.prop(settings, name, text="")
+
+
+def _value_text(option, value) -> str:
+    """A value as the panel names it: a choice's label, else the value itself."""
+    labels = {choice.setting: choice.label for choice in option.choices}
+    if isinstance(value, bool):
+        return "On" if value else "Off"
+    return labels.get(value, str(value)) if value is None or isinstance(value, str) else str(value)
+
+
+def _input_toggles(layout, settings, research: bool) -> None:
+    grid = layout.grid_flow(columns=2, align=True)
+    for choice in BY_NAME["inputs"].choices:
+        if choice.research == research:
+            grid.prop_enum(settings, "inputs", choice.name)
+
+
 def _auto_or_value(layout, settings, heading: str, auto: str, value: str) -> None:
     """One row: an "Auto" checkbox, and the value it overrides (greyed out while Auto is on)."""
     row = layout.row(heading=heading)
@@ -105,30 +142,23 @@ class MOTION_LDS_PT_options(MotionLDSPanel, bpy.types.Panel):
         layout = self.layout
         settings = context.scene.motion_lds
         layout.label(text="Inputs")
-        grid = layout.grid_flow(columns=2, align=True)
-        for identifier, _name, _description in INPUT_ITEMS:
-            grid.prop_enum(settings, "inputs", identifier)
+        _input_toggles(layout, settings, research=False)
         layout.use_property_split = True
         layout.use_property_decorate = False
         layout.prop(settings, "preset")
-        layout.prop(settings, "method")
-        _auto_or_value(layout, settings, "Order", "order_auto", "order")
-        layout.prop(settings, "feedthrough")
-        layout.prop(settings, "stable")
-        layout.prop(settings, "normalize")
-        layout.prop(settings, "exclude_root")
-        layout.prop(settings, "references_exclude_clip")
+        for name in ("method", "order", "feedthrough", "stable", "normalize", "exclude_root",
+                     "references_exclude_clip"):
+            _option(layout, settings, name)
         layout.label(text="Evaluate")
         row = layout.row(align=True)
-        for identifier in ("reconstruction", "generation"):
+        for identifier in BY_NAME["evaluate"].names:
             row.prop_enum(settings, "evaluate", identifier)
-        layout.prop(settings, "model")
-        layout.prop(settings, "representation")
-        layout.prop(settings, "prior")
+        for name in ("model", "representation", "prior"):
+            _option(layout, settings, name)
         if "generation" in settings.evaluate:
-            layout.prop(settings, "warm_frames")
-            layout.prop(settings, "performer_offset")
-        layout.prop(settings, "alignment")
+            _option(layout, settings, "warm_frames")
+            _option(layout, settings, "performer_offset")
+        _option(layout, settings, "alignment")
         _auto_or_value(layout, settings, "Spacing", "auto_spacing", "spacing")
 
 
@@ -173,13 +203,28 @@ class MOTION_LDS_PT_advanced(MotionLDSPanel, bpy.types.Panel):
         settings = context.scene.motion_lds
         layout.use_property_split = True
         layout.use_property_decorate = False
-        row = layout.row(heading="DTW Band", align=True)
-        row.prop(settings, "band_mode", text="")
-        radius = row.row(align=True)
-        radius.active = settings.band_mode == "radius"
-        radius.prop(settings, "band_radius", text="")
-        _auto_or_value(layout, settings, "Horizon", "horizon_auto", "horizon")
-        layout.prop(settings, "scaling")
+        for name in ("band", "horizon", "scaling", "unwrap"):
+            _option(layout, settings, name)
+
+
+class MOTION_LDS_PT_research(MotionLDSPanel, bpy.types.Panel):
+    """Research inputs and options: measured and tested, but not needed for ordinary use."""
+
+    bl_idname = "MOTION_LDS_PT_research"
+    bl_label = "Research"
+    bl_parent_id = MOTION_LDS_PT_options.bl_idname
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.motion_lds
+        layout.label(text="Inputs")
+        _input_toggles(layout, settings, research=True)
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        for option in BY_NAME.values():
+            if option.research and option.name in settings.bl_rna.properties:
+                _option(layout, settings, option.name)
 
 
 class MOTION_LDS_PT_results(MotionLDSPanel, bpy.types.Panel):
@@ -239,5 +284,6 @@ def _result_grid(layout, context, settings, evaluation):
 
 
 classes = (MOTION_LDS_UL_members, MOTION_LDS_UL_blocks, MOTION_LDS_PT_group, MOTION_LDS_PT_body_parts,
-           MOTION_LDS_PT_options, MOTION_LDS_PT_frame_range, MOTION_LDS_PT_advanced, MOTION_LDS_PT_results)
+           MOTION_LDS_PT_options, MOTION_LDS_PT_frame_range, MOTION_LDS_PT_advanced, MOTION_LDS_PT_research,
+           MOTION_LDS_PT_results)
 register, unregister = bpy.utils.register_classes_factory(classes)

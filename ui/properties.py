@@ -4,41 +4,78 @@ import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty,
                        PointerProperty, StringProperty)
 
-from ..core.choices import INPUT_KINDS, METHODS, NORMALIZATIONS, PAPER_INPUTS
-from ..core.experiment import GENERATION_ALIGNMENT, GENERATION_PRIOR, Settings as CoreSettings
-from ..core.limits import AUTO_BAND_FRAMES, auto_band
-from ..core.sysid import MAX_HORIZON
+from ..core.options import BY_NAME, OPTIONS, PRESET_TEXT
 
-# Labels and tooltips of the choices defined in core.choices, keyed by identifier.
-_INPUT_TEXT = {
-    "median": ("Median", "The group's DTW medoid, time-warped onto each clip"),
-    "average": ("Average", "Members warped onto the medoid's timeline and averaged, then warped onto each clip"),
-    "dba": ("DBA", "DTW barycenter averaging started from the medoid"),
-    "pose_distance": ("Pose Distance", "One channel: distance of the root-relative pose from the first frame"),
-    "sine": ("Sine", "One channel: a sine with period fitted to the clip (baseline)"),
-    "zero": ("Zero", "No input: the Motion Texture baseline (B = D = 0)"),
-}
-_METHOD_TEXT = {
-    "moesp": ("MOESP", "Multivariable output-error state-space (Verhaegen)"),
-    "n4sid": ("N4SID", "Numerical subspace state-space identification (Van Overschee & De Moor)"),
-    "cva": ("CVA", "Canonical variate analysis (Larimore)"),
-}
-_NORMALIZATION_TEXT = {
-    "none": ("None", "Inputs in the clips' own units (the paper)"),
-    "max": ("Max", "Each input channel scaled to max |1|"),
-    "standard": ("Standard", "Each input channel to zero mean and unit variance"),
-}
-INPUT_ITEMS = tuple((kind, *_INPUT_TEXT[kind]) for kind in INPUT_KINDS)
-METHOD_ITEMS = tuple((method, *_METHOD_TEXT[method]) for method in METHODS)
-NORMALIZATION_ITEMS = tuple((name, *_NORMALIZATION_TEXT[name]) for name in NORMALIZATIONS)
-BAND_ITEMS = (
-    ("auto", "Auto", f"Unconstrained for clips up to {AUTO_BAND_FRAMES} frames; for longer groups a radius growing "
-                     f"like the square root of the longest clip's length ({auto_band(2 * AUTO_BAND_FRAMES)} frames "
-                     f"at {2 * AUTO_BAND_FRAMES}), so the cost stays below quadratic"),
-    ("none", "None", "Full DTW: any frame may be matched with any other (cost grows with the product of the "
-                     "clips' lengths)"),
-    ("radius", "Radius", "A Sakoe-Chiba radius of Band Radius frames"),
-)
+# Every option of core.options.OPTIONS is a property of MotionLDSSettings, but for the blocks (the bone
+# collections below) and max_order (the extension's preference).
+PANEL_OPTIONS = tuple(option for option in OPTIONS if option.name not in ("blocks", "max_order"))
+VALUE = "value"  # the mode of a number option whose number property holds the value
+INPUT_ITEMS = tuple((choice.name, choice.label, choice.help) for choice in BY_NAME["inputs"].choices)
+
+
+def mode_property(option) -> str | None:
+    """The enum property choosing between a number option's named choices and its number (else None)."""
+    return f"{option.name}_mode" if option.kind in ("int", "number") and option.choices else None
+
+
+def _items(option) -> tuple:
+    return tuple((choice.name, choice.label + (" (research)" if choice.research else ""), choice.help)
+                 for choice in option.choices)
+
+
+def _option_properties() -> dict:
+    """{property name: bpy property} of every panel option, bounds and choices from the table."""
+    made = {}
+    for option in PANEL_OPTIONS:
+        common = {"name": option.label, "description": option.help[0].upper() + option.help[1:]}
+        if option.kind == "enum":
+            made[option.name] = EnumProperty(items=_items(option), default=option.default, **common)
+        elif option.kind == "set":
+            made[option.name] = EnumProperty(items=_items(option), options={'ENUM_FLAG'}, default=set(option.default),
+                                             **common)
+        elif option.kind == "bool":
+            made[option.name] = BoolProperty(default=option.default, **common)
+        else:
+            bounds = {"min": option.minimum, **({} if option.maximum is None else {"max": option.maximum})}
+            kind = IntProperty if option.kind == "int" else FloatProperty
+            if mode_property(option):
+                items = _items(option) + ((VALUE, "Value", f"The {option.label} set beside"),)
+                default = option.default if isinstance(option.default, str) else VALUE
+                made[mode_property(option)] = EnumProperty(items=items, default=default, **common)
+                made[option.name] = kind(default=option.panel_value, **bounds, **common)
+            else:
+                made[option.name] = kind(default=option.default, **bounds, **common)
+    return made
+
+
+def option_values(settings) -> dict:
+    """{option name: value} of every panel option, as :class:`core.experiment.Settings` takes them."""
+    values = {}
+    for option in PANEL_OPTIONS:
+        value = getattr(settings, option.name)
+        if option.kind == "set":  # in the table's order
+            value = tuple(name for name in option.names if name in value)
+        elif mode_property(option):
+            mode = getattr(settings, mode_property(option))
+            if mode != VALUE:
+                value = option.settings_values[option.names.index(mode)]
+        values[option.name] = value
+    return values
+
+
+def store_option(settings, name: str, value) -> None:
+    """Set option ``name`` of the panel to ``value`` (a valid Settings value), the inverse of :func:`option_values`."""
+    option = BY_NAME[name]
+    if option.kind == "set":
+        setattr(settings, name, set(value))
+    elif mode_property(option):
+        named = {choice.setting: choice.name for choice in option.choices}
+        is_named = value is None or isinstance(value, str)
+        setattr(settings, mode_property(option), named[value] if is_named else VALUE)
+        if not is_named:
+            setattr(settings, name, value)
+    else:
+        setattr(settings, name, value)
 
 
 def _frame_range_from_scene(settings, _context):
@@ -114,89 +151,9 @@ class MotionLDSSettings(bpy.types.PropertyGroup):
     active_block: IntProperty(name="Active Body Part", default=0)
     use_blocks: BoolProperty(name="Body-Part Blocks", default=True,
                              description="One model per chosen bone collection (off: one model for the whole body)")
-    inputs: EnumProperty(name="Inputs", items=INPUT_ITEMS, options={'ENUM_FLAG'}, default=set(PAPER_INPUTS),
-                         description="Input kinds to identify and reconstruct with")
-    order_auto: BoolProperty(name="Automatic Order", default=True,
-                             description="Choose each block's model order by held-out generation error "
-                                         "(leave one clip out, or a held-out tail of a single clip), up to the "
-                                         "Maximum Automatic Order preference")
-    order: IntProperty(name="Order", default=8, min=1, max=64, description="Model order of every block")
-    method: EnumProperty(name="Method", default=METHODS[0], items=METHOD_ITEMS)
-    feedthrough: BoolProperty(name="Feedthrough (D)", default=True,
-                              description="Estimate a direct input-to-output term D")
-    stable: BoolProperty(name="Enforce Stability", default=True,
-                         description="Keep every eigenvalue of A inside the unit circle")
-    normalize: EnumProperty(name="Normalisation", default=NORMALIZATIONS[0], items=NORMALIZATION_ITEMS)
-    exclude_root: BoolProperty(name="Exclude Root", default=False,
-                               description="Leave the root bone's channels out of multi-channel inputs")
-    references_exclude_clip: BoolProperty(
-        name="References Without Clip", default=False,
-        description="Reconstruction only: build each clip's median/average/DBA input from the other clips "
-                    "(needs 3 clips; the paper includes the clip itself). The model is still fitted to the clip; "
-                    "for held-out results choose the Generation evaluation")
-    preset: EnumProperty(name="Preset", default="default", items=(
-        ("default", "Motion LDS", "The options below"),
-        ("paper", "Paper (MATLAB n4sid)", "The paper's protocol: D = 0, order from the Hankel singular values in "
-                                          "1..10, raw Euler channels, unnormalised inputs, root included, one model "
-                                          "per clip (overrides those options)")))
-    evaluate: EnumProperty(name="Evaluate", options={'ENUM_FLAG'}, default={"reconstruction"}, items=(
-        ("reconstruction", "Reconstruction", "The paper's protocol: each clip's model fitted to that clip and "
-                                             "simulated with its input (in-sample)"),
-        ("generation", "Generation", "Leave one performer out: models and references from the other clips, the "
-                                     "held-out clip generated from its own input (needs 3 clips)")))
-    warm_frames: IntProperty(name="Warm Frames", default=10, min=1, max=1000,
-                             description="Generation: frames of the held-out clip its initial state is estimated "
-                                         "from (not scored)")
-    model: EnumProperty(name="Model", default="auto", items=(
-        ("auto", "Auto", "Per clip for reconstruction (the paper); in generation group when 3 or more clips "
-                         "train it, else per clip (chosen by held-out error)"),
-        ("per-clip", "Per Clip", "One model per clip and body part (the paper); in generation, the model of the "
-                                 "nearest other clip"),
-        ("group", "Group", "One model per body part shared by the clips, an initial state per clip")))
-    prior: EnumProperty(name="Prior", default=CoreSettings.prior, items=(
-        ("auto", "Auto", f"None in reconstruction (the paper); in generation the warped {GENERATION_PRIOR} of the "
-                         "other clips, which generated every shared mocap group best"),
-        ("none", "None", "The model describes the pose itself (the paper)"),
-        ("median", "Median", "The model describes the deviation from the group's medoid warped onto the clip"),
-        ("average", "Average", "The model describes the deviation from the group's average warped onto the clip"),
-        ("dba", "DBA", "The model describes the deviation from the group's DBA barycenter warped onto the clip")))
-    performer_offset: EnumProperty(name="Performer Offset", default=CoreSettings.performer_offset, items=(
-        ("warm", "Warm Frames", "Generation: the performer's constant posture offset from the prior, measured on "
-                                "the warm frames and shrunk by a factor fitted on the training clips"),
-        ("none", "None", "No offset (the paper)")))
-    alignment: EnumProperty(name="DTW Alignment", default=CoreSettings.alignment, items=(
-        ("auto", "Auto", f"Closed in reconstruction (the paper); {GENERATION_ALIGNMENT} in generation, which "
-                         "generated every shared mocap group better"),
-        ("closed", "Closed Ends", "Classic DTW: a reference's first and last frames meet the clip's (the paper)"),
-        ("centred", "Centred", "Each clip less its own mean: a performer's posture offset does not bend the timing"),
-        ("open", "Open Ends", "Centred, and a clip may begin and end inside the reference (clips cut at other "
-                              "phases of a walk)")),
-        description="How the median, average and DBA references are aligned to a clip before they are warped "
-                    "onto it (inputs and prior); the generation baselines always use the closed DTW")
-    scaling: EnumProperty(name="Channel Scaling", default=CoreSettings.scaling, items=(
-        ("channel", "Per Channel", "Every channel to unit variance before the SVD"),
-        ("block", "Per Body Part", "One scale per body part: channels keep their relative sizes, so small "
-                                   "jitter weighs little"),
-        ("floor", "Variance Floor", "Per channel, but never below a tenth of the body part's typical spread")))
-    representation: EnumProperty(name="Rotations", default=CoreSettings.representation, items=(
-        ("euler", "Euler", "Identify Euler angles, as the paper does"),
-        ("rotation_vector", "Rotation Vectors",
-         "Identify per-bone rotation vectors relative to the group's mean orientation: "
-         "no Euler branches or gimbal lock")))
-    band_mode: EnumProperty(name="DTW Band", default="auto", items=BAND_ITEMS,
-                            description="How far dynamic time warping may shift frames when it aligns the clips "
-                                        "(median, average and DBA inputs, nearest clips)")
-    band_radius: IntProperty(name="Band Radius", default=50, min=0, soft_max=500,
-                             description="Sakoe-Chiba radius [frames]: a frame may be matched with frames at most "
-                                         "this far from its diagonal, beyond the clips' length difference")
-    horizon_auto: BoolProperty(name="Automatic Horizon", default=True,
-                               description="Choose the horizon per body part: the largest for which the data "
-                                           f"matrix is well-posed, at least enough for the order, at most "
-                                           f"{MAX_HORIZON}")
-    horizon: IntProperty(name="Horizon", default=6, min=2, max=1000, soft_max=MAX_HORIZON,
-                         description="Block rows i of the past and of the future block-Hankel matrices of the "
-                                     "identification [frames]: each row holds one frame, so a column spans 2i "
-                                     "frames; more rows allow higher orders and need longer clips")
+    preset: EnumProperty(name="Preset", default="default", items=tuple(
+        (name, label, text + ("" if name == "default" else "; the options it sets are drawn as the preset's"))
+        for name, (label, text) in PRESET_TEXT.items()))
     use_frame_range: BoolProperty(name="Use Frame Range", default=False, update=_frame_range_from_scene,
                                   description="Identify only the scene frames Start to End of every clip (the "
                                               "first time: the scene's frame range); the range must lie within "
@@ -223,6 +180,7 @@ class MotionLDSSettings(bpy.types.PropertyGroup):
                               description="Mean rotation RMSE [deg] of the no-model baselines of the last generation")
 
 
+MotionLDSSettings.__annotations__.update(_option_properties())  # read by register_class
 classes = (MotionLDSMember, MotionLDSBlock, MotionLDSResult, MotionLDSSettings)
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
 

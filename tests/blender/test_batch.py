@@ -201,6 +201,7 @@ def test_batch_offers_every_core_preset(core):
     script = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(script)  # defines only: main() runs under __main__
     assert script.PRESET_NAMES == tuple(core.experiment.PRESETS)
+    assert script.OPTIONS.PRESETS == core.experiment.PRESETS
 
 
 def test_compare_preset_must_differ_from_the_preset(extension, samples, tmp_path):
@@ -211,8 +212,9 @@ def test_compare_preset_must_differ_from_the_preset(extension, samples, tmp_path
 
 
 @pytest.mark.parametrize("arguments, words", [
-    (["--evaluate", "forecast"], "unknown evaluation 'forecast'"),
-    (["--evaluate", "generation", "--warm-frames", "0"], "--warm-frames must be at least 1"),
+    (["--evaluate", "forecast"], "--evaluate must be a comma-separated list of reconstruction, generation (or both), "
+                                 "not 'forecast'"),
+    (["--evaluate", "generation", "--warm-frames", "0"], "--warm-frames must be an integer from 1 to 1000, not '0'"),
     (["--evaluate", "generation", "--warm-frames", "500"], "warm frames (500) must be fewer"),
 ])
 def test_bad_generation_options_exit_2_with_one_line(extension, samples, tmp_path, arguments, words):
@@ -221,6 +223,16 @@ def test_bad_generation_options_exit_2_with_one_line(extension, samples, tmp_pat
     assert completed.returncode == 2 and words in completed.stderr
     assert len(completed.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "out").exists()
+
+
+def test_a_research_performer_offset_runs_from_the_command_line(extension, samples, tmp_path):
+    out = tmp_path / "out"
+    completed = run_batch(["--bvh", *samples, "--out", out, "--inputs", "sine", "--order", "2", "--quiet",
+                           "--evaluate", "generation", "--performer-offset", "warm_channel"], extension.profile)
+    assert completed.returncode == 0, completed.stderr
+    report = json.loads((out / "report.json").read_text())
+    jsonschema.validate(report, SCHEMA)
+    assert report["settings"]["performer_offset"] == "warm_channel"
 
 
 def test_generation_needs_three_clips(extension, samples, tmp_path):

@@ -33,7 +33,7 @@ def _identify(scene, folder, import_walk_group, representation):
     bpy.context.view_layer.objects.active = objects[0]
     settings = scene.motion_lds
     settings.group_name, settings.inputs, settings.use_blocks = GROUP, INPUTS, False
-    settings.order_auto, settings.order, settings.representation = False, 4, representation
+    settings.order_mode, settings.order, settings.representation = "value", 4, representation
     assert bpy.ops.motion_lds.group_add_selected() == {'FINISHED'}
     assert bpy.ops.motion_lds.identify() == {'FINISHED'}
     return objects
@@ -119,7 +119,7 @@ def test_a_push_is_not_extended(empty_scene, tmp_path, core, modules):
     for obj in objects:
         obj.select_set(True)
     settings = empty_scene.motion_lds
-    settings.group_name, settings.inputs, settings.use_blocks, settings.order_auto = GROUP, {"pose_distance"}, False, False
+    settings.group_name, settings.inputs, settings.use_blocks, settings.order_mode = GROUP, {"pose_distance"}, False, "value"
     assert bpy.ops.motion_lds.group_add_selected() == {'FINISHED'}
     assert bpy.ops.motion_lds.identify() == {'FINISHED'}
     before = _owned(modules)

@@ -127,7 +127,7 @@ def test_rmse_equals_the_core_run_on_the_same_data(group, action_io, core, use_b
     settings = bpy.context.scene.motion_lds
     settings.use_blocks = use_blocks  # no bone collections assigned: automatic blocks from bone names
     settings.inputs = inputs
-    settings.order_auto = order == "auto"
+    settings.order_mode = "auto" if order == "auto" else "value"
     if order != "auto":
         settings.order = order
     assert bpy.ops.motion_lds.identify() == {'FINISHED'}

@@ -29,7 +29,7 @@ def group(empty_scene, tmp_path, import_walk_group):
     settings = empty_scene.motion_lds
     settings.group_name = GROUP
     settings.inputs = set(INPUTS)
-    settings.order_auto, settings.order = False, ORDER
+    settings.order_mode, settings.order = "value", ORDER
     assert bpy.ops.motion_lds.group_add_selected() == {'FINISHED'}
     return sorted(objects, key=lambda obj: obj.name)
 
@@ -64,13 +64,13 @@ def test_the_defaults_are_the_cores(group, modules, core):
     assert [m.n_frames for m in job.experiment.group] == [64, 69, 74]
 
 
-@pytest.mark.parametrize("mode, radius, band", [("auto", 9, "auto"), ("none", 9, None), ("radius", 9, 9),
-                                                ("radius", 0, 0)])
-@pytest.mark.parametrize("horizon_auto, horizon", [(True, "auto"), (False, 4)])
-def test_band_and_horizon_reach_the_core_settings(group, modules, mode, radius, band, horizon_auto, horizon):
+@pytest.mark.parametrize("mode, radius, band", [("auto", 9, "auto"), ("none", 9, None), ("value", 9, 9),
+                                                ("value", 0, 0)])
+@pytest.mark.parametrize("horizon_mode, horizon", [("auto", "auto"), ("value", 4)])
+def test_band_and_horizon_reach_the_core_settings(group, modules, mode, radius, band, horizon_mode, horizon):
     settings = bpy.context.scene.motion_lds
-    settings.band_mode, settings.band_radius = mode, radius
-    settings.horizon_auto, settings.horizon = horizon_auto, 4
+    settings.band_mode, settings.band = mode, radius
+    settings.horizon_mode, settings.horizon = horizon_mode, 4
     job = modules.identify.IdentificationJob(bpy.context)
     for chosen in (job.gathered.settings, job.experiment.settings):
         assert (chosen.band, chosen.horizon) == (band, horizon)
@@ -104,8 +104,8 @@ def test_start_and_end_push_each_other_as_the_scene_range_does(group):
 def test_identify_uses_only_the_chosen_frames_with_the_chosen_band_and_horizon(group, modules, action_io, core):
     settings = bpy.context.scene.motion_lds
     use_frames(settings, *FRAMES)
-    settings.band_mode, settings.band_radius = "radius", 4
-    settings.horizon_auto, settings.horizon = False, 2
+    settings.band_mode, settings.band = "value", 4
+    settings.horizon_mode, settings.horizon = "value", 2
     settings.use_blocks = True  # no bone collections: the automatic blocks
     originals = {obj.name: tuple(obj.animation_data.action.frame_range) for obj in group}
     assert bpy.ops.motion_lds.identify() == {'FINISHED'}
@@ -173,7 +173,7 @@ def test_a_range_too_short_for_a_block_ends_the_modal_run_with_nothing_written(g
     at horizon 3: the failure comes from a step, while the run is modal."""
     settings = bpy.context.scene.motion_lds
     use_frames(settings, *FRAMES)
-    settings.horizon_auto, settings.horizon = False, 3
+    settings.horizon_mode, settings.horizon = "value", 3
     context, reports = bpy.context, []
     job = modules.identify.IdentificationJob(context)
     run = modules.identify.ModalRun(context, job, lambda kind, text: reports.append((kind, text)))

@@ -36,11 +36,11 @@ import pytest
 import bpy
 
 PANELS = ("MOTION_LDS_PT_group", "MOTION_LDS_PT_body_parts", "MOTION_LDS_PT_options", "MOTION_LDS_PT_frame_range",
-          "MOTION_LDS_PT_advanced", "MOTION_LDS_PT_results")
+          "MOTION_LDS_PT_advanced", "MOTION_LDS_PT_research", "MOTION_LDS_PT_results")
 UI_LISTS = ("MOTION_LDS_UL_members", "MOTION_LDS_UL_blocks")
 PARENTS = {"MOTION_LDS_PT_body_parts": "MOTION_LDS_PT_group", "MOTION_LDS_PT_options": "MOTION_LDS_PT_group",
            "MOTION_LDS_PT_frame_range": "MOTION_LDS_PT_options", "MOTION_LDS_PT_advanced": "MOTION_LDS_PT_options",
-           "MOTION_LDS_PT_results": "MOTION_LDS_PT_group"}
+           "MOTION_LDS_PT_research": "MOTION_LDS_PT_options", "MOTION_LDS_PT_results": "MOTION_LDS_PT_group"}
 HEADERS = ("MOTION_LDS_PT_body_parts", "MOTION_LDS_PT_frame_range")  # panels with a checkbox in the header
 BODY_PARTS = {"Torso", "Left Arm", "Right Arm", "Left Leg", "Right Leg"}
 INPUTS = {"median", "pose_distance"}
@@ -470,10 +470,15 @@ def test_empty_group(draw):
 
     options = layouts["MOTION_LDS_PT_options"]
     inputs = bpy.context.scene.motion_lds.bl_rna.properties["inputs"].enum_items
-    assert [c.params["value"] for c in calls_of(options, "prop_enum")] == inputs.keys() + [
-        "reconstruction", "generation"]
+    research = ["phase", "principal", "block_pose_distance"]
+    assert [c.params["value"] for c in calls_of(options, "prop_enum")] == [
+        key for key in inputs.keys() if key not in research] + ["reconstruction", "generation"]
+    research_panel = layouts["MOTION_LDS_PT_research"]
+    assert [c.params["value"] for c in calls_of(research_panel, "prop_enum")] == research
+    assert [c.params["property"] for c in calls_of(research_panel, "prop")] == [
+        "ridge_mode", "ridge", "null_candidate"]
     assert [c.params["property"] for c in calls_of(options, "prop")] == [
-        "preset", "method", "order_auto", "order", "feedthrough", "stable", "normalize", "exclude_root",
+        "preset", "method", "order_mode", "order", "feedthrough", "stable", "normalize", "exclude_root",
         "references_exclude_clip", "model", "representation", "prior", "alignment", "auto_spacing", "spacing"]
     assert options.attributes == {"use_property_split": True, "use_property_decorate": False}
     order_row = calls_of(options, "row")[0]
@@ -489,7 +494,7 @@ def test_empty_group(draw):
 
     advanced = layouts["MOTION_LDS_PT_advanced"]
     assert [c.params["property"] for c in calls_of(advanced, "prop")] == [
-        "band_mode", "band_radius", "horizon_auto", "horizon", "scaling"]
+        "band_mode", "band", "horizon_mode", "horizon", "scaling", "unwrap"]
     assert advanced.attributes == {"use_property_split": True, "use_property_decorate": False}
     assert _value_rows_active(advanced) == {"DTW Band": False, "Horizon": False}  # Auto and Auto
 
@@ -498,25 +503,36 @@ def test_empty_group(draw):
     assert operators(results) == []
 
 
+def test_the_options_a_preset_sets_are_drawn_as_the_presets(draw):
+    settings = bpy.context.scene.motion_lds
+    settings.preset = "paper"
+    options = draw("MOTION_LDS_PT_options")
+    drawn = [c.params["property"] for c in calls_of(options, "prop")]
+    assert drawn == ["preset", "method", "references_exclude_clip", "auto_spacing", "spacing"]
+    assert labels(options)[1:5] == ["Order: Hankel (paper preset)", "Feedthrough (D): Off (paper preset)",
+                                    "Enforce Stability: Off (paper preset)", "Normalisation: None (paper preset)"]
+    assert "DTW Alignment: Closed Ends (paper preset)" in labels(options)
+
+
 def _value_rows_active(layout) -> dict:
     """{row heading: whether the value beside the row's choice is active (not greyed out)}."""
     return {row.params["heading"]: row.layout.calls[1].layout.attributes["active"]
             for row in calls_of(layout, "row") if row.params.get("heading")}
 
 
-@pytest.mark.parametrize("band_mode", ["auto", "none", "radius"])
-@pytest.mark.parametrize("horizon_auto", [True, False])
-def test_advanced_settings_in_every_state(draw, group, band_mode, horizon_auto):
+@pytest.mark.parametrize("band_mode", ["auto", "none", "value"])
+@pytest.mark.parametrize("horizon_mode", ["auto", "value"])
+def test_advanced_settings_in_every_state(draw, group, band_mode, horizon_mode):
     settings = bpy.context.scene.motion_lds
-    settings.band_mode, settings.band_radius = band_mode, 12
-    settings.horizon_auto, settings.horizon = horizon_auto, 5
+    settings.band_mode, settings.band = band_mode, 12
+    settings.horizon_mode, settings.horizon = horizon_mode, 5
     advanced = draw("MOTION_LDS_PT_advanced")
-    assert _value_rows_active(advanced) == {"DTW Band": band_mode == "radius", "Horizon": not horizon_auto}
-    band, radius, auto, horizon, scaling = calls_of(advanced, "prop")
+    assert _value_rows_active(advanced) == {"DTW Band": band_mode == "value", "Horizon": horizon_mode == "value"}
+    band, radius, auto, horizon, scaling, unwrap = calls_of(advanced, "prop")
     assert (band.params["property"], band.text, radius.text, auto.text, horizon.text) == (
-        "band_mode", "", "", "Auto", "")
-    assert scaling.params["property"] == "scaling"
-    assert all(call.params["data"] == settings for call in (band, radius, auto, horizon, scaling))
+        "band_mode", "", "", "", "")
+    assert (scaling.params["property"], unwrap.params["property"]) == ("scaling", "unwrap")
+    assert all(call.params["data"] == settings for call in (band, radius, auto, horizon, scaling, unwrap))
 
 
 def test_frame_range_in_every_state(draw, group):
@@ -641,7 +657,7 @@ def test_results_table(draw, group):
 def test_results_table_shows_generation_beside_the_baselines(draw, group):
     settings = bpy.context.scene.motion_lds
     settings.evaluate = {"reconstruction", "generation"}
-    settings.order_auto, settings.order = False, 2
+    settings.order_mode, settings.order = "value", 2
     try:
         assert bpy.ops.motion_lds.identify() == {'FINISHED'}
         assert {row.evaluation for row in settings.results} == {"reconstruction", "generation"}
@@ -659,7 +675,7 @@ def test_results_table_shows_generation_beside_the_baselines(draw, group):
         assert len(_result_buttons(results)) == len(settings.results)
     finally:
         settings.evaluate = {"reconstruction"}
-        settings.order_auto = True
+        settings.order_mode = "auto"
 
 
 def test_results_whose_objects_or_rows_are_gone(draw, group):

@@ -115,10 +115,10 @@ def test_format_table_lists_every_clip_and_a_mean(result):
     ({"inputs": ()}, "no input kinds"),
     ({"method": "pca"}, "unknown method 'pca'"),
     ({"normalize": "minmax"}, "unknown normalisation"),
-    ({"order": 0}, r"order must be one of \('auto', 'in-sample', 'hankel'\) or a positive integer"),
+    ({"order": 0}, r"order must be 'auto', 'in-sample', 'hankel' or an integer from 1 to 64, got 0"),
     ({"evaluate": ("generation", "forecast")}, "unknown evaluation 'forecast'"),
     ({"model": "shared"}, "unknown model 'shared'"),
-    ({"warm_frames": 0}, "warm_frames must be a positive integer"),
+    ({"warm_frames": 0}, "warm_frames must be an integer from 1 to 1000"),
     ({"blocks": "legs"}, "blocks must be"),
     ({"max_order": 0}, "max_order"),
 ])
