@@ -24,8 +24,8 @@ read, write and key stages.
 
 The checkout is imported as the package ``motion_lds`` without running its ``__init__``
 files (they import the operators, whose experiment needs scipy, which the Blender venvs do
-not have); ``operators.action_io``, ``core.figures`` and ``core.choices`` need only numpy. Blender's user profile is redirected to
-a temporary folder before ``bpy`` is imported.
+not have); ``operators.action_io``, ``core.figures`` and ``core.choices`` need only numpy.
+Blender's user profile is redirected to a temporary folder before ``bpy`` is imported.
 """
 
 from __future__ import annotations
@@ -47,8 +47,9 @@ from pathlib import Path
 PROFILE_DIR = tempfile.mkdtemp(prefix="motion_lds_bench_profile_")
 os.environ["BLENDER_USER_RESOURCES"] = PROFILE_DIR
 
-import bpy  # noqa: E402  (after the profile is redirected)
 import numpy as np  # noqa: E402
+
+import bpy  # noqa: E402  (after the profile is redirected)
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_FOLDER = REPO_ROOT.parent / "shared" / "mocap" / "cmu"  # the clips beside the checkout
@@ -155,7 +156,8 @@ def print_table(best: dict, facts, n_results: int) -> None:
         print(f"{label:<34}{1e3 * best[key]:>12.1f}{best[key] / reference:>10.3f}")
     io_seconds = best["read"] + best["write"] + best["key rmse"]
     ratio = io_seconds / reference
-    print(f"\n(read + write + key rmse) / import = {ratio:.3f}  (goal <= {GOAL}: {'met' if ratio <= GOAL else 'NOT met'})")
+    verdict = "met" if ratio <= GOAL else "NOT met"
+    print(f"\n(read + write + key rmse) / import = {ratio:.3f}  (goal <= {GOAL}: {verdict})")
     print(f"(read + write) / import             = {(best['read'] + best['write']) / reference:.3f}")
     print(f"with the input curves as well       = {(io_seconds + best['key inputs']) / reference:.3f}")
 

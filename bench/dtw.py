@@ -31,10 +31,11 @@ from threadpoolctl import threadpool_info, threadpool_limits
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.dtw import distance_matrix, dtw, dtw_distance, dtw_pairs  # noqa: E402  (needs the repository root)
-
 from dtaidistance import dtw_ndim  # noqa: E402
-from tslearn.metrics import dtw as tslearn_dtw, dtw_path as tslearn_dtw_path  # noqa: E402
+from tslearn.metrics import dtw as tslearn_dtw  # noqa: E402
+from tslearn.metrics import dtw_path as tslearn_dtw_path
+
+from core.dtw import distance_matrix, dtw, dtw_distance, dtw_pairs  # noqa: E402  (needs the repository root)
 
 RELATIVE_TOLERANCE = 1e-6
 GOAL_RATIO = 1.5  # the goal: at least this much faster than dtaidistance (C) on every case

@@ -119,7 +119,7 @@ def mocap(folder: Path, lengths=(40, 80, 120, 160)):
             if 2 * T > target.n_frames:
                 continue
             scores, baselines, insample, ill = [], [], [], 0
-            for name, cols in columns.items():
+            for cols in columns.values():
                 y = y_all[:, cols]
                 rotations = target.rotation_mask[cols]
                 if not rotations.any():

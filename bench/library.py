@@ -133,7 +133,8 @@ def main(argv=None) -> int:
     parser.add_argument("--groups", type=int, default=24, help="synthetic groups (24)")
     parser.add_argument("--clips", type=int, default=4, help="clips per synthetic group (4)")
     parser.add_argument("--frames", type=int, nargs=2, default=(240, 320), metavar=("LOW", "HIGH"),
-                        help="frames per synthetic clip (240 320: 8-11 s at 30 fps, like a real take; much shorter groups\n                        measure the per-task overhead rather than the cluster)")
+                        help="frames per synthetic clip (240 320: 8-11 s at 30 fps, like a real take; much shorter "
+                             "groups measure the per-task overhead rather than the cluster)")
     parser.add_argument("--order", default="8", help="model order per block for the synthetic runs (8)")
     parser.add_argument("--mocap", type=Path, help="the shared mocap folder (cmu/, hdm05/), run as a library")
     args = parser.parse_args(argv)

@@ -149,7 +149,7 @@ def _check_group(sequences, names, minimum: int, what: str) -> list[np.ndarray]:
 
 
 def _frames(value, name: str, what: str) -> int:
-    """``value`` as a non-negative int [frames]; ValueError naming ``name`` (``what``: the accepted values) otherwise."""
+    """``value`` as a non-negative int [frames]; else ValueError naming ``name`` (``what``: the accepted values)."""
     message = f"{name} must be {what} [frames], got {value!r}"
     if isinstance(value, bool):
         raise ValueError(message)
@@ -271,7 +271,8 @@ def _prefix_operands(x: np.ndarray, y: np.ndarray, grid: _Grid, rows: int) -> tu
     return xa, np.cumsum(ya, axis=0, out=ya)
 
 
-def _accumulate(x: np.ndarray, y: np.ndarray, grid: _Grid, codes: np.ndarray | None, skip: int = 0) -> tuple[float, int]:
+def _accumulate(x: np.ndarray, y: np.ndarray, grid: _Grid, codes: np.ndarray | None,
+                skip: int = 0) -> tuple[float, int]:
     """(accumulated cost, end row) of the symmetric step pattern; direction codes into ``codes``.
 
     ``D[i, j] = c[i, j] + min(D[i-1, j-1], D[i-1, j], D[i, j-1])``. With

@@ -9,22 +9,39 @@ drains it.
 from __future__ import annotations
 
 import functools
-import time
 import textwrap
+import time
 from dataclasses import dataclass, field, make_dataclass
 from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
-from . import baselines
+from . import baselines, blas_threads, limits, metrics, options, rotations, signals, sysid, validation
 from . import blocks as body_parts
-from . import blas_threads, limits, metrics, options, rotations, signals, sysid, validation
-from .choices import ALIGNMENTS, GROUP_INPUTS, METHODS, PAPER_INPUTS, PERFORMER_OFFSETS, PRIORS, RIDGES  # noqa: F401
-from .choices import ALIGNED_INPUTS, BLOCK_INPUTS
-from .options import (DEFAULT_WARM_FRAMES, EVALUATIONS, GENERATION_ALIGNMENT, GENERATION_PRIOR,  # noqa: F401
-                      GROUP_MODEL_MIN_TRAINING, MIN_GENERATION_CLIPS, MODELS, ORDER_RULES, PRESETS)
+from .choices import (  # noqa: F401
+    ALIGNED_INPUTS,
+    ALIGNMENTS,
+    BLOCK_INPUTS,
+    GROUP_INPUTS,
+    METHODS,
+    PAPER_INPUTS,
+    PERFORMER_OFFSETS,
+    PRIORS,
+    RIDGES,
+)
 from .lds import LDS, combine_blocks
 from .motion import Motion, check_group
+from .options import (  # noqa: F401
+    DEFAULT_WARM_FRAMES,
+    EVALUATIONS,
+    GENERATION_ALIGNMENT,
+    GENERATION_PRIOR,
+    GROUP_MODEL_MIN_TRAINING,
+    MIN_GENERATION_CLIPS,
+    MODELS,
+    ORDER_RULES,
+    PRESETS,
+)
 
 # The order validation of a held-out clip leaves each training clip out in turn. With this many clips
 # left in a fold it is nested (_nested_folds): the fold builds its references, prior and inputs from
@@ -645,7 +662,8 @@ class Experiment:
         return alignment.warped(prior, index, exclude_target=exclude, **options)
 
     def _alignment_of(self, scope: str) -> str:
-        """The reference alignment of an input scope: the paper's ("paper") is reconstruction's, the others generation's."""
+        """The reference alignment of an input scope: the paper's ("paper") is reconstruction's, the others
+        generation's."""
         return self.settings.alignment_for("reconstruction" if scope == "paper" else "generation")
 
     def _references(self, scope: str, target: int, clip: int):

@@ -76,7 +76,8 @@ def _panel_svg(panel: Panel, x0: float, y0: float) -> list[str]:
            f'<rect x="{left:.1f}" y="{top:.1f}" width="{plot_w}" height="{plot_h}" fill="none" stroke="#333"/>']
     for tick in x_ticks:
         x = to_x(tick)
-        out.append(f'<line x1="{x:.1f}" y1="{top + plot_h:.1f}" x2="{x:.1f}" y2="{top + plot_h + 4:.1f}" stroke="#333"/>'
+        out.append(f'<line x1="{x:.1f}" y1="{top + plot_h:.1f}" x2="{x:.1f}" y2="{top + plot_h + 4:.1f}" '
+                   'stroke="#333"/>'
                    f'<text x="{x:.1f}" y="{top + plot_h + 16:.1f}" text-anchor="middle" font-size="11">'
                    f'{_format_tick(tick)}</text>')
     for tick in y_ticks:

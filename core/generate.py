@@ -38,7 +38,8 @@ MIN_CYCLES_SEEN = 2.0  # a period is measured only when the input shows at least
 DOUBLE_PERIOD_MARGIN = 0.1  # autocorrelation a doubled period must gain to replace the fitted one
 MIN_GENERATED_FRAMES = 2
 UNIT_QUATERNION_TOLERANCE = 1e-6  # |norm - 1| a chart reference quaternion may have
-MODEL_PRIORS = ("none",) + signals.GROUP_KINDS  # what a model's output is relative to (the experiment's "auto" resolved)
+# what a model's output is relative to (the experiment's "auto" resolved)
+MODEL_PRIORS = ("none",) + signals.GROUP_KINDS
 
 
 @dataclass(frozen=True, eq=False)

@@ -12,7 +12,6 @@ from .motion import Motion
 from .options import DEFAULT_AMC_FPS
 
 
-
 def asf_for(amc_path, asf_paths: Sequence) -> str:
     """The skeleton of an AMC motion: the only ASF file, or the one whose name is the longest prefix of its own.
 

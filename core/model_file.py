@@ -6,8 +6,8 @@ warm frames, order rule, prior, unwrapping, the rotation representation with its
 (one unit quaternion per bone, or null for euler), whether the clip's references excluded it, the
 performer offset's shrink factors (null without one), how the references were DTW-aligned, and the LDS as
 :func:`core.lds.to_document` writes it (``docs/model.schema.json``). Schema 1 files (the first release:
-euler models, no representation keys) and schema 2 files (no alignment: the closed DTW) are still read. Loading checks all of it
-(format, schema, shapes, finiteness, names, unit quaternions) and raises one ``ValueError``
+euler models, no representation keys) and schema 2 files (no alignment: the closed DTW) are still read.
+Loading checks all of it (format, schema, shapes, finiteness, names, unit quaternions) and raises one ``ValueError``
 naming the file.
 """
 

@@ -70,7 +70,8 @@ class Skeleton:
             raise ValueError(f"skeleton: {len(self.rotation_orders)} rotation orders for {n_bones} bones")
         for name, order in zip(self.bone_names, self.rotation_orders):
             if order not in EULER_ORDERS:
-                raise ValueError(f"skeleton: bone '{name}' has rotation order {order!r}, expected one of {EULER_ORDERS}")
+                raise ValueError(f"skeleton: bone '{name}' has rotation order {order!r}, "
+                                 f"expected one of {EULER_ORDERS}")
         for index, (name, parent) in enumerate(zip(self.bone_names, parents)):
             if not -1 <= parent < index:
                 raise ValueError(f"skeleton: bone '{name}' has parent index {parent}; parents must come first")

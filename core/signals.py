@@ -18,8 +18,8 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from . import dtw, kinematics, rotations
-from .choices import GROUP_INPUTS as GROUP_KINDS  # noqa: F401  (defined once in core.choices)
 from .choices import ALIGNMENTS, INPUT_KINDS, NORMALIZATIONS, REPRESENTATIONS  # noqa: F401
+from .choices import GROUP_INPUTS as GROUP_KINDS  # noqa: F401  (defined once in core.choices)
 from .motion import Motion, check_group
 
 FEATURES = ("rotation_vector", "standard", "degrees")
@@ -238,7 +238,8 @@ class GroupAlignment:
         return self._rotation_vectors_of(self._euler_units(values, clip))
 
     def _rotation_vectors_of(self, euler_degrees: np.ndarray) -> np.ndarray:
-        """Euler input units [deg] with every full triple as its rotation vector [deg] relative to :attr:`orientation`."""
+        """Euler input units [deg] with every full triple as its rotation vector [deg] relative to
+        :attr:`orientation`."""
         return _degrees(rotations.to_rotation_vector_values(_radians(euler_degrees, self._rotations), self.layout,
                                                             self.orientation), self._rotations)
 
@@ -354,7 +355,8 @@ class GroupAlignment:
             del self._cache[key]
 
     def warp_options(self, alignment: str, reference_frames: int) -> dict:
-        """The :func:`core.dtw.warp` options of an ``alignment`` (:data:`ALIGNMENTS`) of a reference of that many frames.
+        """The :func:`core.dtw.warp` options of an ``alignment`` (:data:`ALIGNMENTS`) of a reference of that
+        many frames.
 
         ``"closed"``: the classic DTW, ends to ends (the paper's). ``"centred"``: each sequence less its
         own mean, so the performer's posture offset (which generation models apart, from the warm
@@ -746,7 +748,8 @@ def _cyclic_extension(reference: np.ndarray, skip: int) -> tuple[np.ndarray, int
         return reference, skip
     pad = min(skip, period)
     n = len(reference)
-    return np.concatenate([reference[period - pad:period], reference, reference[n - period:n - period + pad]]), skip + pad
+    extended = np.concatenate([reference[period - pad:period], reference, reference[n - period:n - period + pad]])
+    return extended, skip + pad
 
 
 def fit_sine(signal, *, min_cycles: float = 0.5, min_period: float = 4.0) -> SineFit:

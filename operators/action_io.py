@@ -16,13 +16,20 @@ from __future__ import annotations
 
 import functools
 
-import bpy
 import numpy as np
+
+import bpy
 
 from ..core.kinematics import continuous_euler, euler_to_matrix, matrix_to_euler
 from ..core.motion import EULER_ORDERS, LOCATION, ROTATION, Channel, Motion, Skeleton
-from ..core.rotations import (axis_angle_to_quaternion, continuous_quaternions, euler_continuous,
-                              matrix_to_quaternion, quaternion_to_axis_angle, quaternion_to_matrix)
+from ..core.rotations import (
+    axis_angle_to_quaternion,
+    continuous_quaternions,
+    euler_continuous,
+    matrix_to_quaternion,
+    quaternion_to_axis_angle,
+    quaternion_to_matrix,
+)
 
 OWNER_PROPERTY = "motion_lds_owner"
 DEFAULT_EULER_ORDER = "XYZ"

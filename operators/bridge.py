@@ -7,8 +7,9 @@ or Clear Results removes exactly that and nothing else, whatever the user rename
 
 from dataclasses import dataclass
 
-import bpy
 import numpy as np
+
+import bpy
 
 from ..core import experiment, figures
 from ..ui.properties import option_values
@@ -164,7 +165,7 @@ def check_still_there(gathered: GatheredGroup) -> None:
     """ValueError if an armature of the group was deleted (or undone away) since it was read."""
     for motion, obj in zip(gathered.motions, gathered.objects):
         try:
-            obj.name
+            _ = obj.name  # reading any attribute of a removed ID raises ReferenceError
         except ReferenceError:
             raise ValueError(f"The armature of clip '{motion.name}' was removed during the run; "
                              "nothing was written") from None

@@ -28,7 +28,8 @@ def _owner(context) -> str:
 
 
 def store_result_table(settings, result, created) -> None:
-    """Fill the panel's results table (clip x input x evaluation mean Euler and geodesic RMSE, with the result object)."""
+    """Fill the panel's results table (clip x input x evaluation mean Euler and geodesic RMSE, with the result
+    object)."""
     settings.results.clear()
     settings.medoid = result.medoid or ""
     settings.baselines = "  ".join(f"{name.replace('_', ' ')} {value:.2f}"

@@ -22,8 +22,9 @@ Conventions (see ``core.acclaim.armature_rest`` and ``to_motion``)
 import os
 from dataclasses import replace
 
-import bpy
 import numpy as np
+
+import bpy
 from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper, axis_conversion, orientation_helper
 

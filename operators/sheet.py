@@ -8,9 +8,10 @@ side, centred on them, so a walker that travels stays in its cell; every cell ha
 scale, so poses of different rows and frames compare at a glance.
 
 The geometry (stick meshes, view, framing, cell layout) is :mod:`core.sheet_layout`; this
-module evaluates the figures and renders. Rendering happens in a temporary scene (tagged, removed afterwards) that links the figures,
-so the user's scene, its frame and its render settings are never changed. Everything that
-stays (stick-figure objects and meshes) is tagged with ``OWNER_KEY`` = the group name.
+module evaluates the figures and renders. Rendering happens in a temporary scene (tagged, removed
+afterwards) that links the figures, so the user's scene, its frame and its render settings are never
+changed. Everything that stays (stick-figure objects and meshes) is tagged with ``OWNER_KEY`` = the
+group name.
 """
 
 from __future__ import annotations
@@ -21,8 +22,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import bpy
 import numpy as np
+
+import bpy
 from mathutils import Matrix
 
 from ..core import sheet_layout as geometry

@@ -1,8 +1,15 @@
 """Scene settings of Motion LDS: the motion group, identification options and the results table."""
 
 import bpy
-from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty,
-                       PointerProperty, StringProperty)
+from bpy.props import (
+    BoolProperty,
+    CollectionProperty,
+    EnumProperty,
+    FloatProperty,
+    IntProperty,
+    PointerProperty,
+    StringProperty,
+)
 
 from ..core.options import BY_NAME, OPTIONS, PRESET_TEXT
 

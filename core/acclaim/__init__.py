@@ -33,10 +33,25 @@ Conventions
 from ..kinematics import continuous_euler, euler_to_matrix, matrix_to_euler  # noqa: F401  (exported before the split)
 from ..motion import EULER_ORDERS, LOCATION, ROTATION, Channel, Motion, Skeleton  # noqa: F401
 from .amc import AmcMotion, parse_amc
-from .asf import (DOF_NAMES, ROOT, ROTATION_DOFS, TRANSLATION_DOFS, AcclaimUnits, AsfBone, AsfRoot, AsfSkeleton,
-                  parse_asf)
-from .reference import (METRES_PER_INCH, AcclaimPose, forward_kinematics, joint_positions, local_rotations,
-                        metres_per_unit)
+from .asf import (
+                  DOF_NAMES,
+                  ROOT,
+                  ROTATION_DOFS,
+                  TRANSLATION_DOFS,
+                  AcclaimUnits,
+                  AsfBone,
+                  AsfRoot,
+                  AsfSkeleton,
+                  parse_asf,
+)
+from .reference import (
+                  METRES_PER_INCH,
+                  AcclaimPose,
+                  forward_kinematics,
+                  joint_positions,
+                  local_rotations,
+                  metres_per_unit,
+)
 from .rest import AcclaimRest, armature_rest, to_motion
 
 __all__ = ("AcclaimPose", "AcclaimRest", "AcclaimUnits", "AmcMotion", "AsfBone", "AsfRoot", "AsfSkeleton",

@@ -219,7 +219,8 @@ def parse_asf(text_or_path, *, source: str | None = None) -> AsfSkeleton:
     version = sections.get(":version", (None, []))[1]
     documentation = "\n".join(raw.strip() for _, _, raw in sections.get(":documentation", (None, []))[1])
     return AsfSkeleton(name=" ".join(header[0][1]) if header else "",
-                       version=" ".join(version[0][1]) if version else "", units=units, root=root, bones=bones, documentation=documentation, source=source)
+                       version=" ".join(version[0][1]) if version else "", units=units, root=root, bones=bones,
+                       documentation=documentation, source=source)
 
 
 def _split_sections(lines: _AsfLines) -> dict:

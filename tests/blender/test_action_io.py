@@ -34,7 +34,8 @@ def bvh_text(n_frames=N_FRAMES):
         for child in children:
             joint(child, depth + 1)
         if not children:
-            lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET 0.000000 3.000000 0.000000", f"{pad}  }}"])
+            lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET 0.000000 3.000000 0.000000",
+                          f"{pad}  }}"])
         lines.append(f"{pad}}}")
 
     joint(0, 0)

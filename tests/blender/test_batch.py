@@ -177,7 +177,8 @@ def test_compare_preset_puts_both_presets_in_one_report(extension, samples, tmp_
         assert part["in_sample"] is True and list(section["evaluations"]) == ["reconstruction"]
         assert [clip["name"] for clip in part["clips"]] == [p.stem for p in samples]
         for clip, top in zip(part["clips"], report["clips"]):
-            assert all(len(scores["per_frame_rotation_rmse_deg"]) == top["frames"] for scores in clip["inputs"].values())
+            assert all(len(scores["per_frame_rotation_rmse_deg"]) == top["frames"]
+                       for scores in clip["inputs"].values())
     for clip, top in zip(default["evaluations"]["reconstruction"]["clips"], report["clips"]):
         for kind, scores in clip["inputs"].items():
             assert scores["rotation_rmse_deg"] == top["inputs"][kind]["rotation_rmse_deg"]
@@ -338,7 +339,8 @@ def test_rotation_vector_representation_reaches_the_report(samples, extension, t
     assert (report["settings"]["prior"], report["settings"]["scaling"]) == ("median", "block")
     assert (report["settings"]["performer_offset"], report["settings"]["alignment"]) == ("none", "centred")
     median = report["clips"][0]["inputs"]["median"]
-    assert median["geodesic_rmse_deg"] >= 0 and len(median["per_frame_geodesic_rmse_deg"]) == report["clips"][0]["frames"]
+    assert median["geodesic_rmse_deg"] >= 0
+    assert len(median["per_frame_geodesic_rmse_deg"]) == report["clips"][0]["frames"]
     header = (out / "report.csv").read_text().splitlines()[0].split(",")
     assert header[header.index("rotation_rmse_deg") + 1] == "geodesic_rmse_deg"
 

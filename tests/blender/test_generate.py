@@ -119,7 +119,8 @@ def test_a_push_is_not_extended(empty_scene, tmp_path, core, modules):
     for obj in objects:
         obj.select_set(True)
     settings = empty_scene.motion_lds
-    settings.group_name, settings.inputs, settings.use_blocks, settings.order_mode = GROUP, {"pose_distance"}, False, "value"
+    settings.group_name, settings.inputs, settings.use_blocks = GROUP, {"pose_distance"}, False
+    settings.order_mode = "value"
     assert bpy.ops.motion_lds.group_add_selected() == {'FINISHED'}
     assert bpy.ops.motion_lds.identify() == {'FINISHED'}
     before = _owned(modules)

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 import bpy
+
 from core import options  # the checkout's table (standard library only): the cases are known before Blender runs
 
 REPO_ROOT = Path(__file__).resolve().parents[2]

@@ -181,7 +181,8 @@ def test_block_channels_columns_in_block_order_root_location_in_torso():
     columns = block_channels(motion, assign_blocks(HDM_NAMES, HDM_PARENTS))
     assert tuple(columns) == BLOCK_NAMES
     np.testing.assert_array_equal(columns["Torso"][:6], [0, 1, 2, 3, 4, 5])
-    left_leg = [c for c, ch in enumerate(motion.channels) if ch.bone in ("lhipjoint", "lfemur", "ltibia", "lfoot", "ltoes")]
+    left_leg_bones = ("lhipjoint", "lfemur", "ltibia", "lfoot", "ltoes")
+    left_leg = [c for c, ch in enumerate(motion.channels) if ch.bone in left_leg_bones]
     np.testing.assert_array_equal(columns["Left Leg"], left_leg)
     all_columns = np.sort(np.concatenate(list(columns.values())))
     np.testing.assert_array_equal(all_columns, np.arange(motion.n_channels))

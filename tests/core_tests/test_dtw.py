@@ -6,8 +6,18 @@ import numpy as np
 import pytest
 
 from core import dtw as dtw_module
-from core.dtw import (Barycenter, average_on_medoid, barycenter, distance_matrix, dtw, dtw_distance, dtw_pairs,
-                      medoid, warp, warp_path)
+from core.dtw import (
+    Barycenter,
+    average_on_medoid,
+    barycenter,
+    distance_matrix,
+    dtw,
+    dtw_distance,
+    dtw_pairs,
+    medoid,
+    warp,
+    warp_path,
+)
 
 
 def window_limits(i, n, m, band):
@@ -391,7 +401,7 @@ def test_ties_break_as_the_reference_dp_exactly(band):
     pairs = [(a, b) for a in group for b in group if a is not b]
     stacked = dtw_module._many(pairs, band, True)
     matrix = distance_matrix(group, band=band)
-    for index, ((x, y), (distance, path)) in enumerate(zip(pairs, stacked)):
+    for (x, y), (distance, path) in zip(pairs, stacked):
         expected_distance, expected_path = reference_dtw(x, y, band)
         np.testing.assert_array_equal(path, expected_path)
         assert distance == expected_distance

@@ -27,7 +27,8 @@ def walk(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def walk_result(walk):
-    return experiment.run(walk, inputs=KINDS, order="auto", max_order=8, representation="euler")  # per-clip models, validated orders
+    # per-clip models, validated orders
+    return experiment.run(walk, inputs=KINDS, order="auto", max_order=8, representation="euler")
 
 
 @pytest.fixture(scope="module")
@@ -150,7 +151,8 @@ def test_sine_and_pose_distance_shapes_have_the_chosen_period_cycles_and_amplitu
 
 
 def test_group_reference_is_stretched_to_the_chosen_length(walk):
-    result = experiment.run(walk, inputs=("average",), order=2, representation="euler")  # per-block inputs: short clips suffice
+    # per-block inputs: short clips suffice
+    result = experiment.run(walk, inputs=("average",), order=2, representation="euler")
     source = gen.source_model(result, walk[0].name, "average")
     driving = gen.reference(source, walk, "median", 300)
     alignment = signals.GroupAlignment([clip.unwrapped() for clip in walk])

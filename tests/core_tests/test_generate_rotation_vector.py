@@ -142,8 +142,8 @@ def test_transfer_and_reference_carry_the_prior_of_their_timeline(walk, prior_re
     medoid = walk[alignment.medoid]
     expected = gen.model_units(source, medoid, gen.resample(alignment.reference("median"), 250))
     np.testing.assert_allclose(reference.prior, expected, atol=1e-9)
-    for driving in (driving, reference):
-        assert np.isfinite(gen.generate(source, driving, walk).values).all()
+    for signal in (driving, reference):
+        assert np.isfinite(gen.generate(source, signal, walk).values).all()
 
 
 @pytest.mark.parametrize("text", ["extend:2", "sine:period=30,cycles=4", "pose_distance:period=30,cycles=4"])

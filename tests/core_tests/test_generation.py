@@ -66,7 +66,9 @@ def test_mean_pose_baseline_is_the_other_clips_mean(group):
     values = flipped[2].values.copy()
     a, b, c = ("XYZ".index(axis) for axis in layout.orders[0])
     other = np.stack([x, y, z], axis=1)
-    other[:, a] += np.pi; other[:, b] = np.pi - other[:, b]; other[:, c] += np.pi
+    other[:, a] += np.pi
+    other[:, b] = np.pi - other[:, b]
+    other[:, c] += np.pi
     values[:, layout.columns[0]] = other
     flipped[2] = group[2].with_values(values)
     np.testing.assert_allclose(baselines.mean_pose(flipped, 1), prediction, atol=1e-9)
@@ -374,7 +376,8 @@ def test_performer_offset_learns_each_performers_posture_from_the_warm_frames():
     without = experiment.run(group, performer_offset="none", **common)
     with_offset = experiment.run(group, performer_offset="warm", **common)
     assert with_offset.settings.as_dict()["performer_offset"] == "warm"
-    before, after = without.mean_rotation_rmse("generation")["zero"], with_offset.mean_rotation_rmse("generation")["zero"]
+    before = without.mean_rotation_rmse("generation")["zero"]
+    after = with_offset.mean_rotation_rmse("generation")["zero"]
     assert after < 0.7 * before
     assert with_offset.mean_rotation_rmse("reconstruction") == without.mean_rotation_rmse("reconstruction")
     run = experiment.Experiment(group, experiment.Settings(**common, performer_offset="warm"))

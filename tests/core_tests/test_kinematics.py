@@ -71,8 +71,8 @@ def nearest_solution_per_frame(angles, order):
         other[[first, last]] += np.pi
         other[middle] = np.pi - other[middle]
 
-        def wrapped(a):
-            return np.linalg.norm(np.mod(a - choice[frame - 1] + np.pi, 2 * np.pi) - np.pi)
+        def wrapped(a, previous=choice[frame - 1]):
+            return np.linalg.norm(np.mod(a - previous + np.pi, 2 * np.pi) - np.pi)
 
         if wrapped(other) < wrapped(choice[frame]):
             choice[frame] = other

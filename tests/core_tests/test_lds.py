@@ -136,7 +136,7 @@ def test_a_diverging_simulation_is_an_error_not_inf():
 @pytest.mark.parametrize("n_states", [1, 5, 24])
 def test_long_simulations_are_lifted_with_the_recursions_result(n_frames, n_states):
     """Chunks of ~sqrt(frames) (any remainder) give the frame-by-frame recursion's states to rounding."""
-    from core.lds import _stepped_state_sequence, _state_sequence
+    from core.lds import _state_sequence, _stepped_state_sequence
     rng = np.random.default_rng(n_frames + n_states)
     A = rng.standard_normal((n_states, n_states))
     A *= 0.999 / np.max(np.abs(np.linalg.eigvals(A)))

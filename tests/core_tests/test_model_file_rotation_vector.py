@@ -1,4 +1,5 @@
-"""core.model_file schemas 2-3: rotation-vector models, priors and alignments round-trip bit for bit; schema 1 and 2 files still load."""
+"""core.model_file schemas 2-3: rotation-vector models, priors and alignments round-trip bit for bit; schema 1 and 2
+files still load."""
 
 import json
 

@@ -125,7 +125,8 @@ def motion_groups(draw, min_clips=1):
         values = draw(arrays(st.integers(1, 10), st.just(len(CHANNELS))))
         values[:, 3:] /= 1e3  # radians of ordinary size before the poisoning
         values = draw(poisoned(values))
-        motion = raises_named(lambda: Motion(f"clip{index}", values, CHANNELS, 30.0, SKELETON))
+        motion = raises_named(lambda index=index, values=values: Motion(f"clip{index}", values, CHANNELS, 30.0,
+                                                                        SKELETON))
         if motion is None:
             return None
         group.append(motion)

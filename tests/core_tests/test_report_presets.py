@@ -88,7 +88,8 @@ def test_generation_sections_are_held_out():
     assert sum(r["input"].startswith("baseline:") and r["preset"] == "paper" for r in rows) == 3 * len(third)
     titles = [p.get("data-title") for p in
               ElementTree.fromstring(figures.presets_figure(runs)).findall(f"{SVG}g[@class='panel']")]
-    assert titles == [f"{clip.name}: {name}, {label}" for label in ("reconstruction (in-sample)", "generation (held-out)")
+    evaluations = ("reconstruction (in-sample)", "generation (held-out)")
+    assert titles == [f"{clip.name}: {name}, {label}" for label in evaluations
                       for clip in third for name in ("paper", "default")]
 
 

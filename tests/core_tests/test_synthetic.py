@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from core import synthetic
-from core.kinematics import joint_positions
 from core.bvh import read_bvh
+from core.kinematics import joint_positions
 from core.motion import Channel, check_group
 
 FEET = ("lFoot", "rFoot", "lToe", "rToe")

@@ -176,7 +176,6 @@ def test_block_hankel_and_data_matrix_stay_inside_clips():
 
 
 def test_output_only_identification_of_damped_oscillators():
-    rng = np.random.default_rng(70)
     t = np.arange(400)
     y = np.column_stack([np.exp(-0.01 * t) * np.cos(0.2 * t), np.exp(-0.02 * t) * np.sin(0.5 * t + 1),
                          0.5 * np.exp(-0.01 * t) * np.cos(0.2 * t + 0.3)]) + np.array([1.0, -2.0, 3.0])
@@ -414,7 +413,9 @@ def test_scalings_weigh_channels_before_the_svd():
     by_block = sysid.identify(y, u, order=2, scaling="block")
     floored = sysid.identify(y, u, order=2, scaling="floor")
     # with one scale for the block the jitter no longer weighs as much as the signal
-    error = lambda model: np.sqrt(np.mean((model.simulate(u)[:, 0] - big) ** 2))
+    def error(model):
+        return np.sqrt(np.mean((model.simulate(u)[:, 0] - big) ** 2))
+
     assert error(by_block) <= error(by_channel) + 1e-9
     assert error(floored) <= error(by_channel) + 1e-9
     # equal spreads: every scaling is the same model
@@ -543,8 +544,8 @@ def test_a_factor_whose_first_block_alone_has_full_rank_equals_the_data_matrix_f
     for a, b in zip(_factor_invariants(whole), _factor_invariants(streamed)):
         np.testing.assert_allclose(a, b, atol=1e-10 * scale)
     for method in sysid.METHODS:
-        np.testing.assert_allclose(sysid.weighted_svd(streamed, method)[1][:6], sysid.weighted_svd(whole, method)[1][:6],
-                                   rtol=1e-6, err_msg=method)
+        np.testing.assert_allclose(sysid.weighted_svd(streamed, method)[1][:6],
+                                   sysid.weighted_svd(whole, method)[1][:6], rtol=1e-6, err_msg=method)
 
 
 def test_the_feedthrough_least_squares_equals_lstsq():
