@@ -1,9 +1,9 @@
 """Motion LDS: identify linear dynamical systems from groups of motion clips (Blender extension)."""
 
-from . import operators, preferences, ui
+from . import operators, preferences, props, ui
 
 # Preferences and properties before the operators and panels that use them; unregistered in reverse.
-modules = (preferences, ui.properties, ui.generate_properties, operators, ui.panel, ui.generate_panel)
+modules = (preferences, props.properties, props.generate_properties, operators, ui.panel, ui.generate_panel)
 
 
 def register():

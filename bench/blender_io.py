@@ -24,7 +24,7 @@ read, write and key stages.
 
 The checkout is imported as the package ``motion_lds`` without running its ``__init__``
 files (they import the operators, whose experiment needs scipy, which the Blender venvs do
-not have); ``operators.action_io``, ``core.figures`` and ``core.choices`` need only numpy.
+not have); ``adapters.action_io``, ``core.figures`` and ``core.choices`` need only numpy.
 Blender's user profile is redirected to a temporary folder before ``bpy`` is imported.
 """
 
@@ -57,12 +57,12 @@ GOAL = 0.2
 
 
 def import_action_io():
-    """``motion_lds.operators.action_io`` from the checkout, its package ``__init__`` files not run."""
-    for name, folder in (("motion_lds", REPO_ROOT), ("motion_lds.operators", REPO_ROOT / "operators")):
+    """``motion_lds.adapters.action_io`` from the checkout, its package ``__init__`` files not run."""
+    for name, folder in (("motion_lds", REPO_ROOT), ("motion_lds.adapters", REPO_ROOT / "adapters")):
         spec = importlib.util.spec_from_file_location(name, folder / "__init__.py",
                                                       submodule_search_locations=[str(folder)])
         sys.modules[name] = importlib.util.module_from_spec(spec)
-    return importlib.import_module("motion_lds.operators.action_io")
+    return importlib.import_module("motion_lds.adapters.action_io")
 
 
 action_io = import_action_io()  # the checkout's modules, imported once
@@ -109,7 +109,7 @@ def run_once(action_io, paths, profiler=None) -> dict:
     times["read"] = time.perf_counter() - started
 
     started = time.perf_counter()
-    templates = {}  # as operators.bridge does: each clip's later reconstructions copy its first
+    templates = {}  # as adapters.bridge does: each clip's later reconstructions copy its first
     for (clip, kind), obj in targets.items():
         action = action_io.write_action(obj, motions[clip], action_name=f"{clip} {kind} (Motion LDS)", tag="bench",
                                         template=templates.get(clip))

@@ -1,6 +1,6 @@
 """Geometry of the comparison sheet (Figs. 3-4), without Blender: stick meshes, view, framing, cell layout.
 
-The Blender side (:mod:`operators.sheet`) evaluates the figures and renders; everything it
+The Blender side (:mod:`adapters.sheet`) evaluates the figures and renders; everything it
 computes with numpy alone lives here so it is tested without bpy. World space is Blender's:
 Z up, units of the scene. Pictures are addressed in pixels from the top left.
 """

@@ -1,8 +1,8 @@
 """Blender operators of Motion LDS (thin: gather data -> call core -> write results)."""
 
-from . import generate, group, identify, import_acclaim, models_io, sheet
+from . import generate, group, identify, import_acclaim, models_io, render_sheet
 
-modules = (group, identify, import_acclaim, sheet, models_io, generate)
+modules = (group, identify, import_acclaim, render_sheet, models_io, generate)
 
 
 def register():

@@ -1,18 +1,19 @@
 """Generate: drive a clip's model with a new input and write the result as a new armature beside the results.
 
 The generated clip is a new action on a copy of the clip's armature, tagged with the results'
-owner tag (:mod:`operators.bridge`), so Clear Results removes it and generating the same thing
+owner tag (:mod:`adapters.bridge`), so Clear Results removes it and generating the same thing
 again replaces only that object and its action. The original armatures and actions are never
 touched.
 """
 
 import bpy
 
+from ..adapters import bridge
+from ..adapters.action_io import OWNER_PROPERTY as OWNER_KEY
+from ..adapters.action_io import write_action
 from ..core import generate as core_generate
-from ..ui.generate_properties import GenerateOptions
-from . import bridge, models_io
-from .action_io import OWNER_PROPERTY as OWNER_KEY
-from .action_io import write_action
+from ..props.generate_properties import GenerateOptions
+from . import models_io
 from .reporting import report_failure
 
 GENERATED_PROPERTY = "motion_lds_generated"  # on generated objects: the input they were driven by

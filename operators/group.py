@@ -2,9 +2,9 @@
 
 import bpy
 
+from ..adapters.action_io import OWNER_PROPERTY as OWNER_KEY
+from ..adapters.action_io import channel_count, skeleton_from_armature
 from ..core import blocks as body_parts
-from .action_io import OWNER_PROPERTY as OWNER_KEY
-from .action_io import channel_count, skeleton_from_armature
 
 
 def _settings(context):

@@ -11,9 +11,10 @@ import time
 
 import bpy
 
+from ..adapters import bridge
 from ..core import experiment, limits
 from ..preferences import preferences
-from . import bridge, models_io
+from . import models_io
 from .reporting import report_failure
 
 

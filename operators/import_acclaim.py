@@ -28,9 +28,9 @@ import bpy
 from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper, axis_conversion, orientation_helper
 
+from ..adapters.action_io import fcurve_owner, write_action
 from ..core import acclaim
 from ..core.motion import Skeleton
-from .action_io import fcurve_owner, write_action
 
 IMPORT_TAG = "acclaim_import"
 SOURCE_PROPERTY = "acclaim_amc"

@@ -11,11 +11,11 @@ import bpy
 from bpy.props import StringProperty
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
+from ..adapters import bridge
+from ..adapters.action_io import read_motion
 from ..core import experiment, model_file
 from ..core import generate as core_generate
-from ..ui.generate_properties import ModelChoice
-from . import bridge
-from .action_io import read_motion
+from ..props.generate_properties import ModelChoice
 
 _models: dict = {}  # owner tag -> {(clip, kind, evaluation): (SourceModel, own input or None)}
 

@@ -45,7 +45,7 @@ from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 MANIFEST = "blender_manifest.toml"
-EXTENSION_DIRS = ("core", "operators", "ui")
+EXTENSION_DIRS = ("core", "props", "adapters", "operators", "ui")
 EXTENSION_FILES = ("__init__.py", "preferences.py", "LICENSE", "LICENSE.txt", "README.md")
 IGNORED = shutil.ignore_patterns("__pycache__", "*.pyc", ".*")
 

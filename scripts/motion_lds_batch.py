@@ -143,8 +143,8 @@ def script_arguments() -> list[str]:
 
 
 SUBMODULES = ("core.bvh", "core.acclaim", "core.experiment", "core.group_files", "core.signals", "core.report",
-              "core.figures", "core.generate", "core.model_file", "operators.action_io", "operators.bridge",
-              "operators.identify", "operators.import_acclaim", "operators.sheet", "operators.generate")
+              "core.figures", "core.generate", "core.model_file", "adapters.action_io", "adapters.bridge",
+              "adapters.sheet", "operators.identify", "operators.import_acclaim", "operators.generate")
 
 
 def load_extension(say):
@@ -381,13 +381,13 @@ def render_sheet(ext, args, job, path: Path) -> Path:
     settings = bpy.context.scene.motion_lds
     result = job.experiment.result
     clip = result.medoid or result.clips[0]
-    labels = ["original"] + [label for label, _ in ext.operators.bridge.result_rows(result, clip)]
+    labels = ["original"] + [label for label, _ in ext.adapters.bridge.result_rows(result, clip)]
     rows = [(label, [job.created[(clip, label)]]) for label in labels]
     # render_sheet gives every armature without one its stick figure; a --frame-range run shows the
     # frames its results cover, as the panel's Render Comparison Sheet does
-    return ext.operators.sheet.render_sheet(bpy.context, rows, every=args.every, filepath=path,
+    return ext.adapters.sheet.render_sheet(bpy.context, rows, every=args.every, filepath=path,
                                             group_name=settings.results_owner,
-                                            frames=ext.operators.sheet.result_frames(settings, clip))
+                                            frames=ext.adapters.sheet.result_frames(settings, clip))
 
 
 def load_models(ext, args) -> dict:

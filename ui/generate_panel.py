@@ -2,7 +2,7 @@
 
 import bpy
 
-from .generate_properties import MODE_OPTIONS, MODEL_OPTIONS
+from ..props.generate_properties import MODE_OPTIONS, MODEL_OPTIONS
 from .panel import MOTION_LDS_PT_group, MotionLDSPanel
 
 

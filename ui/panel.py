@@ -3,7 +3,7 @@
 import bpy
 
 from ..core.options import BY_NAME, PRESETS
-from .properties import VALUE, mode_property
+from ..props.properties import VALUE, mode_property
 
 
 class MOTION_LDS_UL_members(bpy.types.UIList):

@@ -106,8 +106,8 @@ def empty_scene(extension):
 
 @pytest.fixture(scope="session")
 def action_io(extension):
-    """The installed extension's ``operators.action_io`` module."""
-    return importlib.import_module(f"{extension.module}.operators.action_io")
+    """The installed extension's ``adapters.action_io`` module."""
+    return importlib.import_module(f"{extension.module}.adapters.action_io")
 
 
 class InstalledPackage:

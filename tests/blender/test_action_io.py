@@ -1,4 +1,4 @@
-"""operators.action_io of the installed extension against real Blender: BVH in, Motions out and back."""
+"""adapters.action_io of the installed extension against real Blender: BVH in, Motions out and back."""
 
 import numpy as np
 import pytest

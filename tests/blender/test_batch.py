@@ -114,7 +114,7 @@ def test_sheet_is_a_picture_of_the_poses(batch_run, empty_scene):
     pixels = np.empty(width * height * 4, dtype=np.float32)
     image.pixels.foreach_get(pixels)
     rgb = pixels.reshape(height, width, 4)[..., :3]
-    cell_width, cell_height = 160, 240  # operators.sheet's default cell; one label column on the left
+    cell_width, cell_height = 160, 240  # adapters.sheet's default cell; one label column on the left
     columns = len(range(1, 81, 20))  # poses every 20 frames over the longest clip (at most 80 frames)
     assert width in {(n + 1) * cell_width for n in range(columns - 1, columns + 1)}
     assert cell_height * (1 + len(INPUTS)) <= height < cell_height * (2 + len(INPUTS))

@@ -51,7 +51,7 @@ def owned(module_bridge):
 
 @pytest.fixture(scope="module")
 def bridge(extension):
-    return importlib.import_module(f"{extension.module}.operators.bridge")
+    return importlib.import_module(f"{extension.module}.adapters.bridge")
 
 
 def test_add_selected_lists_every_armature_once(group):

@@ -19,8 +19,8 @@ CASES = [(option, value) for option in options.OPTIONS for value in option.examp
 @pytest.fixture(scope="module")
 def modules(extension):
     class Modules:
-        bridge = importlib.import_module(f"{extension.module}.operators.bridge")
-        properties = importlib.import_module(f"{extension.module}.ui.properties")
+        bridge = importlib.import_module(f"{extension.module}.adapters.bridge")
+        properties = importlib.import_module(f"{extension.module}.props.properties")
         preferences = importlib.import_module(f"{extension.module}.preferences")
     spec = importlib.util.spec_from_file_location("motion_lds_batch_options", REPO_ROOT / "scripts" /
                                                   "motion_lds_batch.py")

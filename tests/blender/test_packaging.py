@@ -21,7 +21,7 @@ def read_zip(path):
 def test_zip_holds_the_extension_and_only_its_platform_wheel(extension):
     names, manifest = read_zip(extension.zip_path)
     assert extension.zip_path.name == f"motion_lds-{manifest['version']}-{TAG}-linux_x64.zip"
-    for required in ("__init__.py", "blender_manifest.toml", "core/motion.py", "operators/action_io.py"):
+    for required in ("__init__.py", "blender_manifest.toml", "core/motion.py", "adapters/action_io.py"):
         assert required in names
     top_level = {name.split("/")[0] for name in names}
     assert not top_level & {"tests", "bench", "scripts", "docs", ".venv", "dist", "build", "requirements"}

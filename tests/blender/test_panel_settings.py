@@ -38,8 +38,8 @@ def group(empty_scene, tmp_path, import_walk_group):
 def modules(extension):
     class Modules:
         identify = importlib.import_module(f"{extension.module}.operators.identify")
-        bridge = importlib.import_module(f"{extension.module}.operators.bridge")
-        sheet = importlib.import_module(f"{extension.module}.operators.sheet")
+        bridge = importlib.import_module(f"{extension.module}.adapters.bridge")
+        sheet = importlib.import_module(f"{extension.module}.adapters.sheet")
     return Modules
 
 

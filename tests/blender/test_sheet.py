@@ -22,8 +22,8 @@ INK = 0.85  # a pixel darker than this (any channel) is not background
 @pytest.fixture(scope="module")
 def modules(extension):
     class Modules:
-        bridge = importlib.import_module(f"{extension.module}.operators.bridge")
-        sheet = importlib.import_module(f"{extension.module}.operators.sheet")
+        bridge = importlib.import_module(f"{extension.module}.adapters.bridge")
+        sheet = importlib.import_module(f"{extension.module}.adapters.sheet")
     return Modules
 
 

@@ -12,7 +12,7 @@ import numpy as np
 import bpy
 
 from ..core import experiment, figures
-from ..ui.properties import option_values
+from ..props.properties import option_values
 from . import sheet
 from .action_io import OWNER_PROPERTY as OWNER_KEY
 from .action_io import key_custom_property, read_motion, skeleton_from_armature, write_action
