@@ -471,10 +471,9 @@ def cli_text(option: Option, value) -> list:
         return [option.flag if value else "--no-" + option.flag[2:]]
     if option.kind == "set":
         return [option.flag, ",".join(value)]
-    named_value = {choice.setting: choice.name for choice in option.choices if isinstance(choice.setting, str)
-                   or choice.setting is None}
-    return [option.flag, named_value.get(value, str(value)) if value is None or isinstance(value, str)
-            else str(value)]
+    if value is None or isinstance(value, str):  # a named choice (band's None is "none")
+        return [option.flag, next(choice.name for choice in option.choices if choice.setting == value)]
+    return [option.flag, str(value)]
 
 
 # ---------------------------------------------------------------------------------------------
