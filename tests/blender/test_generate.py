@@ -22,8 +22,8 @@ INPUTS = {"pose_distance", "sine"}
 
 @pytest.fixture(scope="module")
 def modules(extension):
-    return {name: importlib.import_module(f"{extension.module}.operators.{name}")
-            for name in ("bridge", "generate", "models_io")}
+    return {name: importlib.import_module(f"{extension.module}.{package}.{name}")
+            for package, name in (("adapters", "bridge"), ("operators", "generate"), ("operators", "models_io"))}
 
 
 def _identify(scene, folder, import_walk_group, representation):
