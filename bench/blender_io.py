@@ -24,8 +24,8 @@ read, write and key stages.
 
 The checkout is imported as the package ``motion_lds`` without running its ``__init__``
 files (they import the operators, whose experiment needs scipy, which the Blender venvs do
-not have); ``operators.action_io``, ``core.figures`` and ``core.choices`` need only numpy. Blender's user profile is redirected to
-a temporary folder before ``bpy`` is imported.
+not have); ``adapters.action_io``, ``core.figures`` and ``core.choices`` need only numpy.
+Blender's user profile is redirected to a temporary folder before ``bpy`` is imported.
 """
 
 from __future__ import annotations
@@ -47,8 +47,9 @@ from pathlib import Path
 PROFILE_DIR = tempfile.mkdtemp(prefix="motion_lds_bench_profile_")
 os.environ["BLENDER_USER_RESOURCES"] = PROFILE_DIR
 
-import bpy  # noqa: E402  (after the profile is redirected)
 import numpy as np  # noqa: E402
+
+import bpy  # noqa: E402  (after the profile is redirected)
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_FOLDER = REPO_ROOT.parent / "shared" / "mocap" / "cmu"  # the clips beside the checkout
@@ -56,12 +57,12 @@ GOAL = 0.2
 
 
 def import_action_io():
-    """``motion_lds.operators.action_io`` from the checkout, its package ``__init__`` files not run."""
-    for name, folder in (("motion_lds", REPO_ROOT), ("motion_lds.operators", REPO_ROOT / "operators")):
+    """``motion_lds.adapters.action_io`` from the checkout, its package ``__init__`` files not run."""
+    for name, folder in (("motion_lds", REPO_ROOT), ("motion_lds.adapters", REPO_ROOT / "adapters")):
         spec = importlib.util.spec_from_file_location(name, folder / "__init__.py",
                                                       submodule_search_locations=[str(folder)])
         sys.modules[name] = importlib.util.module_from_spec(spec)
-    return importlib.import_module("motion_lds.operators.action_io")
+    return importlib.import_module("motion_lds.adapters.action_io")
 
 
 action_io = import_action_io()  # the checkout's modules, imported once
@@ -108,7 +109,7 @@ def run_once(action_io, paths, profiler=None) -> dict:
     times["read"] = time.perf_counter() - started
 
     started = time.perf_counter()
-    templates = {}  # as operators.bridge does: each clip's later reconstructions copy its first
+    templates = {}  # as adapters.bridge does: each clip's later reconstructions copy its first
     for (clip, kind), obj in targets.items():
         action = action_io.write_action(obj, motions[clip], action_name=f"{clip} {kind} (Motion LDS)", tag="bench",
                                         template=templates.get(clip))
@@ -155,7 +156,8 @@ def print_table(best: dict, facts, n_results: int) -> None:
         print(f"{label:<34}{1e3 * best[key]:>12.1f}{best[key] / reference:>10.3f}")
     io_seconds = best["read"] + best["write"] + best["key rmse"]
     ratio = io_seconds / reference
-    print(f"\n(read + write + key rmse) / import = {ratio:.3f}  (goal <= {GOAL}: {'met' if ratio <= GOAL else 'NOT met'})")
+    verdict = "met" if ratio <= GOAL else "NOT met"
+    print(f"\n(read + write + key rmse) / import = {ratio:.3f}  (goal <= {GOAL}: {verdict})")
     print(f"(read + write) / import             = {(best['read'] + best['write']) / reference:.3f}")
     print(f"with the input curves as well       = {(io_seconds + best['key inputs']) / reference:.3f}")
 

@@ -10,8 +10,7 @@ from typing import Sequence
 from . import acclaim, bvh
 from .limits import check_fps
 from .motion import Motion
-
-DEFAULT_AMC_FPS = 120.0  # [Hz] AMC files do not store their rate; CMU and HDM05 record at 120
+from .options import DEFAULT_AMC_FPS
 
 
 def asf_for(amc_path, asf_paths: Sequence) -> str:

@@ -39,7 +39,8 @@ FOLDER_MARK = PREFIX + "owned.json"  # the same name inside a folder published w
 LOCK_FILE = PREFIX + "lock"
 STAGING_MARK = PREFIX + "staging"  # inside every staging folder: it was made by Motion LDS
 RECORD_SCHEMA = 1
-_STAGING = re.compile(re.escape(PREFIX) + r"(?P<kind>[a-z]+)-(?P<host>[A-Za-z0-9_.]+)-(?P<pid>[0-9]+)-[0-9a-f]{8}(-.*)?$")
+_STAGING = re.compile(re.escape(PREFIX)
+                      + r"(?P<kind>[a-z]+)-(?P<host>[A-Za-z0-9_.]+)-(?P<pid>[0-9]+)-[0-9a-f]{8}(-.*)?$")
 
 
 class OutputError(ValueError):

@@ -16,9 +16,9 @@ import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import index
 from core import owned_output
 
+from . import index
 from .group_task import GroupJob, GroupOptions, failed_entry, file_sha256, group_key, read_entry, run_group
 from .layout import Group
 from .progress import ProgressBar

@@ -1,4 +1,4 @@
-"""operators.action_io of the installed extension against real Blender: BVH in, Motions out and back."""
+"""adapters.action_io of the installed extension against real Blender: BVH in, Motions out and back."""
 
 import numpy as np
 import pytest
@@ -34,7 +34,8 @@ def bvh_text(n_frames=N_FRAMES):
         for child in children:
             joint(child, depth + 1)
         if not children:
-            lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET 0.000000 3.000000 0.000000", f"{pad}  }}"])
+            lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET 0.000000 3.000000 0.000000",
+                          f"{pad}  }}"])
         lines.append(f"{pad}}}")
 
     joint(0, 0)

@@ -108,7 +108,7 @@ def test_sheet_is_a_picture_of_the_poses(batch_run, empty_scene):
     pixels = np.empty(width * height * 4, dtype=np.float32)
     image.pixels.foreach_get(pixels)
     rgb = pixels.reshape(height, width, 4)[..., :3]
-    cell_width, cell_height = 160, 240  # operators.sheet's default cell; one label column on the left
+    cell_width, cell_height = 160, 240  # adapters.sheet's default cell; one label column on the left
     columns = len(range(1, 81, 20))  # poses every 20 frames over the longest clip (at most 80 frames)
     assert width in {(n + 1) * cell_width for n in range(columns - 1, columns + 1)}
     assert cell_height * (1 + len(INPUTS)) <= height < cell_height * (2 + len(INPUTS))
@@ -171,7 +171,8 @@ def test_compare_preset_puts_both_presets_in_one_report(extension, samples, tmp_
         assert part["in_sample"] is True and list(section["evaluations"]) == ["reconstruction"]
         assert [clip["name"] for clip in part["clips"]] == [p.stem for p in samples]
         for clip, top in zip(part["clips"], report["clips"]):
-            assert all(len(scores["per_frame_rotation_rmse_deg"]) == top["frames"] for scores in clip["inputs"].values())
+            assert all(len(scores["per_frame_rotation_rmse_deg"]) == top["frames"]
+                       for scores in clip["inputs"].values())
     for clip, top in zip(default["evaluations"]["reconstruction"]["clips"], report["clips"]):
         for kind, scores in clip["inputs"].items():
             assert scores["rotation_rmse_deg"] == top["inputs"][kind]["rotation_rmse_deg"]
@@ -195,6 +196,7 @@ def test_batch_offers_every_core_preset(core):
     script = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(script)  # defines only: main() runs under __main__
     assert script.PRESET_NAMES == tuple(core.experiment.PRESETS)
+    assert script.OPTIONS.PRESETS == core.experiment.PRESETS
 
 
 def test_compare_preset_must_differ_from_the_preset(extension, samples, tmp_path):
@@ -205,8 +207,9 @@ def test_compare_preset_must_differ_from_the_preset(extension, samples, tmp_path
 
 
 @pytest.mark.parametrize("arguments, words", [
-    (["--evaluate", "forecast"], "unknown evaluation 'forecast'"),
-    (["--evaluate", "generation", "--warm-frames", "0"], "--warm-frames must be at least 1"),
+    (["--evaluate", "forecast"], "--evaluate must be a comma-separated list of reconstruction, generation (or both), "
+                                 "not 'forecast'"),
+    (["--evaluate", "generation", "--warm-frames", "0"], "--warm-frames must be an integer from 1 to 1000, not '0'"),
     (["--evaluate", "generation", "--warm-frames", "500"], "warm frames (500) must be fewer"),
 ])
 def test_bad_generation_options_exit_2_with_one_line(extension, samples, tmp_path, arguments, words):
@@ -215,6 +218,16 @@ def test_bad_generation_options_exit_2_with_one_line(extension, samples, tmp_pat
     assert completed.returncode == 2 and words in completed.stderr
     assert len(completed.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "out").exists()
+
+
+def test_a_research_performer_offset_runs_from_the_command_line(extension, samples, tmp_path):
+    out = tmp_path / "out"
+    completed = run_batch(["--bvh", *samples, "--out", out, "--inputs", "sine", "--order", "2", "--quiet",
+                           "--evaluate", "generation", "--performer-offset", "warm_channel"], extension.profile)
+    assert completed.returncode == 0, completed.stderr
+    report = json.loads((out / "report.json").read_text())
+    jsonschema.validate(report, SCHEMA)
+    assert report["settings"]["performer_offset"] == "warm_channel"
 
 
 def test_generation_needs_three_clips(extension, samples, tmp_path):
@@ -322,7 +335,8 @@ def test_rotation_vector_representation_reaches_the_report(samples, extension, t
     assert (report["settings"]["prior"], report["settings"]["scaling"]) == ("median", "block")
     assert (report["settings"]["performer_offset"], report["settings"]["alignment"]) == ("none", "centred")
     median = report["clips"][0]["inputs"]["median"]
-    assert median["geodesic_rmse_deg"] >= 0 and len(median["per_frame_geodesic_rmse_deg"]) == report["clips"][0]["frames"]
+    assert median["geodesic_rmse_deg"] >= 0
+    assert len(median["per_frame_geodesic_rmse_deg"]) == report["clips"][0]["frames"]
     header = (out / "report.csv").read_text().splitlines()[0].split(",")
     assert header[header.index("rotation_rmse_deg") + 1] == "geodesic_rmse_deg"
 

@@ -142,7 +142,8 @@ def test_an_unstable_model_file_warns_and_its_generation_is_refused(extension, s
     completed = run_batch(["--bvh", *samples, "--out", tmp_path / "first", *FAST, "--save-models", models],
                           extension.profile)
     assert completed.returncode == 0, completed.stderr
-    for path in (p for p in models.glob("*.json") if p.name != RECORD):  # spectral radius 2: 3.5e73 deg were written before the guard
+    # spectral radius 2: 3.5e73 deg were written before the guard
+    for path in (p for p in models.glob("*.json") if p.name != RECORD):
         document = json.loads(path.read_text())
         entry = document["lds"]["A"]
         a = np.array(entry["data"]).reshape(entry["shape"])
