@@ -519,6 +519,7 @@ class Experiment:
         self._alignment = None
         self._training_alignments: dict = {}
         self._orders: dict = {}
+        self._fold_fits: dict = {}  # _orders' key -> {(training clips, ridge): {order: LDS}} (_kept_fold_model)
         self._group_models: dict = {}
         self._own_inputs: dict = {}  # inputs made from their clip alone, the same in every fold (_input)
         self._nested_fits: dict = {}  # (kind, block, excluded clips, ridge) -> {order: LDS} (_nested_folds)
@@ -583,6 +584,7 @@ class Experiment:
                 self._training_alignments.pop(key, None)
                 self._folds.pop(key, None)
             self._nested_fits = {key: fits for key, fits in self._nested_fits.items() if max(key[2]) != target}
+            self._fold_fits = {key: fits for key, fits in self._fold_fits.items() if key[1] != target}
             self._nested_scored = {key: data for key, data in self._nested_scored.items() if max(key[2]) != target}
         elif self._alignment is not None:
             self._alignment.forget(target)
@@ -945,8 +947,17 @@ class Experiment:
             x0 = None if generation else np.asarray(model.diagnostics["x0_per_clip"][pool.index(target)])
             return model, x0, choice, tuple(self.group[k].name for k in pool)
         source = self._nearest(target, pool) if generation else target
-        model = self._identify([source], kind, block, columns, scope, target, order, ridge)
+        model = self._kept_fold_model((evaluation, target if generation else None, kind, block), pool.index(source),
+                                      order, ridge)
+        if model is None:
+            model = self._identify([source], kind, block, columns, scope, target, order, ridge)
         return model, None, choice, (self.group[source].name,)
+
+    def _kept_fold_model(self, key, position: int, order, ridge) -> LDS | None:
+        """The per-clip model of order ``order`` that the order validation ``key`` already identified on the
+        clip at ``position`` of its pool (the same data and options as :meth:`_identify`), or None."""
+        model = self._fold_fits.get(key, {}).get(((position,), float(ridge)), {}).get(order)
+        return model if model is not None and model.diagnostics.get("as_fixed_order") else None
 
     def _nearest(self, target: int, pool: list[int]) -> int:
         """The clip of ``pool`` (every clip but ``target``) nearest ``target`` by DTW distance of the
@@ -997,7 +1008,8 @@ class Experiment:
                     ys, us = self._training_data(pool, kind, columns, scope, target)
                     self._orders[key] = validation.choose_order(
                         ys, us, model=model, warm_frames=s.warm_frames, rotation_columns=rotations,
-                        candidates=s.candidate_orders(evaluation), identify_options=options, ridges=s.ridges())
+                        candidates=s.candidate_orders(evaluation), identify_options=options, ridges=s.ridges(),
+                        fits=self._fold_fits.setdefault(key, {}) if model == "per-clip" else None)
             except ValueError as error:
                 names = ", ".join(f"'{self.group[k].name}'" for k in pool)
                 raise ValueError(f"clip {names}, block '{block}', input '{kind}': order selection: {error}") from None

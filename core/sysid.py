@@ -18,8 +18,11 @@ from __future__ import annotations
 
 import functools
 import math
+import threading
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 import scipy.linalg
@@ -228,7 +231,7 @@ def identify(y, u=None, order="auto", method="moesp", feedthrough=True, stable=T
 @blas_threads.limited()
 def identify_orders(y, u=None, orders=(1, 2, 4, 8), method="moesp", feedthrough=True, stable=True,
                     estimate_x0=True, horizon="auto", dt: float = 1.0, scaling: str = "channel",
-                    ridge: float = 0.0) -> dict:
+                    ridge: float = 0.0) -> OrderModels:
     """Models of several fixed orders from one subspace step (steps 1-5 shared, 6-8 per order).
 
     Parameters
@@ -240,10 +243,15 @@ def identify_orders(y, u=None, orders=(1, 2, 4, 8), method="moesp", feedthrough=
 
     Returns
     -------
-    dict of int to LDS
-        One model per order that the data allow (at most ``(i - 1) p`` states); larger
-        orders are left out, so callers see which candidates exist. Each model is exactly
-        what ``identify(y, u, order=n, horizon=<the shared horizon>, ...)`` returns.
+    OrderModels
+        A read-only mapping of int to LDS: one model per order that the data allow (at most
+        ``(i - 1) p`` states); larger orders are left out, so callers see which candidates exist.
+        Steps 6-8 of an order run when its model is first read, so a search that stops early
+        fits only the orders it reads. Each model is exactly
+        what ``identify(y, u, order=n, horizon=<the shared horizon>, ...)`` returns, and
+        ``diagnostics["as_fixed_order"]`` is True when it is also what ``identify(y, u, order=n,
+        horizon=horizon, ...)`` returns (the horizon rule picks the shared horizon for n too),
+        so a caller that fitted the orders for validation can keep the chosen one.
 
     Raises
     ------
@@ -259,20 +267,51 @@ def identify_orders(y, u=None, orders=(1, 2, 4, 8), method="moesp", feedthrough=
     static = {0: _static_model(prepared, method, feedthrough, dt, ridge)} if orders[0] == 0 else {}
     orders = [n for n in orders if n > 0]
     if not orders:
-        return static
+        return OrderModels(static)
     lengths = [clip.shape[0] for clip in prepared.ys]
     check_frames(lengths, max(prepared.ys[0].shape[1], 1), prepared.us[0].shape[1], orders[0], horizon)
     if prepared.ys[0].shape[1] == 0:
-        return {**static, **{n: _constant_model(prepared, method, dt) for n in orders[:1]}}
-    n_cap = _order_bound(lengths, prepared.ys[0].shape[1], orders[-1], None, horizon)
+        return OrderModels({**static, **{n: _constant_model(prepared, method, dt) for n in orders[:1]}})
+    n_outputs, n_inputs = prepared.ys[0].shape[1], prepared.us[0].shape[1]
+    n_cap = _order_bound(lengths, n_outputs, orders[-1], None, horizon)
     i, s, gamma, n_allowed, notes = _subspace(prepared, n_cap, horizon, method)
-    models = dict(static)
-    for n in (n for n in orders if n <= n_allowed):
+
+    def fit(n: int) -> LDS:
         chosen = _fit_order(gamma, n, prepared=prepared, feedthrough=feedthrough, stable=stable,
                             estimate_x0=estimate_x0, ridge=ridge)
         diagnostics = _diagnostics(chosen, method, i, "fixed", s, {}, feedthrough, lengths, notes)
-        models[n] = _to_physical(chosen, prepared, dt, diagnostics)
-    return models
+        diagnostics["as_fixed_order"] = horizon != "auto" or choose_horizon(lengths, n_outputs, n_inputs, n) == i
+        return _to_physical(chosen, prepared, dt, diagnostics)
+
+    return OrderModels(static, [n for n in orders if n <= n_allowed], fit)
+
+
+class OrderModels(Mapping):
+    """{order: LDS} of :func:`identify_orders`: the given models, and those of ``orders`` fitted by
+    ``fit(order)`` when first read (each once; under :func:`core.blas_threads.limited`)."""
+
+    def __init__(self, models: dict, orders=(), fit: Callable[[int], LDS] | None = None) -> None:
+        self._models = dict(models)
+        self._pending = {int(n) for n in orders} - set(self._models)
+        self._fit = fit
+        self._lock = threading.Lock()  # a model read from two threads is fitted once
+
+    def __getitem__(self, order: int) -> LDS:
+        if order in self._pending:
+            with self._lock, blas_threads.limited():
+                if order in self._pending:
+                    self._models[order] = self._fit(order)
+                    self._pending.discard(order)
+        return self._models[order]
+
+    def __iter__(self):
+        return iter(sorted(set(self._models) | self._pending))
+
+    def __len__(self) -> int:
+        return len(self._models) + len(self._pending)
+
+    def __contains__(self, order) -> bool:
+        return order in self._models or order in self._pending
 
 
 def _diagnostics(chosen: _Candidate, method, i, rule, s, fits, feedthrough, lengths, notes) -> dict:
