@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import os
 import threading
 from pathlib import Path
 
@@ -30,6 +31,8 @@ _ENTRY_POINTS = (("scipy_openblas_set_num_threads64_", "scipy_openblas_get_num_t
                  ("scipy_openblas_set_num_threads", "scipy_openblas_get_num_threads"),
                  ("openblas_set_num_threads", "openblas_get_num_threads"))
 _LIBRARY_FOLDERS = ("numpy.libs", "numpy/.dylibs")  # where numpy's wheels keep their OpenBLAS (Linux, Windows; macOS)
+_SCIPY_LIBRARY_FOLDERS = ("scipy.libs", "scipy/.dylibs")  # and scipy's
+_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")  # a BLAS thread count the environment asks for
 
 _lock = threading.Lock()
 _depth = 0
@@ -41,22 +44,68 @@ def _numpy_openblas():
     """(set_num_threads, get_num_threads) of the OpenBLAS that numpy's wheel loaded, or () without one."""
     global _pool
     if _pool is None:
-        _pool = ()
-        site = Path(np.__file__).resolve().parent.parent
-        for folder in _LIBRARY_FOLDERS:
-            for path in sorted((site / folder).glob("*openblas*")):
-                try:
-                    library = ctypes.CDLL(str(path))  # already loaded by numpy: the same handle
-                except OSError:
-                    continue
-                for setter, getter in _ENTRY_POINTS:
-                    if hasattr(library, setter) and hasattr(library, getter):
-                        set_threads, get_threads = getattr(library, setter), getattr(library, getter)
-                        set_threads.argtypes, set_threads.restype = [ctypes.c_int], None
-                        get_threads.argtypes, get_threads.restype = [], ctypes.c_int
-                        _pool = (set_threads, get_threads)
-                        return _pool
+        _pool = _openblas_in(Path(np.__file__).resolve().parent.parent, _LIBRARY_FOLDERS)
     return _pool
+
+
+def _openblas_in(site: Path, folders) -> tuple:
+    """(set_num_threads, get_num_threads) of the first OpenBLAS in ``site``'s ``folders``, or ()."""
+    for folder in folders:
+        for path in sorted((site / folder).glob("*openblas*")):
+            try:
+                library = ctypes.CDLL(str(path))  # already loaded by its package: the same handle
+            except OSError:
+                continue
+            for setter, getter in _ENTRY_POINTS:
+                if hasattr(library, setter) and hasattr(library, getter):
+                    set_threads, get_threads = getattr(library, setter), getattr(library, getter)
+                    set_threads.argtypes, set_threads.restype = [ctypes.c_int], None
+                    get_threads.argtypes, get_threads.restype = [], ctypes.c_int
+                    return set_threads, get_threads
+    return ()
+
+
+_scipy_pool = None  # (set, get) of scipy's OpenBLAS, found on first use of single(); () when there is none
+
+
+def _scipy_openblas():
+    global _scipy_pool
+    if _scipy_pool is None:
+        import scipy.linalg  # noqa: F401  (loads scipy's OpenBLAS, so the handle below is the one in use)
+        import scipy
+
+        _scipy_pool = _openblas_in(Path(scipy.__file__).resolve().parent.parent, _SCIPY_LIBRARY_FOLDERS)
+    return _scipy_pool
+
+
+def worker_count() -> int:
+    """Threads the core may compute in at once: the cores this process may use, but never more than a
+    BLAS thread count the environment asks for (``OPENBLAS_NUM_THREADS``, ``OMP_NUM_THREADS``), so a
+    process told to stay on one core does (Dask's worker processes are started with both set to 1)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    for name in _THREAD_VARIABLES:
+        value = os.environ.get(name, "").strip()
+        if value.isdigit() and int(value) >= 1:
+            cores = min(cores, int(value))
+    return max(1, cores)
+
+
+@contextlib.contextmanager
+def single():
+    """Both numpy's and scipy's OpenBLAS pools at one thread inside, for work the caller runs in several
+    threads at once (each thread's factorisations then keep to their own core); nests with :func:`limited`."""
+    with limited():
+        pool = _scipy_openblas()
+        with _lock:
+            saved = int(pool[1]()) if pool else 1
+            if saved > 1:
+                pool[0](1)
+        try:
+            yield
+        finally:
+            if saved > 1:
+                with _lock:
+                    pool[0](saved)
 
 
 def numpy_threads() -> int | None:

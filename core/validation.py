@@ -9,12 +9,13 @@ frames only, and scored on the frames after them.
 from __future__ import annotations
 
 import functools
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
 
-from . import sysid
+from . import blas_threads, sysid
 from .lds import LDS
 from .metrics import wrap_degrees
 
@@ -177,7 +178,8 @@ def choose_order(ys: Sequence[np.ndarray], us: Sequence[np.ndarray | None], *, m
         raise ValueError(f"unknown model {model!r}; choose from {MODELS}")
     rule, folds = _clip_folds(ys, us, model, fits)
     return choose_order_on_folds(folds, rule=rule, warm_frames=warm_frames, rotation_columns=rotation_columns,
-                                 candidates=candidates, identify_options=identify_options, ridges=ridges)
+                                 candidates=candidates, identify_options=identify_options, ridges=ridges,
+                                 concurrent=True)
 
 
 def _clip_folds(ys, us, model, fits: dict | None = None) -> tuple[str, list]:
@@ -210,14 +212,16 @@ class Fold:
 
 def choose_order_on_folds(folds: Sequence[Fold], *, rule: str, warm_frames: int, rotation_columns: np.ndarray,
                           candidates: Sequence[int] = ORDER_CANDIDATES, identify_options: dict | None = None,
-                          ridges: Sequence[float] = (0.0,)) -> OrderChoice:
+                          ridges: Sequence[float] = (0.0,), concurrent: bool = False) -> OrderChoice:
     """:func:`choose_order` on folds the caller builds: for validation whose folds' training data are
     not one set of clips with some left out (nested generation, where each fold builds its references,
     prior and inputs from its own training clips), and whose fits the caller may share between folds.
-    ``rule`` names the scheme in the :class:`OrderChoice`; the rest is as in :func:`choose_order`."""
+    ``rule`` names the scheme in the :class:`OrderChoice`; ``concurrent`` True lets the folds' ``fit``
+    run in :func:`core.blas_threads.worker_count` threads at once (only for fits that are safe to: pure
+    functions of their arrays); the rest is as in :func:`choose_order`."""
     ridges = sorted(float(r) for r in ridges)
     choices = [_order_by_folds(folds, rule, warm_frames, rotation_columns, candidates,
-                               {**(identify_options or {}), "ridge": ridge}) for ridge in ridges]
+                               {**(identify_options or {}), "ridge": ridge}, concurrent) for ridge in ridges]
     return _best_ridge(ridges, choices)
 
 
@@ -245,15 +249,15 @@ def identify_fold(ys, us, orders, options) -> dict:
     return sysid.identify_orders(ys, _inputs(us), orders=orders, **options)
 
 
-def _order_by_folds(folds: Sequence[Fold], rule, warm_frames, rotation_columns, candidates, options) -> OrderChoice:
+def _order_by_folds(folds: Sequence[Fold], rule, warm_frames, rotation_columns, candidates, options,
+                    concurrent: bool = False) -> OrderChoice:
     """The smallest order within ``ORDER_TOLERANCE`` of the least mean held-out error over ``folds``.
 
     Orders are scored in ascending order, every fold at once, until ``ORDER_SEARCH_PATIENCE`` fitted
     orders in a row are each more than ``ORDER_SEARCH_MARGIN`` above the least error so far; the folds'
     models are read one order at a time, so those of the orders never reached are never fitted.
     """
-    fitted_orders = [n for n in candidates if n != NULL_ORDER]
-    models = [fold.fit(fitted_orders, options) if fitted_orders else {} for fold in folds]
+    models = _fit_folds(folds, [n for n in candidates if n != NULL_ORDER], options, concurrent)
     expected = sum(len(fold.scored) for fold in folds)
     curve: dict[int, float] = {}
     worse = 0  # fitted orders in a row above the margin
@@ -271,6 +275,21 @@ def _order_by_folds(folds: Sequence[Fold], rule, warm_frames, rotation_columns, 
     best = min(curve.values())
     order = min(n for n, error in curve.items() if error <= best * (1.0 + ORDER_TOLERANCE))
     return OrderChoice(order, curve, rule, float(options.get("ridge", 0.0)))
+
+
+def _fit_folds(folds, orders, options, concurrent: bool) -> list:
+    """Every fold's ``fit(orders, options)``; with ``concurrent``, in threads when there are cores for it.
+
+    A fit's subspace step is factorisations in LAPACK, which releases the GIL, so the folds' steps run
+    on separate cores, each BLAS pool held to one thread (:func:`core.blas_threads.single`).
+    """
+    if not orders:
+        return [{} for _ in folds]
+    workers = min(blas_threads.worker_count(), len(folds)) if concurrent else 1
+    if workers < 2:
+        return [fold.fit(orders, options) for fold in folds]
+    with blas_threads.single(), ThreadPoolExecutor(workers, thread_name_prefix="motion-lds-fold") as pool:
+        return list(pool.map(lambda fold: fold.fit(orders, options), folds))
 
 
 def _fold_errors(folds, models, order: int, warm_frames, rotation_columns) -> list[float] | None:
