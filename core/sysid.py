@@ -288,7 +288,9 @@ def identify_orders(y, u=None, orders=(1, 2, 4, 8), method="moesp", feedthrough=
 
 class OrderModels(Mapping):
     """{order: LDS} of :func:`identify_orders`: the given models, and those of ``orders`` fitted by
-    ``fit(order)`` when first read (each once; under :func:`core.blas_threads.limited`)."""
+    ``fit(order)`` when first read (each once). A fit's factorisations are small (the normal equations of
+    B and x0), so both BLAS pools stay at one thread for it (:func:`core.blas_threads.single`): on a
+    loaded machine scipy's two spinning threads made each Cholesky 60x slower (89 ms, not 1.5)."""
 
     def __init__(self, models: dict, orders=(), fit: Callable[[int], LDS] | None = None) -> None:
         self._models = dict(models)
@@ -298,7 +300,7 @@ class OrderModels(Mapping):
 
     def __getitem__(self, order: int) -> LDS:
         if order in self._pending:
-            with self._lock, blas_threads.limited():
+            with self._lock, blas_threads.single():
                 if order in self._pending:
                     self._models[order] = self._fit(order)
                     self._pending.discard(order)

@@ -18,16 +18,15 @@ def _errors(result, evaluation):
 
 
 def _assert_same(first: dict, second: dict) -> None:
-    """Two :func:`_errors` tables agree: the same orders chosen, errors and curves equal to rounding (factorisations
-    in one thread or two round differently)."""
+    """Two :func:`_errors` tables agree: the same orders chosen, errors equal to rounding (factorisations in one
+    thread or two round differently; a clip that is its own input has errors near 1e-10 deg). Validation curves are
+    not compared: a held-out generation by an ill-conditioned fit amplifies that rounding to several per cent."""
     assert first.keys() == second.keys()
     for key, (rotation, geodesic, orders, choices) in first.items():
         other = second[key]
-        assert orders == other[2] and (rotation, geodesic) == pytest.approx(other[:2], rel=1e-6, abs=1e-12)
+        assert orders == other[2] and (rotation, geodesic) == pytest.approx(other[:2], rel=1e-6, abs=1e-6)
         assert {block: choice["order"] for block, choice in choices.items()} == \
             {block: choice["order"] for block, choice in other[3].items()}
-        for block, choice in choices.items():
-            assert choice["curve"] == pytest.approx(other[3][block]["curve"], rel=1e-6)
 
 
 def _run(group, **options):
