@@ -120,9 +120,11 @@ def main(argv=None) -> int:
     baseline, current = last[("baseline", "both")], last[("current", "both")]
     print("\nmean rotation RMSE [deg], baseline / now")
     for evaluation, means in baseline["means"].items():
-        row = "  ".join(f"{kind} {value:.4f} / {current['means'][evaluation][kind]:.4f}" for kind, value in means.items())
+        now = current["means"][evaluation]
+        row = "  ".join(f"{kind} {value:.4f} / {now[kind]:.4f}" for kind, value in means.items())
         print(f"  {evaluation}: {row}")
-    row = "  ".join(f"{name} {value:.4f} / {current['baselines'][name]:.4f}" for name, value in baseline["baselines"].items())
+    row = "  ".join(f"{name} {value:.4f} / {current['baselines'][name]:.4f}"
+                    for name, value in baseline["baselines"].items())
     print(f"  no-model baselines: {row}")
     print(f"  largest relative difference of any cell (rotation, geodesic, root) or baseline: "
           f"{largest_difference(baseline, current):.2e}")

@@ -71,8 +71,8 @@ _scipy_pool = None  # (set, get) of scipy's OpenBLAS, found on first use of sing
 def _scipy_openblas():
     global _scipy_pool
     if _scipy_pool is None:
-        import scipy.linalg  # noqa: F401  (loads scipy's OpenBLAS, so the handle below is the one in use)
         import scipy
+        import scipy.linalg  # noqa: F401  (loads scipy's OpenBLAS, so the handle below is the one in use)
 
         _scipy_pool = _openblas_in(Path(scipy.__file__).resolve().parent.parent, _SCIPY_LIBRARY_FOLDERS)
     return _scipy_pool
