@@ -11,10 +11,11 @@ Arrays are in identification units as in :mod:`core.experiment` (rotations in de
 in scene units). A model's own units are those of its representation: Euler angles, or per-bone
 rotation vectors relative to the chart reference it was identified with; inputs and priors are in
 the model's units, the start poses in Euler units (:func:`generate` converts them). A model with a
-prior describes the deviation from a group reference warped onto its clip. Transfer, reference,
-scale and time carry the prior onto the generated timeline the way they carry the clip; the looping
-modes (sine, pose_distance, extend) refuse a prior model, naming the mode (see
-:func:`_refuse_loop_with_prior`). A generated clip keeps the source clip's channels, skeleton and
+prior describes the deviation from a group reference warped onto its clip; every mode carries the
+prior onto the generated timeline the way it carries the clip (the looping modes, sine,
+pose_distance and extend, continue the clip and its prior past its end by :func:`seamless_loop`).
+A model of no states in some or every block (the prior plus the performer offset) drives every mode
+its input kind allows. A generated clip keeps the source clip's channels, skeleton and
 frame rate.
 """
 
@@ -25,7 +26,7 @@ from typing import Sequence
 
 import numpy as np
 
-from . import blas_threads, rotations, signals
+from . import blas_threads, locomotion, rotations, signals
 from .choices import ALIGNMENTS
 from .experiment import MIN_GENERATION_CLIPS, _from_identification_units, _identification_units
 from .lds import LDS
@@ -37,6 +38,9 @@ PERIODICITY_THRESHOLD = 0.6  # normalised autocorrelation at the fitted period a
 MIN_CYCLES_SEEN = 2.0  # a period is measured only when the input shows at least two cycles
 DOUBLE_PERIOD_MARGIN = 0.1  # autocorrelation a doubled period must gain to replace the fitted one
 MIN_GENERATED_FRAMES = 2
+LOOP_SEARCH = 0.15  # a loop's cycle is refined within +-15 % of the measured one
+LOOP_MATCH_FRAMES = 3  # the fewest of the clip's last frames a loop's cycle must continue (pose and velocity)
+LOOP_MATCH_SHARE = 0.25  # ... and the share of a cycle they cover: a few frames alone may match a wrong cycle
 UNIT_QUATERNION_TOLERANCE = 1e-6  # |norm - 1| a chart reference quaternion may have
 MODEL_PRIORS = ("none",) + signals.GROUP_KINDS  # what a model's output is relative to (the experiment's "auto" resolved)
 
@@ -434,12 +438,6 @@ def _as_clip(clip: Motion, euler_units: np.ndarray) -> Motion:
     return clip.with_values(_from_identification_units(clip, np.asarray(euler_units, dtype=np.float64)))
 
 
-def _looped(values: np.ndarray, clip_times: np.ndarray, travelled: np.ndarray, travel: np.ndarray) -> np.ndarray:
-    """(len(clip_times), n_columns) ``values`` at fractional clip frames ``clip_times`` [frames], the
-    ``travel`` columns (locations) moved on by ``travelled`` [frames] times their mean velocity."""
-    return sample(values, clip_times) + np.outer(travelled, np.where(travel, _slopes(values), 0.0))
-
-
 def _location_columns(source: SourceModel) -> np.ndarray:
     """(n_outputs,) bool: the model's location outputs (the root's travel)."""
     return np.array([channel.property == LOCATION for channel in source.channels], dtype=bool)
@@ -472,70 +470,72 @@ def reference(source: SourceModel, group: Sequence[Motion], kind: str, n_frames:
               band: int | None = None) -> DrivingInput:
     """(b) The group's median/average/DBA reference, linearly stretched onto ``n_frames`` frames.
 
-    Only for multi-channel (median/average/dba) models, which read pose channels. The references
-    come from the clips the model's did (:func:`_alignment`); a prior reference is stretched the
-    same way: the references all lie on the medoid's timeline.
+    A multi-channel (median/average/dba) model reads the reference's pose channels; a one-channel
+    model (pose distance, sine, zero) reads its own kind of input made from the stretched reference
+    as it is made from a clip. The references come from the clips the model's did
+    (:func:`_alignment`); a prior reference is stretched the same way: the references all lie on
+    the medoid's timeline.
     """
     _require_input(source)
     _check_group_size(group, "a group reference")
     if kind not in signals.GROUP_KINDS:
         raise ValueError(f"reference: unknown reference {kind!r}; choose from {signals.GROUP_KINDS}")
-    if source.one_channel:
-        raise ValueError(f"reference: the model of clip '{source.clip}' reads a one-channel {source.kind} input, "
-                         f"not pose channels; use a {source.kind} input")
     _check_frames(n_frames, source, "reference")
     prepared = _prepared(source, group)
     alignment = _alignment(source, prepared, band)
     pose = resample(alignment.reference(kind), int(n_frames))
     medoid = alignment.group[alignment.medoid]
-    u = signals._normalized(model_units(source, medoid, pose)[:, _input_columns(source, medoid)], source.normalize)
+    if source.one_channel:
+        u = _one_channel_input(source, _as_clip(medoid, pose), "reference")
+    else:
+        u = signals._normalized(model_units(source, medoid, pose)[:, _input_columns(source, medoid)],
+                                source.normalize)
     prior = (np.zeros_like(pose) if source.prior == "none"
              else model_units(source, medoid, resample(alignment.reference(source.prior), int(n_frames))))
     return DrivingInput(u, pose, f"{kind} {int(n_frames)} frames", prior)
 
 
-def periodic_shape(source: SourceModel, group: Sequence[Motion], shape: str, *, period: float, cycles: float,
-                   amplitude: float = 1.0) -> DrivingInput:
+def _one_channel_input(source: SourceModel, clip: Motion, mode: str) -> np.ndarray:
+    """(n_frames, n_inputs) the model's one-channel input kind made from ``clip`` alone, or ValueError."""
+    if source.kind not in signals.INPUT_KINDS:
+        raise ValueError(f"{mode}: the {source.kind} input of the model of clip '{source.clip}' is made per "
+                         "body-part block of a clip of the group; use transfer, scale, time or extend")
+    return signals.make_input(source.kind, [clip], 0, normalize=source.normalize)
+
+
+def periodic_shape(source: SourceModel, group: Sequence[Motion], shape: str, *, period: float | None = None,
+                   cycles: float, amplitude: float = 1.0) -> DrivingInput:
     """(c) A one-channel input of ``cycles`` cycles of ``period`` [frames], scaled by ``amplitude``.
 
-    ``"sine"``: ``sin(2 pi t / period)``. ``"pose_distance"``: one cycle of the source clip's own pose
-    distance (its measured period; the whole clip if it is not periodic) stretched onto ``period``;
-    the start poses are that cycle of the clip stretched the same way, their locations moved on by
-    the clip's mean velocity per cycle. The model's normalisation is applied before ``amplitude``
-    (1: as identified).
-
-    Raises
-    ------
-    ValueError
-        A model with a prior (:func:`_refuse_loop_with_prior`).
+    ``period`` None (default): the source clip's own cycle (:func:`loop_period`; the whole clip when
+    it shows none). The generated frames follow the clip at ``own cycle / period`` times its speed,
+    continued past its end by :func:`seamless_loop`: the start poses and the prior, and for
+    ``"pose_distance"`` the clip's own pose distance; ``"sine"`` is ``sin(2 pi t / period)``. The
+    model's normalisation is applied before ``amplitude`` (1: as identified).
     """
     _require_input(source)
     if shape not in SHAPES:
         raise ValueError(f"unknown input shape {shape!r}; choose from {SHAPES}")
-    _refuse_loop_with_prior(source, shape)
     if not source.one_channel:
         raise ValueError(f"{shape}: the model of clip '{source.clip}' reads {source.model.n_inputs} pose channels "
-                         f"({source.kind}); a {shape} input has one")
+                         f"({source.kind}), a {shape} input has one; use reference, transfer, scale, time or extend")
+    clip, start, prior = _source_clip(source, group)
+    own_cycle = loop_period(clip, start, mode=shape, required=False)
+    period = float(own_cycle) if period is None else period
     for name, value in (("period", period), ("cycles", cycles), ("amplitude", amplitude)):
         if not np.isfinite(value) or (value <= 0 and name != "amplitude"):
             raise ValueError(f"{shape}: {name} must be {'finite' if name == 'amplitude' else 'positive'}, got {value}")
     n_frames = int(round(period * cycles))
     _check_frames(n_frames, source, shape)
-    times = np.arange(n_frames, dtype=np.float64)
+    frames = np.arange(n_frames, dtype=np.float64)
     label = f"{shape} period {period:g} x {cycles:g}" + ("" if amplitude == 1 else f" amplitude {amplitude:g}")
-    no_prior = np.zeros((n_frames, len(source.channels)))
     if shape == "sine":
-        u = amplitude * signals._normalized(np.sin(2.0 * np.pi * times / period)[:, None], source.normalize)
-        return DrivingInput(u, _start(source, group, source.clip), label, no_prior)
-    clip = _prepared(source, group)[_index(group, source.clip)]
-    distance = signals.pose_distance([clip], 0)
-    found = measure_period(distance)
-    cycle_frames = min(int(round(found.period)), clip.n_frames - 1) if found.periodic else clip.n_frames - 1
-    clip_times = (times % period) * cycle_frames / period
-    travelled = np.floor(times / period) * cycle_frames
-    u = amplitude * signals._normalized(sample(distance, clip_times), source.normalize)
-    start = _looped(_start(source, group, source.clip), clip_times, travelled, _location_columns(source))
-    return DrivingInput(u, start, label, no_prior)
+        shape_input = np.sin(2.0 * np.pi * frames / period)[:, None]
+    else:
+        shape_input = signals.pose_distance([clip], 0)
+    looped = _looped_input(source, clip, shape_input, start, prior, own_cycle, frames * own_cycle / period, label)
+    u = looped.values if shape == "pose_distance" else shape_input
+    return DrivingInput(amplitude * signals._normalized(u, source.normalize), looped.start, label, looped.prior)
 
 
 def scaled(source: SourceModel, group: Sequence[Motion], factor: float, *, own_input=None) -> DrivingInput:
@@ -570,52 +570,131 @@ def retimed(source: SourceModel, group: Sequence[Motion], factor: float, *, own_
 
 
 def extended(source: SourceModel, group: Sequence[Motion], cycles: int, *, own_input=None) -> DrivingInput:
-    """(e) A periodic own input continued by ``cycles`` whole cycles past the clip's end.
+    """(e) The own input continued by ``cycles`` whole cycles past the clip's end, without a seam.
 
-    Frame ``t >= n`` of the extension copies frame ``t - k P`` (linear interpolation), with ``P``
-    the measured period (:func:`measure_period`) and the smallest whole ``k`` that lands inside the clip.
-    Location channels (a multi-channel input's root travel) also move on by ``k P`` times their mean
-    velocity (least-squares slope) so the walk goes on; rotations repeat as they are, so they cannot drift.
+    The clip's cycle ``P`` [frames] is measured on its rotations (:func:`loop_period`); the input,
+    the start poses and the prior all continue by :func:`seamless_loop` with it, so the model's
+    state runs on across the cycles from the clip's last frame: no jump in pose or velocity, the
+    rotations repeat (no drift) and the root goes on by its last cycle's ground travel. A sine
+    input goes on as the sine fitted to it (:func:`core.signals.fit_sine`).
 
     Raises
     ------
     ValueError
-        The input is not periodic (autocorrelation at its period below ``PERIODICITY_THRESHOLD``); a
-        model with a prior (:func:`_refuse_loop_with_prior`).
+        The clip shows no repeated cycle (then time or scale lengthen it).
     """
     u = _own(source, group, own_input)
-    _refuse_loop_with_prior(source, "extend")
     if isinstance(cycles, bool) or not float(cycles).is_integer() or cycles < 1:
         raise ValueError(f"extend: the number of cycles must be a positive whole number, got {cycles!r}")
-    found = measure_period(u)
-    if not found.periodic:
-        measured = f"autocorrelation {found.score:.2f} at {found.period:.1f} frames" if np.isfinite(found.period) \
-            else "fewer than two cycles found"
-        raise ValueError(f"extend: the {source.kind} input of clip '{source.clip}' is not periodic ({measured}; "
-                         f"needs {PERIODICITY_THRESHOLD})")
-    n_frames = u.shape[0]
-    times = np.arange(n_frames + int(round(int(cycles) * found.period)), dtype=np.float64)
-    shifts = np.where(times > n_frames - 1, np.ceil((times - (n_frames - 1)) / found.period), 0.0)
-    travel = np.array([".location[" in name for name in source.input_names]) if not source.one_channel \
-        else np.zeros(u.shape[1], dtype=bool)
-    values = _looped(u, times - shifts * found.period, shifts * found.period, travel)
-    return DrivingInput(values, _start(source, group, source.clip), f"extend {int(cycles)} cycles",
-                        np.zeros((values.shape[0], len(source.channels))))
+    clip, start, prior = _source_clip(source, group)
+    period = loop_period(clip, start, mode="extend")
+    times = np.arange(u.shape[0] + int(cycles) * period, dtype=np.float64)
+    looped = _looped_input(source, clip, u, start, prior, period, times, f"extend {int(cycles)} cycles")
+    if source.kind != "sine":
+        return looped
+    # a sine input goes on as its own sine: looped at the clip's cycle it would change shape at every seam
+    fit = signals.fit_sine(u[:, 0])
+    values = fit.amplitude * np.sin(2.0 * np.pi * fit.frequency * times + fit.phase) + fit.offset
+    return DrivingInput(values[:, None], looped.start, looped.label, looped.prior)
 
 
-def _refuse_loop_with_prior(source: SourceModel, mode: str) -> None:
-    """ValueError for a looping mode (sine, pose_distance, extend) of a model with a prior.
+def source_period(source: SourceModel, group: Sequence[Motion]) -> int:
+    """The source clip's cycle [frames] the looping modes use (:func:`loop_period`); ValueError if it has none."""
+    clip, start, _ = _source_clip(source, group)
+    return loop_period(clip, start, mode="the clip's cycle")
 
-    The prior is a reference DTW-warped onto a clip's own frames; a loop has frames past the clip
-    (or a sine's phase) that no warp reaches. Looping the warped prior is not its warp: DTW holds
-    the reference's end frames at a clip's ends when the two cover different numbers of cycles, so
-    the loop jumps (the root by about 40 scene units, five times the clip's largest step per frame, at
-    the end of a synthetic walk).
+
+def loop_period(clip: Motion, start: np.ndarray, *, mode: str, required: bool = True) -> int:
+    """The clip's cycle [frames] for :func:`seamless_loop`: the one that continues its end best.
+
+    ``start`` (n_frames, n_channels) the clip in Euler identification units. The cycle measured on
+    the rotations (:func:`core.signals.cycle_frames`, each channel's trend removed) is refined
+    within +-:data:`LOOP_SEARCH` to the whole number of frames whose last quarter cycle
+    (:data:`LOOP_MATCH_SHARE`, at least :data:`LOOP_MATCH_FRAMES` frames) best matches the frames
+    one cycle earlier (pose and velocity). Not periodic: ValueError
+    naming ``mode`` when ``required``, else the whole clip (less the match frames) is the cycle.
     """
-    if source.prior != "none":
-        raise ValueError(f"{mode}: the model of clip '{source.clip}' is relative to the {source.prior} prior, a "
-                         f"reference warped onto a clip's own frames; the {mode} mode makes frames that are no "
-                         "clip's, where the prior is not defined. Use transfer, reference, scale or time")
+    rotations_only = start[:, clip.rotation_mask]
+    n_frames = start.shape[0]
+    longest = n_frames - LOOP_MATCH_FRAMES
+    measured = signals.cycle_frames(_detrended(rotations_only)) if rotations_only.shape[1] else None
+    if measured is None or measured > longest:
+        if required:
+            raise ValueError(f"{mode}: clip '{clip.name}' shows no repeated cycle in its {n_frames} frames, so "
+                             "it cannot be continued cycle by cycle; use time or scale to lengthen it")
+        return max(longest, 2)
+    window = max(LOOP_MATCH_FRAMES, int(round(LOOP_MATCH_SHARE * measured)))
+    candidates = np.arange(max(2, int(np.floor((1 - LOOP_SEARCH) * measured))),
+                           min(n_frames - window, int(np.ceil((1 + LOOP_SEARCH) * measured))) + 1)
+    if candidates.size == 0:
+        return measured
+    ends = rotations_only[n_frames - window:]
+    costs = [((ends - rotations_only[n_frames - window - p:n_frames - p]) ** 2).sum() for p in candidates]
+    return int(candidates[int(np.argmin(costs))])
+
+
+def seamless_loop(values: np.ndarray, period: int, times: np.ndarray, travel: np.ndarray,
+                  vertical: np.ndarray) -> np.ndarray:
+    """(len(times), n_columns) ``values`` (n_frames, n_columns) at fractional frames ``times``, its
+    last ``period`` frames repeated past its end.
+
+    Parameters
+    ----------
+    values : (n_frames, n_columns) float array
+    period : int [frames]
+    times : (n_times,) float array [frames], >= 0
+    travel : (n_columns,) bool array
+        Columns that travel (the root's locations): they move on each cycle by their last cycle's
+        change less its ``vertical`` part.
+    vertical : (n_columns,) float array
+        The up component of a unit change of each column (:func:`core.locomotion.root_vertical`).
+
+    Notes
+    -----
+    With ``n`` frames, ``e = values[n-1] - values[n-1-P] - g`` (``g`` the ground travel per cycle) is
+    how far the clip's end misses its own cycle. Copy ``k >= 1`` of the last cycle is
+    ``values[n-P+s] + k g + e (1 - (s+1)/P)``, ``s = 0..P-1``: each copy ends where the clip ends
+    (plus its travel) and starts where the clip's next frame would, so pose and velocity have no
+    seam, and the rotations repeat with period ``P`` instead of drifting by ``e`` per cycle.
+    """
+    n_frames = values.shape[0]
+    times = np.asarray(times, dtype=np.float64)
+    copies = np.where(times > n_frames - 1, np.ceil((times - (n_frames - 1)) / period), 0.0)
+    clip_times = times - copies * period
+    change = values[n_frames - 1] - values[n_frames - 1 - period]
+    ground = np.where(travel, change, 0.0)
+    ground = ground - (ground @ vertical) * vertical
+    ramp = np.where(copies > 0, 1.0 - (clip_times - (n_frames - period) + 1.0) / period, 0.0)
+    return sample(values, clip_times) + np.outer(copies, ground) + np.outer(ramp, change - ground)
+
+
+def _source_clip(source: SourceModel, group: Sequence[Motion]) -> tuple[Motion, np.ndarray, np.ndarray]:
+    """(the source clip as the model saw it, its poses in Euler identification units, its prior)."""
+    clip = _prepared(source, group)[_index(group, source.clip)]
+    return clip, _identification_units(clip), clip_prior(source, group, source.clip)
+
+
+def _vertical(clip: Motion) -> np.ndarray:
+    """(n_channels,) :func:`core.locomotion.root_vertical` of the clip; zeros for a rig without legs."""
+    try:
+        return locomotion.root_vertical(clip, locomotion.legs_of(clip.skeleton, clip.name))
+    except ValueError:  # no legs to tell up by: every root location travels
+        return np.zeros(clip.n_channels)
+
+
+def _looped_input(source: SourceModel, clip: Motion, u: np.ndarray, start: np.ndarray, prior: np.ndarray,
+                  period: int, times: np.ndarray, label: str) -> DrivingInput:
+    """The input, start poses and prior of the clip at ``times`` through :func:`seamless_loop`."""
+    vertical = _vertical(clip) if clip.skeleton is not None else np.zeros(clip.n_channels)
+    locations = _location_columns(source)
+    if source.one_channel:
+        input_travel, input_vertical = np.zeros(u.shape[1], dtype=bool), np.zeros(u.shape[1])
+    else:
+        columns = _input_columns(source, clip)
+        input_travel, input_vertical = locations[columns], vertical[columns]
+    return DrivingInput(seamless_loop(u, period, times, input_travel, input_vertical),
+                        seamless_loop(start, period, times, locations, vertical), label,
+                        seamless_loop(prior, period, times, locations, vertical))
 
 
 def _own(source: SourceModel, group, own_input) -> np.ndarray:
@@ -756,18 +835,18 @@ def _block_layout(model: LDS) -> list[tuple[slice, np.ndarray, np.ndarray]]:
     layout, start = [], 0
     for block, outputs, inputs in zip(diagnostics["blocks"], diagnostics["output_indices"],
                                       diagnostics["input_indices"]):
-        order = int(block["order"])
+        order = max(int(block["order"]), 0)  # a no-model block (validation.NULL_ORDER) has no states
         layout.append((slice(start, start + order), np.asarray(outputs, dtype=np.intp),
                        np.asarray(inputs, dtype=np.intp)))
         start += order
-    if start != model.n_states:
-        raise ValueError(f"model: the blocks' orders add up to {start} states, the model has {model.n_states}")
+    if start != model.n_states:  # diagnostics of other blocks (a model file from elsewhere): estimate it jointly
+        return [(slice(0, model.n_states), np.arange(model.n_outputs), np.arange(model.n_inputs))]
     return layout
 
 
 # ---------------------------------------------------------------------------------------------
 # Modes as text (batch flags): extend:3, time:2, scale:1.5, transfer:CLIP, reference:average:400,
-# sine:period=40,cycles=5,amplitude=1, pose_distance:period=40,cycles=5
+# sine:cycles=5 (the clip's own period), sine:period=40,cycles=5,amplitude=1, pose_distance:cycles=5
 
 
 def parse_mode(text: str) -> tuple[str, list[str]]:
@@ -817,9 +896,9 @@ def _shape_options(text: str, argument: str) -> dict:
     for item in argument.split(","):
         name, _, value = item.partition("=")
         if name not in ("period", "cycles", "amplitude") or not value:
-            raise ValueError(f"generation mode {text!r}: expected period=P,cycles=N[,amplitude=A], got {item!r}")
+            raise ValueError(f"generation mode {text!r}: expected [period=P,]cycles=N[,amplitude=A], got {item!r}")
         options[name] = _number(text, value, float)
-    missing = [name for name in ("period", "cycles") if name not in options]
+    missing = [name for name in ("cycles",) if name not in options]  # no period: the clip's own cycle
     if missing:
         raise ValueError(f"generation mode {text!r}: missing {missing[0]}=")
     return options

@@ -63,38 +63,44 @@ def test_extending_a_walk_by_three_cycles_stays_bounded_and_periodic_without_dri
     for clip in walk:
         source = gen.source_model(walk_result, clip.name, "sine")
         own = walk_result.get(clip.name, "sine").input
-        period = gen.measure_period(own).period
+        period = gen.measure_period(own).period  # a sine input goes on as its own sine
         generated = gen.generate(source, gen.extended(source, walk, 3, own_input=own), walk)
         n, p = clip.n_frames, int(round(period))
-        assert generated.n_frames == n + round(3 * period)
+        assert generated.n_frames == n + 3 * gen.source_period(source, walk)
         values = _rotations_deg(generated)
         extension = values[n:]
         assert np.abs(extension).max() <= np.abs(_rotations_deg(clip)).max()  # bounded by the clip's own range
         measured = gen.measure_period(extension)
         assert measured.periodic and measured.period == pytest.approx(period, rel=0.03)
         last, before = values[-p:], values[-2 * p:-p]
-        assert np.sqrt(np.mean((last - before) ** 2)) < 0.5  # [deg] the last two cycles repeat
+        assert np.sqrt(np.mean((last - before) ** 2)) < 1.0  # [deg] the last two cycles repeat
         drift = np.abs(extension[:p].mean(axis=0) - last.mean(axis=0))
         assert drift.max() < 3.0  # [deg] per-channel mean of the first and third added cycle
 
 
-def test_extension_continues_the_input_by_whole_cycles(walk, walk_result):
+def test_extension_continues_the_input_by_whole_cycles_without_a_seam(walk, walk_result):
     clip = walk[1]
     source = gen.source_model(walk_result, clip.name, "pose_distance")
     own = walk_result.get(clip.name, "pose_distance").input
-    period = gen.measure_period(own).period
+    period = gen.source_period(source, walk)
     extended = gen.extended(source, walk, 2, own_input=own).values
+    assert extended.shape[0] == clip.n_frames + 2 * period
     np.testing.assert_array_equal(extended[:clip.n_frames], own)
-    late = np.arange(clip.n_frames, extended.shape[0])
-    np.testing.assert_allclose(extended[late], gen.sample(own, late - period * np.ceil((late - clip.n_frames + 1)
-                                                                                       / period)))
+    # every added cycle repeats the clip's last one, the clip's miss of its own cycle faded out over it
+    n, cycle = clip.n_frames, np.arange(period)
+    miss = own[n - 1] - own[n - 1 - period]
+    for copy in range(2):
+        np.testing.assert_allclose(extended[n + copy * period + cycle],
+                                   own[n - period + cycle] + np.outer(1.0 - (cycle + 1.0) / period, miss), atol=1e-12)
+    steps = np.abs(np.diff(extended, axis=0))
+    assert steps[n - 2:].max() <= np.abs(np.diff(own, axis=0)).max() + np.abs(miss).max() / period + 1e-12
 
 
 def test_a_push_is_not_periodic_and_is_not_extended(push):
     result = experiment.run(push, inputs=("pose_distance",), order=2, representation="euler")
     source = gen.source_model(result, push[0].name, "pose_distance")
     assert not gen.measure_period(result.get(push[0].name, "pose_distance").input).periodic
-    with pytest.raises(ValueError, match=f"pose_distance input of clip '{push[0].name}' is not periodic"):
+    with pytest.raises(ValueError, match=f"^extend: clip '{push[0].name}' shows no repeated cycle.*use time or scale"):
         gen.extended(source, push, 1)
 
 
@@ -166,8 +172,7 @@ def test_bad_generation_requests_get_one_clear_error(walk, walk_result):
         gen.transfer(source, walk[:2], walk[1].name)
     with pytest.raises(ValueError, match="no clip 'nobody' in the group"):
         gen.transfer(source, walk, "nobody")
-    with pytest.raises(ValueError, match="reads a one-channel sine input"):
-        gen.reference(source, walk, "average", 200)
+    assert gen.reference(source, walk, "average", 200).values.shape == (200, 1)  # a sine fitted to the reference
     with pytest.raises(ValueError, match="is nan at frame 3"):
         bad = own.copy()
         bad[3] = np.nan
@@ -190,7 +195,7 @@ def test_bad_generation_requests_get_one_clear_error(walk, walk_result):
 @pytest.mark.parametrize("text, message", [
     ("extend", "extend takes 1 argument"), ("stretch:2", "unknown generation mode 'stretch'"),
     ("time:fast", "'fast' is not a number"), ("extend:1.5", "'1.5' is not a whole number"),
-    ("sine:period=40", "missing cycles="), ("sine:period=40,cycles=2,colour=3", "expected period=P"),
+    ("sine:period=40", "missing cycles="), ("sine:period=40,cycles=2,colour=3", "expected \\[period=P,\\]cycles=N"),
     ("reference:average", "reference takes 2 argument")])
 def test_mode_texts_are_checked(walk, walk_result, text, message):
     source = gen.source_model(walk_result, walk[0].name, "sine")

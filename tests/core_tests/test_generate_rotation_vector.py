@@ -79,10 +79,11 @@ def test_extending_a_rotation_vector_walk_by_three_cycles_stays_bounded_and_peri
         for kind in KINDS:
             source = gen.source_model(result, clip.name, kind)
             own = result.get(clip.name, kind).input
-            period = gen.measure_period(own).period
+            # the clip's cycle repeats; a sine input goes on as its own sine
+            period = gen.measure_period(own).period if kind == "sine" else gen.source_period(source, walk)
             generated = gen.generate(source, gen.extended(source, walk, 3, own_input=own), walk)
             n, p = clip.n_frames, int(round(period))
-            assert generated.n_frames == n + round(3 * period)
+            assert generated.n_frames == n + 3 * gen.source_period(source, walk)
             values = _rotation_vectors_deg(source, generated)
             extension = values[n:]
             assert np.abs(extension).max() <= np.abs(_rotation_vectors_deg(source, clip)).max()
@@ -146,14 +147,16 @@ def test_transfer_and_reference_carry_the_prior_of_their_timeline(walk, prior_re
         assert np.isfinite(gen.generate(source, driving, walk).values).all()
 
 
-@pytest.mark.parametrize("text", ["extend:2", "sine:period=30,cycles=4", "pose_distance:period=30,cycles=4"])
-def test_looping_modes_refuse_a_prior_model_naming_the_mode(walk, prior_result, text):
+@pytest.mark.parametrize("text", ["extend:2", "sine:period=30,cycles=4", "pose_distance:cycles=4"])
+def test_looping_modes_carry_a_prior_model_past_the_clip(walk, prior_result, text):
     source = gen.source_model(prior_result, walk[0].name, "sine")
     own = prior_result.get(walk[0].name, "sine").input
-    mode = text.partition(":")[0]
-    with pytest.raises(ValueError, match=f"^{mode}: the model of clip '{walk[0].name}' is relative to the median "
-                                         "prior.*Use transfer, reference, scale or time"):
-        gen.build_input(text, source, walk, own_input=own)
+    driving = gen.build_input(text, source, walk, own_input=own)
+    assert driving.prior.shape == (driving.values.shape[0], len(source.channels))
+    prior = gen.clip_prior(source, walk, walk[0].name)
+    assert np.abs(driving.prior).max() <= np.abs(prior).max() * 1.5  # the prior continued, never grown
+    generated = gen.generate(source, driving, walk)
+    assert generated.n_frames == driving.values.shape[0] and np.isfinite(generated.values).all()
 
 
 def test_a_prior_model_needs_a_prior_of_the_inputs_length(walk, prior_result):
@@ -230,3 +233,32 @@ def test_the_models_prior_and_offset_are_those_of_its_evaluation(walk, prior_res
     assert generation.prior == experiment.GENERATION_PRIOR and generation.offset_shrink is not None
     offset = gen.source_model(prior_result, walk[0].name, "sine", "generation").offset_shrink
     assert offset.shape == (walk[0].n_channels,) and np.all((offset >= 0) & (offset <= 1))
+
+
+def _prior_plus_offset(source):
+    """``source`` with every block's model replaced by no model (the prior and the performer offset alone)."""
+    from core import lds, validation
+
+    diagnostics = source.model.diagnostics
+    blocks = [validation.null_model(len(outputs), len(inputs)) for outputs, inputs
+              in zip(diagnostics["output_indices"], diagnostics["input_indices"])]
+    model = lds.combine_blocks(blocks, diagnostics["output_indices"], diagnostics["input_indices"],
+                               source.model.n_outputs, source.model.n_inputs)
+    return gen.SourceModel(**{**source.__dict__, "model": model})
+
+
+@pytest.mark.parametrize("kind", ["average", "sine"])
+def test_a_prior_plus_offset_model_drives_every_mode_of_its_input(walk, prior_result, kind):
+    source = _prior_plus_offset(gen.source_model(prior_result, walk[0].name, kind, "generation"))
+    assert source.model.n_states == 0
+    own = prior_result.get(walk[0].name, kind, "generation").input
+    shapes = ["sine:cycles=2", "pose_distance:period=30,cycles=2"] if kind == "sine" else []
+    for text in ["transfer:" + walk[1].name, "reference:average:150", "scale:1.5", "time:2", "extend:2"] + shapes:
+        driving = gen.build_input(text, source, walk, own_input=own)
+        generated = gen.generate(source, driving, walk)
+        assert generated.n_frames == driving.values.shape[0]
+        # no states: the generated clip is the prior on the new timeline plus the warm offset
+        start, warm = gen.model_units(source, walk[0], driving.start), source.warm_frames
+        offset = 0.0 if source.offset_shrink is None else source.offset_shrink * (start[:warm] - driving.prior[:warm]).mean(0)
+        written = gen.model_units(source, walk[0], experiment._identification_units(generated))
+        np.testing.assert_allclose(written, driving.prior + offset, atol=1e-6, err_msg=text)
