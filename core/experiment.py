@@ -17,7 +17,7 @@ import numpy as np
 
 from . import baselines
 from . import blocks as body_parts
-from . import blas_threads, limits, metrics, rotations, signals, sysid, validation
+from . import blas_threads, limits, metrics, reference_pose, rotations, signals, sysid, validation
 from .choices import GROUP_INPUTS, METHODS, PAPER_INPUTS, PERFORMER_OFFSETS, PRIORS, RIDGES  # noqa: F401
 from .choices import ALIGNED_INPUTS, ALIGNMENTS, BLOCK_INPUTS, CORE_INPUT_KINDS
 from .lds import LDS, combine_blocks
@@ -177,6 +177,10 @@ class Settings:
         protocol), :data:`GENERATION_ALIGNMENT` in generation, which generated every shared group
         better (README); see :meth:`alignment_for`. The no-model baselines keep the closed DTW,
         as they were defined.
+    reference_pose : {"trim", "keep"}
+        ``"trim"`` (default): a clip whose first frame is a reference pose
+        (:func:`core.reference_pose.has_reference_pose`, CMU's BVH files) is used from its second
+        frame, with a :class:`core.reference_pose.ReferencePoseWarning`; ``"keep"`` uses every frame.
     """
 
     inputs: tuple[str, ...] = PAPER_INPUTS
@@ -202,6 +206,7 @@ class Settings:
     ridge: object = "none"
     null_candidate: bool = True
     alignment: str = "auto"
+    reference_pose: str = "trim"
 
     def __post_init__(self) -> None:
         for name in ("inputs", "evaluate"):
@@ -221,6 +226,9 @@ class Settings:
         if self.performer_offset not in PERFORMER_OFFSETS:
             raise ValueError(f"settings: unknown performer offset {self.performer_offset!r}; "
                              f"choose from {PERFORMER_OFFSETS}")
+        if self.reference_pose not in reference_pose.REFERENCE_POSES:
+            raise ValueError(f"settings: unknown reference_pose {self.reference_pose!r}; "
+                             f"choose from {reference_pose.REFERENCE_POSES}")
         if self.alignment not in ("auto",) + ALIGNMENTS:
             raise ValueError(f"settings: unknown alignment {self.alignment!r}; choose from {('auto',) + ALIGNMENTS}")
         if self.scaling not in sysid.SCALINGS:
@@ -290,7 +298,8 @@ class Settings:
                 "evaluate": list(self.evaluate), "warm_frames": self.warm_frames, "model": self.model,
                 "prior": self.prior, "unwrap": self.unwrap, "representation": self.representation,
                 "performer_offset": self.performer_offset, "scaling": self.scaling, "ridge": self.ridge,
-                "null_candidate": self.null_candidate, "alignment": self.alignment}
+                "null_candidate": self.null_candidate, "alignment": self.alignment,
+                "reference_pose": self.reference_pose}
 
     def ridges(self) -> tuple[float, ...]:
         """The ridge penalties the order validation tries (one unless ``ridge`` is "auto")."""
@@ -505,6 +514,8 @@ class Experiment:
         self.settings = settings or Settings()
         group = tuple(group)
         self._check_group_size(group)
+        if self.settings.reference_pose == "trim":
+            group = reference_pose.trimmed(check_group(group))
         self.group = tuple(clip.unwrapped() if self.settings.unwrap else clip for clip in check_group(group))
         sysid.check_frames([c.n_frames for c in self.group], self.group[0].n_channels, 0, self.settings.order,
                            self.settings.horizon, names=[c.name for c in self.group])  # each block checks its own

@@ -26,7 +26,7 @@ from typing import Sequence
 
 import numpy as np
 
-from . import blas_threads, locomotion, rotations, signals
+from . import blas_threads, envelope, locomotion, rotations, signals
 from .choices import ALIGNMENTS
 from .experiment import MIN_GENERATION_CLIPS, _from_identification_units, _identification_units
 from .lds import LDS
@@ -90,6 +90,10 @@ class SourceModel:
     alignment : str
         How the model's references (inputs, prior) were DTW-aligned to a clip, one of
         :data:`core.choices.ALIGNMENTS` (:meth:`core.experiment.Settings.alignment_for`).
+    frames : dict of str to (int, int), or None
+        The (first, last) frames of each clip the model was identified on (a frame range, a
+        trimmed reference pose); a clip of that name that covers them is cut to them before it is
+        used. None: clips are used whole.
     """
 
     clip: str
@@ -109,6 +113,7 @@ class SourceModel:
     references_exclude_clip: bool = False
     offset_shrink: np.ndarray | None = None
     alignment: str = "closed"
+    frames: dict | None = None
 
     def __post_init__(self) -> None:
         for what, value, choices in (("representation", self.representation, signals.REPRESENTATIONS),
@@ -190,7 +195,16 @@ def source_model(result, clip: str, kind: str, evaluation: str = "reconstruction
                        order_rule=s.order, prior=s.prior_for(evaluation), unwrap=s.unwrap,
                        representation=s.representation, chart_reference=item.chart_reference,
                        references_exclude_clip=s.references_exclude_clip, offset_shrink=item.offset_shrink,
-                       alignment=s.alignment_for(evaluation))
+                       alignment=s.alignment_for(evaluation), frames=_identified_frames(result))
+
+
+def _identified_frames(result) -> dict:
+    """{clip: (first, last)} the frames each clip of ``result`` was identified on (its reconstructions')."""
+    frames = {}
+    for (clip, _), item in (*result.results.items(), *result.generated.items()):
+        motion = item.reconstruction
+        frames[clip] = (int(motion.frame_start), int(motion.frame_start + motion.n_frames - 1))
+    return frames
 
 
 @dataclass(frozen=True, eq=False)
@@ -328,9 +342,28 @@ def resample(values: np.ndarray, n_frames: int) -> np.ndarray:
 # The clips a source model is driven on
 
 
-def _prepared(source: SourceModel, group: Sequence[Motion]) -> tuple[Motion, ...]:
-    """The group as the model saw it (Euler angles made continuous), its channels checked."""
+def _cut(source: SourceModel, group: Sequence[Motion]) -> tuple[Motion, ...]:
+    """The group's clips cut to the frames the model was identified on (:attr:`SourceModel.frames`)."""
     group = check_group(group)
+    if not source.frames:
+        return group
+    cut = []
+    for clip in group:
+        first, last = source.frames.get(clip.name, (clip.frame_start, clip.frame_start + clip.n_frames - 1))
+        covers = clip.frame_start <= first <= last <= clip.frame_start + clip.n_frames - 1
+        # a clip that does not cover the frames is another clip of that name (another group): used whole
+        cut.append(clip.frames(first, last) if covers else clip)
+    return tuple(cut)
+
+
+def source_clip(source: SourceModel, group: Sequence[Motion]) -> Motion:
+    """The model's own clip of ``group``, cut to the frames it was identified on (what it is judged beside)."""
+    return _cut(source, group)[_index(group, source.clip)]
+
+
+def _prepared(source: SourceModel, group: Sequence[Motion]) -> tuple[Motion, ...]:
+    """The group as the model saw it (cut to its frames, Euler angles made continuous), its channels checked."""
+    group = _cut(source, group)
     for clip in group:
         source.check_clip(clip)
     return tuple(clip.unwrapped() if source.unwrap else clip for clip in group)
@@ -702,7 +735,7 @@ def _own(source: SourceModel, group, own_input) -> np.ndarray:
     if own_input is None:
         return clip_input(source, group, source.clip)
     u = np.asarray(own_input, dtype=np.float64)
-    n_frames = group[_index(group, source.clip)].n_frames
+    n_frames = _cut(source, group)[_index(group, source.clip)].n_frames
     if u.shape != (n_frames, source.model.n_inputs):
         raise ValueError(f"the own input of clip '{source.clip}' has shape {u.shape}, expected "
                          f"({n_frames}, {source.model.n_inputs}): one row per frame of the clip")
@@ -721,7 +754,7 @@ def _check_frames(n_frames, source: SourceModel, what: str) -> None:
 
 @blas_threads.limited()  # as in the experiment, so a round trip repeats it bit for bit
 def generate(source: SourceModel, driving: DrivingInput, group: Sequence[Motion], *,
-             use_model_x0: bool = False) -> Motion:
+             use_model_x0: bool = False, allow_outside_envelope: bool = False) -> Motion:
     """The clip the model generates from ``driving``.
 
     Parameters
@@ -734,6 +767,9 @@ def generate(source: SourceModel, driving: DrivingInput, group: Sequence[Motion]
         Start from the model's own x0 instead of the state estimated on the first
         ``warm_frames`` frames of ``driving.start`` (less the prior) with the first frames of
         ``driving.values``.
+    allow_outside_envelope : bool
+        Return a clip outside the envelope of the group's clips (:func:`core.envelope.guard`),
+        flagged in its metadata, instead of refusing it.
 
     Returns
     -------
@@ -753,11 +789,12 @@ def generate(source: SourceModel, driving: DrivingInput, group: Sequence[Motion]
     ------
     ValueError
         NaN or infinite input, too few frames, warm frames not fewer than the frames, a prior model
-        driven without a prior of the input's length.
+        driven without a prior of the input's length; a generated clip outside the group's envelope,
+        naming the mode, the first frame and the bone (unless ``allow_outside_envelope``).
     """
     u = _checked_values(source, driving)
     prior = _checked_prior(source, driving, u.shape[0])
-    template = group[_index(group, source.clip)]
+    template = _cut(source, group)[_index(group, source.clip)]
     start_clip = _as_clip(template, driving.start)
     start = model_units(source, template, driving.start)
     model = source.model
@@ -768,11 +805,14 @@ def generate(source: SourceModel, driving: DrivingInput, group: Sequence[Motion]
     x0 = model.x0 if use_model_x0 else warm_state(model, start[:warm] - prior[:warm],
                                                    None if u_model is None else u[:warm])
     y = model.simulate(u_model, x0, n_frames=u.shape[0]) + prior
-    return Motion(name=f"{template.name} {driving.label}",
-                  values=_from_identification_units(start_clip, y, source.chart_for(template)),
-                  channels=template.channels, fps=template.fps, skeleton=template.skeleton,
-                  frame_start=template.frame_start,
-                  metadata={"generated_from": source.clip, "input": source.kind, "mode": driving.label})
+    generated = Motion(name=f"{template.name} {driving.label}",
+                       values=_from_identification_units(start_clip, y, source.chart_for(template)),
+                       channels=template.channels, fps=template.fps, skeleton=template.skeleton,
+                       frame_start=template.frame_start,
+                       metadata={"generated_from": source.clip, "input": source.kind, "mode": driving.label})
+    # what the model learnt from: the group (its references and prior come from it), not its one clip
+    return envelope.guard(generated, envelope.Envelope.of(_cut(source, group)), driving.label,
+                          allow=allow_outside_envelope)
 
 
 def _checked_values(source: SourceModel, driving: DrivingInput) -> np.ndarray:

@@ -13,8 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import blocks as body_parts
-from .kinematics import bone_transforms, euler_to_matrix
-from .motion import LOCATION, ROTATION, Motion, Skeleton
+from . import rotations
+from .kinematics import bone_transforms
+from .motion import LOCATION, Motion, Skeleton
 
 CONTACT_HEIGHT = 0.06  # [leg lengths] a toe or ankle this close to its ground is on it (the skate metric's)
 GROUND_PERCENTILE = 1.0  # a foot joint's ground: this percentile of its height over the clip (robust to one bad frame)
@@ -182,24 +183,27 @@ def _slope(values: np.ndarray) -> float:
 
 
 def rotation_change(motion: Motion) -> np.ndarray:
-    """(n_frames - 1,) the largest per-bone rotation change from each frame to the next [deg / frame].
-
-    The geodesic angle between consecutive local rotations of every bone with rotation channels.
-    """
-    skeleton = motion.skeleton
-    lookup = {name: k for k, name in enumerate(skeleton.bone_names)}
-    angles = np.zeros((motion.n_frames, skeleton.n_bones, 3))
-    rotated = np.zeros(skeleton.n_bones, dtype=bool)
-    for column, channel in enumerate(motion.channels):
-        if channel.property == ROTATION:
-            angles[:, lookup[channel.bone], channel.index] = motion.values[:, column]
-            rotated[lookup[channel.bone]] = True
-    if motion.n_frames < 2 or not rotated.any():
+    """(n_frames - 1,) the largest per-bone rotation change from each frame to the next [deg / frame]."""
+    layout = rotations.EulerLayout.of(motion)
+    if motion.n_frames < 2 or not layout.n_bones:
         return np.zeros(max(motion.n_frames - 1, 0))
-    changes = []
-    for bone in np.flatnonzero(rotated):
-        matrices = euler_to_matrix(angles[:, bone], skeleton.rotation_orders[bone])
-        relative = np.einsum("fji,fjk->fik", matrices[:-1], matrices[1:])
-        cosine = np.clip((np.trace(relative, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
-        changes.append(np.degrees(np.arccos(cosine)))
-    return np.max(changes, axis=0)
+    return quaternion_steps(layout.quaternions(motion.values)).max(axis=1)
+
+
+def quaternion_steps(quaternions: np.ndarray) -> np.ndarray:
+    """(n_frames - 1, n_bones) geodesic angle [deg] of each bone's (n_frames, n_bones, 4) rotation per frame."""
+    return np.degrees(rotations.geodesic_angle(quaternions[:-1], quaternions[1:]))
+
+
+def beside_source(generated: Motion, source: Motion) -> dict:
+    """{measure: value, "source_" + measure: the source's} of :class:`Quality`, the generated clip judged on
+    the source's ground; empty for a rig without two legs (:func:`legs_of`)."""
+    try:
+        legs = legs_of(source.skeleton, source.name) if source.skeleton is not None else None
+    except ValueError:
+        legs = None
+    if legs is None:
+        return {}
+    ground = ground_heights(source, legs)
+    mine, theirs = quality(generated, legs, ground).as_dict(), quality(source, legs, ground).as_dict()
+    return {**mine, **{f"source_{name}": value for name, value in theirs.items()}}

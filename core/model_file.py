@@ -53,7 +53,9 @@ def to_document(source: SourceModel) -> dict:
             "chart_reference": None if source.chart_reference is None else source.chart_reference.tolist(),
             "references_exclude_clip": bool(source.references_exclude_clip),
             "offset_shrink": None if source.offset_shrink is None else source.offset_shrink.tolist(),
-            "alignment": source.alignment, "lds": lds_io.to_document(source.model)}
+            "alignment": source.alignment, "lds": lds_io.to_document(source.model),
+            "frames": None if source.frames is None else {clip: [int(first), int(last)]
+                                                          for clip, (first, last) in source.frames.items()}}
 
 
 def from_document(document, name: str) -> SourceModel:
@@ -104,9 +106,21 @@ def from_document(document, name: str) -> SourceModel:
                            chart_reference=_quaternions(name, document["chart_reference"]),
                            references_exclude_clip=document["references_exclude_clip"],
                            offset_shrink=_numbers(name, "offset_shrink", document["offset_shrink"]),
-                           alignment=document["alignment"])
+                           alignment=document["alignment"], frames=_frames(name, document.get("frames")))
     except ValueError as error:  # shapes, unit quaternions and choices are checked by SourceModel itself
         raise ValueError(f"'{name}': {error}") from None
+
+
+def _frames(name: str, frames):
+    """{clip: (first, last)} of the optional ``frames`` entry (None stays None); ValueError unless whole frames."""
+    if frames is None:
+        return None
+    valid = isinstance(frames, dict) and all(
+        isinstance(pair, list) and len(pair) == 2 and all(isinstance(v, int) and not isinstance(v, bool) for v in pair)
+        and pair[0] <= pair[1] for pair in frames.values())
+    if not valid:
+        raise ValueError(f"'{name}': frames must map each clip to [first, last] whole frames")
+    return {str(clip): (pair[0], pair[1]) for clip, pair in frames.items()}
 
 
 def _check_choice(name: str, what: str, value, choices) -> None:

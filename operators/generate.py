@@ -9,6 +9,7 @@ touched.
 import bpy
 
 from ..core import generate as core_generate
+from ..core import locomotion as core_locomotion
 from ..ui.generate_properties import GenerateOptions
 from . import bridge, models_io
 from .action_io import OWNER_PROPERTY as OWNER_KEY
@@ -16,6 +17,7 @@ from .action_io import write_action
 from .reporting import report_failure
 
 GENERATED_PROPERTY = "motion_lds_generated"  # on generated objects: the input they were driven by
+OUTSIDE_PROPERTY = "motion_lds_outside_envelope"  # on generated objects kept outside their envelope: why
 
 
 def driving_input(options, source, own_input, motions):
@@ -26,8 +28,8 @@ def driving_input(options, source, own_input, motions):
     if mode == "reference":
         return core_generate.reference(source, motions, options.reference, options.frames)
     if mode in core_generate.SHAPES:
-        return core_generate.periodic_shape(source, motions, mode, period=options.period, cycles=options.cycles,
-                                            amplitude=options.amplitude)
+        return core_generate.periodic_shape(source, motions, mode, period=options.period or None,  # 0: its own cycle
+                                            cycles=options.cycles, amplitude=options.amplitude)
     if mode == "scale":
         return core_generate.scaled(source, motions, options.factor, own_input=own_input)
     if mode == "time":
@@ -49,6 +51,8 @@ def write_generated(context, gathered, motion, *, owner: str, spacing=None):
     row = sum(1 for obj in collection.objects if GENERATED_PROPERTY in obj)
     obj = bridge._duplicate(source, name, collection, owner)
     obj[GENERATED_PROPERTY] = motion.metadata["mode"]
+    if "outside_envelope" in motion.metadata:
+        obj[OUTSIDE_PROPERTY] = motion.metadata["outside_envelope"]
     obj.matrix_world = bridge._offset(len(gathered.objects), row, column_step, row_step) @ source.matrix_world
     write_action(obj, motion, action_name=f"{name} (Motion LDS)", tag=owner)
     return obj
@@ -82,10 +86,17 @@ class MOTION_LDS_OT_generate(GenerateOptions, bpy.types.Operator):
 
     def execute(self, context):
         try:
-            obj = self._generate(context)
+            obj, measured = self._generate(context)
         except Exception as error:  # noqa: BLE001  (reported; see report_failure)
             return report_failure(self.report, error)
-        self.report({'INFO'}, f"Generated '{obj.name}' ({obj.animation_data.action.frame_range[1]:.0f} frames)")
+        frames = obj.animation_data.action.frame_range
+        outside = obj.get(OUTSIDE_PROPERTY)
+        skate = (f"; foot skate {measured['foot_skate']:.2f} leg lengths/s, source "
+                 f"{measured['source_foot_skate']:.2f}" if measured else "")
+        if outside:  # kept by Allow Outside Envelope: never reported as a clean success
+            self.report({'WARNING'}, f"Generated '{obj.name}' outside the envelope{skate}: {outside}")
+        else:
+            self.report({'INFO'}, f"Generated '{obj.name}' ({frames[1] - frames[0] + 1:.0f} frames{skate})")
         return {'FINISHED'}
 
     def _generate(self, context):
@@ -95,11 +106,12 @@ class MOTION_LDS_OT_generate(GenerateOptions, bpy.types.Operator):
         if source.clip not in [m.name for m in gathered.motions]:
             raise ValueError(f"Clip '{source.clip}' is not in the motion group")
         motion = core_generate.generate(source, driving_input(self, source, own_input, gathered.motions),
-                                        gathered.motions)
+                                        gathered.motions, allow_outside_envelope=self.allow_outside_envelope)
         bridge.check_still_there(gathered)
         settings = context.scene.motion_lds
+        measured = core_locomotion.beside_source(motion, core_generate.source_clip(source, gathered.motions))
         return write_generated(context, gathered, motion, owner=owner,
-                               spacing=None if settings.auto_spacing else settings.spacing)
+                               spacing=None if settings.auto_spacing else settings.spacing), measured
 
 
 classes = (MOTION_LDS_OT_generate,)

@@ -133,11 +133,19 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
                              "like the square root of the length), none, or an integer >= 0")
     method.add_argument("--frame-range", nargs=2, type=int, metavar=("START", "END"),
                         help="use only scene frames START..END (inclusive) of every clip (frames start at 1)")
+    method.add_argument("--keep-reference-pose", action="store_true",
+                        help="keep a clip's leading reference pose (a first frame far from the second, as in CMU's "
+                             "BVH files), which is left out by default with a warning")
     generate = parser.add_argument_group("generation from a model (generated_*.bvh, also in the .blend)")
     generate.add_argument("--generate", action="append", default=[], metavar="MODE[:ARGS]",
                           help="drive a model with a new input (repeatable): extend:CYCLES, time:FACTOR, "
                                "scale:FACTOR, transfer:CLIP, reference:median|average|dba:FRAMES, "
-                               "sine:period=P,cycles=N[,amplitude=A], pose_distance:period=P,cycles=N[,amplitude=A]")
+                               "sine:[period=P,]cycles=N[,amplitude=A], pose_distance:[period=P,]cycles=N[,amplitude=A] "
+                               "(no period: the clip's own cycle)")
+    generate.add_argument("--allow-outside-envelope", action="store_true",
+                          help="write a generated clip that leaves its source clip's envelope (joint rotation "
+                               "ranges, root height and speed, per-frame change), flagged in its name and the log, "
+                               "instead of refusing it (exit 2)")
     generate.add_argument("--generate-clip", metavar="NAME", help="whose model generates (default: the medoid)")
     generate.add_argument("--generate-input", metavar="KIND",
                           help="the model's input kind (default: the first of --inputs)")
@@ -196,8 +204,8 @@ def script_arguments() -> list[str]:
 
 
 SUBMODULES = ("core.bvh", "core.acclaim", "core.experiment", "core.group_files", "core.signals", "core.report",
-              "core.figures", "core.generate", "core.model_file", "operators.action_io", "operators.bridge",
-              "operators.identify", "operators.import_acclaim", "operators.sheet", "operators.generate")
+              "core.figures", "core.generate", "core.locomotion", "core.model_file", "operators.action_io",
+              "operators.bridge", "operators.identify", "operators.import_acclaim", "operators.sheet", "operators.generate")
 
 
 def load_extension(say):
@@ -365,7 +373,8 @@ def identify(ext, args, say):
     job = ext.operators.identify.IdentificationJob(bpy.context, max_order=args.max_order)
     band = {"auto": "auto", "none": None}.get(args.band) if not args.band.isdigit() else int(args.band)
     horizon = "auto" if args.horizon == "auto" else int(args.horizon)
-    settings = dataclasses.replace(job.gathered.settings, band=band, horizon=horizon)
+    settings = dataclasses.replace(job.gathered.settings, band=band, horizon=horizon,
+                                   reference_pose="keep" if args.keep_reference_pose else "trim")
     job.replan(settings, frame_range=None if args.frame_range is None else tuple(args.frame_range))
     for done, message in job.steps():
         say(f"[{done:>3}/{job.n_steps}] {message}")
@@ -470,8 +479,9 @@ def model_sources(ext, job) -> list:
             for clip in result.clips for kind in result.settings.inputs]
 
 
-def generate_clips(ext, args, job, loaded: dict, staging: Path, say) -> list[Path]:
-    """Each --generate mode applied to the chosen model: generated_*.bvh in ``staging``, armatures in the scene.
+def generate_clips(ext, args, job, loaded: dict, staging: Path, say) -> tuple[list[Path], list[dict]]:
+    """Each --generate mode applied to the chosen model: generated_*.bvh in ``staging``, armatures in the scene,
+    and report.json's ``generated`` entries (foot skate and drift beside the source clip's).
 
     Every clip is generated before the first file or armature is written.
     """
@@ -485,7 +495,7 @@ def generate_clips(ext, args, job, loaded: dict, staging: Path, say) -> list[Pat
             raise BatchError(f"motion_lds_batch: the {source.kind} model of clip '{source.clip}' in "
                              f"'{args.load_models}' does not fit these clips: {error}") from None
     if not args.generate:
-        return []
+        return [], []
     generate = ext.core.generate
     clip = args.generate_clip or result.medoid or _medoid(ext, motions)
     kind = args.generate_input or result.settings.inputs[0]
@@ -498,17 +508,27 @@ def generate_clips(ext, args, job, loaded: dict, staging: Path, say) -> list[Pat
         raise BatchError(f"motion_lds_batch: no {evaluation} model of clip '{clip}' with the {kind} input "
                          f"(models: {offered})")
     source, own_input = models[(clip, kind, evaluation)]
-    clips = [generate.generate(source, generate.build_input(text, source, motions, own_input=own_input), motions)
-             for text in args.generate]
-    paths = []
+    clips = [generate.generate(source, generate.build_input(text, source, motions, own_input=own_input), motions,
+                               allow_outside_envelope=args.allow_outside_envelope) for text in args.generate]
+    paths, entries = [], []
+    source_clip = job.experiment.group[[m.name for m in job.experiment.group].index(source.clip)]
     for motion in clips:
         path = staging / ("generated_" + re.sub(r"[^A-Za-z0-9._-]+", "_", f"{kind} {motion.name}") + ".bvh")
         ext.core.bvh.write_bvh(ext.core.bvh.with_identity_rest(motion, axes=_file_axes()), path)
         ext.operators.generate.write_generated(bpy.context, job.gathered, motion,
                                                owner=bpy.context.scene.motion_lds.results_owner)
         say(f"generated {motion.name} ({motion.n_frames} frames) with the {kind} model ({evaluation})")
+        if "outside_envelope" in motion.metadata:  # kept by --allow-outside-envelope: never reported as clean
+            say(f"warning: outside the envelope, kept by --allow-outside-envelope: {motion.metadata['outside_envelope']}")
+        measured = ext.core.locomotion.beside_source(motion, source_clip)
+        if measured:
+            say(f"  foot skate {measured['foot_skate']:.2f} leg lengths/s (source {measured['source_foot_skate']:.2f}), "
+                f"heading drift {measured['heading_drift']:+.1f} deg/s (source {measured['source_heading_drift']:+.1f})")
+        entries.append({"name": motion.name, "mode": motion.metadata["mode"], "clip": source.clip, "input": kind,
+                        "evaluation": evaluation, "frames": motion.n_frames,
+                        "outside_envelope": motion.metadata.get("outside_envelope"), **measured})
         paths.append(path)
-    return paths
+    return paths, entries
 
 
 def _file_axes():
@@ -613,10 +633,12 @@ def run(args, say) -> int:
         loaded = load_models(ext, args)
         job = identify(ext, args, say)
         compared = run_compared(ext, args, job, say)
-        generated = generate_clips(ext, args, job, loaded, staging, say)
+        generated, generated_entries = generate_clips(ext, args, job, loaded, staging, say)
         models = model_sources(ext, job) if args.save_models else []
         with writing_into(out), silenced(args.quiet):
             report = report_document(ext, args, job, compared)
+            if generated_entries:
+                report["generated"] = generated_entries
             paths = write_outputs(ext, args, job, report, compared, staging, say)
         with writing_into(out):
             published = publish(generated + paths, out)

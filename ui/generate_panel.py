@@ -2,7 +2,7 @@
 
 import bpy
 
-from .generate_properties import MODE_OPTIONS, MODEL_OPTIONS
+from .generate_properties import GUARD_OPTIONS, MODE_OPTIONS, MODEL_OPTIONS
 from .panel import MOTION_LDS_PT_group, MotionLDSPanel
 
 
@@ -26,8 +26,10 @@ class MOTION_LDS_PT_generate(MotionLDSPanel, bpy.types.Panel):
                 layout.prop_search(choices, name, context.scene, "objects")
             else:
                 layout.prop(choices, name)
+        for name in GUARD_OPTIONS:
+            layout.prop(choices, name)
         _copy_into(layout.operator("motion_lds.generate", icon='PLAY'), choices,
-                   MODEL_OPTIONS + ("mode",) + MODE_OPTIONS[choices.mode])
+                   MODEL_OPTIONS + ("mode",) + MODE_OPTIONS[choices.mode] + GUARD_OPTIONS)
         row = layout.row(align=True)
         _copy_into(row.operator("motion_lds.save_model", icon='EXPORT'), choices, MODEL_OPTIONS)
         row.operator("motion_lds.load_model", icon='IMPORT')

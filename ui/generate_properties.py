@@ -1,7 +1,7 @@
 """The options of Generate: one set of properties for the operator and for the panel's scene choices."""
 
 import bpy
-from bpy.props import EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
 from ..core.signals import GROUP_KINDS
 from .properties import INPUT_ITEMS
@@ -19,6 +19,7 @@ MODE_ITEMS = (
 )
 REFERENCE_ITEMS = tuple(item for item in INPUT_ITEMS if item[0] in GROUP_KINDS)
 MODEL_OPTIONS = ("clip", "kind", "evaluation")
+GUARD_OPTIONS = ("allow_outside_envelope",)  # every mode's
 MODE_OPTIONS = {"transfer": ("transfer_clip",), "reference": ("reference", "frames"),
                 "sine": ("period", "cycles", "amplitude"), "pose_distance": ("period", "cycles", "amplitude"),
                 "scale": ("factor",), "time": ("factor",), "extend": ("extend_cycles",)}
@@ -43,12 +44,17 @@ class GenerateOptions(ModelChoice):
                             description="Reference: the group reference used")
     frames: IntProperty(name="Frames", default=200, min=2, max=100000,
                         description="Reference: length of the stretched reference [frames]")
-    period: FloatProperty(name="Period", default=40.0, min=1.0, description="Sine/pose distance: period [frames]")
+    period: FloatProperty(name="Period", default=0.0, min=0.0,
+                          description="Sine/pose distance: period [frames]; 0 for the clip's own measured cycle")
     cycles: FloatProperty(name="Cycles", default=5.0, min=0.01, description="Sine/pose distance: number of cycles")
     amplitude: FloatProperty(name="Amplitude", default=1.0,
                              description="Sine/pose distance: amplitude (1: as the model was identified)")
     factor: FloatProperty(name="Factor", default=2.0, min=0.01, max=100.0,
                           description="Scale: amplitude factor; Time: length factor (2: twice as slow)")
+    allow_outside_envelope: BoolProperty(
+        name="Allow Outside Envelope", default=False,
+        description="Keep a generated clip that leaves the source clip's envelope (joint rotation ranges, root "
+                    "height and speed, per-frame change), with a warning, instead of refusing it")
     extend_cycles: IntProperty(name="Extra Cycles", default=3, min=1, max=1000,
                                description="Extend: whole cycles added past the clip's end")
 

@@ -121,7 +121,7 @@ def test_models_of_another_skeleton_exit_2_naming_the_missing_channel(extension,
     (["--generate", "stretch:2"], "unknown generation mode 'stretch'"),
     (["--generate", "extend"], "extend takes 1 argument"),
     (["--generate", "time:2", "--generate-clip", "nobody"], "no reconstruction model of clip 'nobody'"),
-    (["--generate", "reference:average:200", "--generate-input", "sine"], "reads a one-channel sine input"),
+    (["--generate", "scale:40", "--generate-input", "sine"], "outside the source's envelope"),
     (["--generate", "sine:period=3,cycles=2", "--generate-input", "sine"], "needs more than the 10 warm frames"),
     (["--load-models", "MISSING"], "is not a folder of model files"),
 ])
@@ -139,7 +139,7 @@ def test_a_push_is_not_extended_and_two_clips_cannot_transfer(extension, core, t
                                                n_frames=(90, 100), seed=2)
     completed = run_batch(["--bvh", *pushes, "--out", tmp_path / "out", *BASE, "--generate", "extend:1"],
                           extension.profile)
-    assert completed.returncode == 2 and "is not periodic" in completed.stderr
+    assert completed.returncode == 2 and "shows no repeated cycle" in completed.stderr
     completed = run_batch(["--bvh", *pushes[:2], "--out", tmp_path / "out", *BASE, "--generate",
                            "transfer:push_performer2", "--generate-clip", "push_performer1"], extension.profile)
     assert completed.returncode == 2 and "transfer needs at least 3" in completed.stderr

@@ -98,7 +98,7 @@ def test_generating_again_replaces_only_that_clip_and_clear_removes_all(identifi
 
 
 @pytest.mark.parametrize("options, words", [
-    ({"kind": "sine", "mode": "reference"}, "reads a one-channel sine input"),
+    ({"kind": "sine", "mode": "scale", "factor": 40.0}, "outside the source's envelope"),
     ({"kind": "median", "mode": "extend"}, "No reconstruction model of clip"),
     ({"kind": "sine", "mode": "transfer", "transfer_clip": "nobody"}, "no clip 'nobody' in the group"),
     ({"kind": "sine", "mode": "sine", "period": 3.0, "cycles": 2.0}, "needs more than the 10 warm frames"),
@@ -123,7 +123,7 @@ def test_a_push_is_not_extended(empty_scene, tmp_path, core, modules):
     assert bpy.ops.motion_lds.group_add_selected() == {'FINISHED'}
     assert bpy.ops.motion_lds.identify() == {'FINISHED'}
     before = _owned(modules)
-    with pytest.raises(RuntimeError, match="is not periodic"):
+    with pytest.raises(RuntimeError, match="shows no repeated cycle"):
         bpy.ops.motion_lds.generate(clip=objects[0].name, kind="pose_distance", mode="extend")
     assert _owned(modules) == before
 

@@ -13,6 +13,9 @@ from core import generate as gen
 from core.metrics import wrap_degrees
 
 KINDS = ("pose_distance", "sine")
+# Models of these short synthetic clips generate poses outside the group's envelope (core.envelope);
+# the tests that pass this are about timing, charts and priors, and test_envelope.py about the guard.
+OUTSIDE_OK = True
 
 
 def _read_back(folder, action, seed):
@@ -107,7 +110,7 @@ def test_a_push_is_not_periodic_and_is_not_extended(push):
 def test_twice_slower_input_gives_a_clip_twice_as_long_close_to_the_original_after_dtw(walk, walk_result):
     clip = walk[0]
     source = gen.source_model(walk_result, clip.name, "pose_distance")
-    generated = gen.generate(source, gen.retimed(source, walk, 2.0), walk)
+    generated = gen.generate(source, gen.retimed(source, walk, 2.0), walk, allow_outside_envelope=OUTSIDE_OK)
     assert generated.n_frames == 2 * clip.n_frames and generated.fps == clip.fps
     slow, original = _rotations_deg(generated), _rotations_deg(clip)
     _, path = dtw.dtw(slow, original)
@@ -138,8 +141,8 @@ def test_scaled_input_keeps_its_mean_and_scales_its_swing(walk, walk_result):
     scaled = gen.scaled(source, walk, 1.5, own_input=own).values
     np.testing.assert_allclose(scaled.mean(axis=0), own.mean(axis=0))
     np.testing.assert_allclose(scaled - scaled.mean(axis=0), 1.5 * (own - own.mean(axis=0)))
-    softer = gen.generate(source, gen.scaled(source, walk, 0.5, own_input=own), walk)
-    louder = gen.generate(source, gen.scaled(source, walk, 1.5, own_input=own), walk)
+    softer = gen.generate(source, gen.scaled(source, walk, 0.5, own_input=own), walk, allow_outside_envelope=OUTSIDE_OK)
+    louder = gen.generate(source, gen.scaled(source, walk, 1.5, own_input=own), walk, allow_outside_envelope=OUTSIDE_OK)
     assert np.ptp(_rotations_deg(softer), axis=0).mean() < np.ptp(_rotations_deg(louder), axis=0).mean()
 
 
@@ -162,7 +165,7 @@ def test_group_reference_is_stretched_to_the_chosen_length(walk):
     alignment = signals.GroupAlignment([clip.unwrapped() for clip in walk])
     expected = gen.resample(alignment.reference("median"), 300)
     np.testing.assert_allclose(driving.values, expected, atol=1e-9)
-    assert gen.generate(source, driving, walk).n_frames == 300
+    assert gen.generate(source, driving, walk, allow_outside_envelope=OUTSIDE_OK).n_frames == 300
 
 
 def test_bad_generation_requests_get_one_clear_error(walk, walk_result):

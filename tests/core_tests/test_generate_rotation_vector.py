@@ -7,6 +7,9 @@ from core import bvh, dtw, experiment, rotations, signals, synthetic
 from core import generate as gen
 
 KINDS = ("pose_distance", "sine")
+# Models of these short synthetic clips generate poses outside the group's envelope (core.envelope);
+# the tests that pass this are about timing, charts and priors, and test_envelope.py about the guard.
+OUTSIDE_OK = True
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +73,7 @@ def test_own_input_and_prior_reproduce_the_experiment_with_a_median_prior(walk, 
             driving = gen.DrivingInput(item.input, gen._start(source, walk, clip.name), "own",
                                        gen.clip_prior(source, walk, clip.name))
             # reconstruction simulates from the identified x0, generation from the warm frames
-            generated = gen.generate(source, driving, walk, use_model_x0=evaluation == "reconstruction")
+            generated = gen.generate(source, driving, walk, use_model_x0=evaluation == "reconstruction", allow_outside_envelope=OUTSIDE_OK)
             np.testing.assert_allclose(generated.values, item.reconstruction.values, atol=1e-9)
 
 
@@ -81,7 +84,7 @@ def test_extending_a_rotation_vector_walk_by_three_cycles_stays_bounded_and_peri
             own = result.get(clip.name, kind).input
             # the clip's cycle repeats; a sine input goes on as its own sine
             period = gen.measure_period(own).period if kind == "sine" else gen.source_period(source, walk)
-            generated = gen.generate(source, gen.extended(source, walk, 3, own_input=own), walk)
+            generated = gen.generate(source, gen.extended(source, walk, 3, own_input=own), walk, allow_outside_envelope=OUTSIDE_OK)
             n, p = clip.n_frames, int(round(period))
             assert generated.n_frames == n + 3 * gen.source_period(source, walk)
             values = _rotation_vectors_deg(source, generated)
@@ -122,10 +125,10 @@ def test_time_and_scale_carry_the_prior_with_the_clip(walk, prior_result):
     slow = gen.retimed(source, walk, 2.0, own_input=own)
     np.testing.assert_allclose(slow.prior, gen.sample(prior, np.arange(2 * clip.n_frames) / 2.0))
     np.testing.assert_array_equal(gen.scaled(source, walk, 1.5, own_input=own).prior, prior)
-    same = gen.generate(source, gen.retimed(source, walk, 1.0, own_input=own), walk)
+    same = gen.generate(source, gen.retimed(source, walk, 1.0, own_input=own), walk, allow_outside_envelope=OUTSIDE_OK)
     own_driving = gen.DrivingInput(own, gen._start(source, walk, clip.name), "own", prior)
-    np.testing.assert_allclose(same.values, gen.generate(source, own_driving, walk).values, atol=1e-12)
-    generated = gen.generate(source, slow, walk)
+    np.testing.assert_allclose(same.values, gen.generate(source, own_driving, walk, allow_outside_envelope=OUTSIDE_OK).values, atol=1e-12)
+    generated = gen.generate(source, slow, walk, allow_outside_envelope=OUTSIDE_OK)
     assert generated.n_frames == 2 * clip.n_frames and np.isfinite(generated.values).all()
     slow_deg, original = _rotation_vectors_deg(source, generated), _rotation_vectors_deg(source, clip)
     _, path = dtw.dtw(slow_deg, original)
@@ -144,7 +147,7 @@ def test_transfer_and_reference_carry_the_prior_of_their_timeline(walk, prior_re
     expected = gen.model_units(source, medoid, gen.resample(alignment.reference("median"), 250))
     np.testing.assert_allclose(reference.prior, expected, atol=1e-9)
     for driving in (driving, reference):
-        assert np.isfinite(gen.generate(source, driving, walk).values).all()
+        assert np.isfinite(gen.generate(source, driving, walk, allow_outside_envelope=OUTSIDE_OK).values).all()
 
 
 @pytest.mark.parametrize("text", ["extend:2", "sine:period=30,cycles=4", "pose_distance:cycles=4"])
@@ -155,7 +158,7 @@ def test_looping_modes_carry_a_prior_model_past_the_clip(walk, prior_result, tex
     assert driving.prior.shape == (driving.values.shape[0], len(source.channels))
     prior = gen.clip_prior(source, walk, walk[0].name)
     assert np.abs(driving.prior).max() <= np.abs(prior).max() * 1.5  # the prior continued, never grown
-    generated = gen.generate(source, driving, walk)
+    generated = gen.generate(source, driving, walk, allow_outside_envelope=OUTSIDE_OK)
     assert generated.n_frames == driving.values.shape[0] and np.isfinite(generated.values).all()
 
 
@@ -201,7 +204,7 @@ def test_a_clip_on_another_euler_branch_is_generated_on_its_own_branch(walk):
         source = gen.source_model(result, source_clip.name, "sine")
         text = "scale:1.2" if source_clip is turned[1] else f"transfer:{turned[1].name}"
         own = result.get(source_clip.name, "sine").input
-        generated = gen.generate(source, gen.build_input(text, source, turned, own_input=own), turned)
+        generated = gen.generate(source, gen.build_input(text, source, turned, own_input=own), turned, allow_outside_envelope=OUTSIDE_OK)
         chart = source.chart_for(turned[1])
         nearest = chart.to_euler(chart.to_rotation_vectors(generated.values), turned[1].values)
         np.testing.assert_allclose(generated.values, nearest, atol=1e-9, err_msg=text)

@@ -49,7 +49,8 @@ def test_a_loaded_model_generates_what_the_original_generates(saved, group, resu
     back = model_file.load(paths[sources.index(source)])
     own = result.get(source.clip, "sine", "generation").input
     for model in (source, back):
-        generated = gen.generate(model, gen.scaled(model, group, 1.5, own_input=own), group)
+        generated = gen.generate(model, gen.scaled(model, group, 1.5, own_input=own), group,
+                                 allow_outside_envelope=True)  # a round trip, whatever the short clips' quality
         if model is source:
             expected = generated.values
     np.testing.assert_array_equal(generated.values, expected)

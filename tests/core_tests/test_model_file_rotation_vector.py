@@ -32,7 +32,8 @@ def _generations(source, group, result):
     own = result.get(source.clip, source.kind, source.evaluation).input
     texts = ["scale:1.5", "time:1.5", f"transfer:{group[1].name}"]
     texts += ["reference:dba:150"] if source.kind == "average" else ["extend:2", "sine:period=25,cycles=5"]
-    return {text: gen.generate(source, gen.build_input(text, source, group, own_input=own), group).values
+    return {text: gen.generate(source, gen.build_input(text, source, group, own_input=own), group,
+                                      allow_outside_envelope=True).values  # round trips on short clips
             for text in texts}
 
 
@@ -60,13 +61,14 @@ def test_a_prior_model_round_trips_with_its_prior_and_reference_exclusion(prior_
     own = prior_result.get(source.clip, "sine").input
     np.testing.assert_allclose(gen.clip_input(back, group, source.clip), own, atol=1e-12)
     for model in (source, back):
-        values = gen.generate(model, gen.build_input(f"transfer:{group[0].name}", model, group), group).values
+        values = gen.generate(model, gen.build_input(f"transfer:{group[0].name}", model, group), group,
+                              allow_outside_envelope=True).values
         if model is source:
             expected = values
     np.testing.assert_array_equal(values, expected)
     # the reconstruction's prior excluded the clip: the loaded model rebuilds that prior, so it reproduces it
     driving = gen.DrivingInput(own, gen._start(back, group, back.clip), "own", gen.clip_prior(back, group, back.clip))
-    np.testing.assert_allclose(gen.generate(back, driving, group, use_model_x0=True).values,
+    np.testing.assert_allclose(gen.generate(back, driving, group, use_model_x0=True, allow_outside_envelope=True).values,
                                prior_result.get(source.clip, "sine").reconstruction.values, atol=1e-9)
 
 
@@ -80,7 +82,7 @@ def test_a_performer_offset_round_trips_and_generates_the_same(prior_result, gro
     for model in (source, back):
         driving = gen.DrivingInput(item.input, gen._start(model, group, model.clip), "own",
                                    gen.clip_prior(model, group, model.clip))
-        values = gen.generate(model, driving, group).values
+        values = gen.generate(model, driving, group, allow_outside_envelope=True).values
         np.testing.assert_allclose(values, item.reconstruction.values, atol=1e-9)  # the experiment's generation
         if model is source:
             expected = values
@@ -101,7 +103,8 @@ def test_a_schema_1_file_still_loads_as_an_euler_model_without_prior(group, tmp_
         ("euler", None, "none", False)
     own = euler.get(source.clip, "sine").input
     for model in (source, back):
-        values = gen.generate(model, gen.extended(model, group, 1, own_input=own), group).values
+        values = gen.generate(model, gen.extended(model, group, 1, own_input=own), group,
+                              allow_outside_envelope=True).values
         if model is source:
             expected = values
     np.testing.assert_array_equal(values, expected)
