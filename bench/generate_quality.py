@@ -10,7 +10,7 @@ HDM05 ``jogLeftCircle4StepsRstart`` clips), the core's default experiment (``--i
 pose_distance; reference poses trimmed) gives the medoid's model of each ``--evaluations``. Each
 mode (extend 3 cycles, time 2, scale 1.5, transfer onto the clip farthest in length) generates with
 the guard's permission to go outside (:mod:`core.envelope`), so every clip is scored; ``guard``
-says whether Generate would have refused it. Blender's own ways are computed on the same arrays, as
+says whether Generate would have refused it. Keep Feet Planted is on, as by default. Blender's own ways are computed on the same arrays, as
 the F-curve operations would: the Cycles modifier with offset on the root's locations (repeat:
 the clip's keys again every ``n - 1`` frames), the keys stretched (linear interpolation), the
 rotation F-curves scaled about their mean, the source DTW-retimed onto the target
@@ -109,13 +109,17 @@ def bench_group(name: str, inputs: tuple, evaluations: tuple) -> list:
             source = gen.source_model(result, source_name, kind, evaluation)
             own = result.get(source_name, kind, evaluation).input
             for mode, text in modes.items():
-                generated = gen.generate(source, gen.build_input(text, source, group, own_input=own), group,
-                                         allow_outside_envelope=True)
+                try:
+                    generated = gen.generate(source, gen.build_input(text, source, group, own_input=own), group,
+                                             allow_outside_envelope=True)
+                except ValueError as error:  # a mode this clip cannot take (a jog of fewer than two cycles)
+                    print(f"{name}: {mode} {kind}/{evaluation}: {error}", flush=True)
+                    continue
                 guard = "refused" if "outside_envelope" in generated.metadata else "ok"
                 lengths[mode] = generated.n_frames
                 rows.append((name, f"{mode} {kind}/{evaluation[:3]}", generated.name, guard,
                              score(generated, legs, ground, group_envelope)))
-    for mode in modes:
+    for mode in lengths:
         way = blender_way(mode, source_clip, target, lengths[mode])
         rows.append((name, f"{mode} blender", way.name, "", score(way, legs, ground, group_envelope)))
     if "transfer" in modes:
@@ -137,10 +141,8 @@ def main(argv=None) -> int:
     parser.add_argument("--evaluations", default="reconstruction,generation",
                         help="whose models: reconstruction (the clip's own), generation (the other clips')")
     args = parser.parse_args(argv)
-    rows = []
     for name in args.groups.split(","):
-        rows += bench_group(name.strip(), tuple(args.inputs.split(",")), tuple(args.evaluations.split(",")))
-    print_table(rows)
+        print_table(bench_group(name.strip(), tuple(args.inputs.split(",")), tuple(args.evaluations.split(","))))
     return 0
 
 

@@ -26,7 +26,7 @@ from typing import Sequence
 
 import numpy as np
 
-from . import blas_threads, envelope, locomotion, rotations, signals
+from . import blas_threads, envelope, feet, locomotion, rotations, signals
 from .choices import ALIGNMENTS
 from .experiment import MIN_GENERATION_CLIPS, _from_identification_units, _identification_units
 from .lds import LDS
@@ -754,7 +754,8 @@ def _check_frames(n_frames, source: SourceModel, what: str) -> None:
 
 @blas_threads.limited()  # as in the experiment, so a round trip repeats it bit for bit
 def generate(source: SourceModel, driving: DrivingInput, group: Sequence[Motion], *,
-             use_model_x0: bool = False, allow_outside_envelope: bool = False) -> Motion:
+             use_model_x0: bool = False, allow_outside_envelope: bool = False,
+             keep_feet_planted: bool = True) -> Motion:
     """The clip the model generates from ``driving``.
 
     Parameters
@@ -767,6 +768,10 @@ def generate(source: SourceModel, driving: DrivingInput, group: Sequence[Motion]
         Start from the model's own x0 instead of the state estimated on the first
         ``warm_frames`` frames of ``driving.start`` (less the prior) with the first frames of
         ``driving.values``.
+    keep_feet_planted : bool
+        Hold each ankle still where the generated clip plants it on the source clip's ground, the
+        legs bent to reach it (:func:`core.feet.keep_feet_planted`); rigs without two legs are
+        left as generated.
     allow_outside_envelope : bool
         Return a clip outside the envelope of the group's clips (:func:`core.envelope.guard`),
         flagged in its metadata, instead of refusing it.
@@ -810,9 +815,22 @@ def generate(source: SourceModel, driving: DrivingInput, group: Sequence[Motion]
                        channels=template.channels, fps=template.fps, skeleton=template.skeleton,
                        frame_start=template.frame_start,
                        metadata={"generated_from": source.clip, "input": source.kind, "mode": driving.label})
+    if keep_feet_planted:
+        generated = _planted(generated, template)
     # what the model learnt from: the group (its references and prior come from it), not its one clip
     return envelope.guard(generated, envelope.Envelope.of(_cut(source, group)), driving.label,
                           allow=allow_outside_envelope)
+
+
+def _planted(generated: Motion, source: Motion) -> Motion:
+    """``generated`` with its feet kept planted on ``source``'s ground (unchanged for a rig without legs)."""
+    try:
+        legs = locomotion.legs_of(source.skeleton, source.name) if source.skeleton is not None else None
+    except ValueError:  # no legs to plant
+        return generated
+    if legs is None:
+        return generated
+    return feet.keep_feet_planted(generated, legs, locomotion.ground_heights(source, legs))
 
 
 def _checked_values(source: SourceModel, driving: DrivingInput) -> np.ndarray:

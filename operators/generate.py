@@ -106,7 +106,8 @@ class MOTION_LDS_OT_generate(GenerateOptions, bpy.types.Operator):
         if source.clip not in [m.name for m in gathered.motions]:
             raise ValueError(f"Clip '{source.clip}' is not in the motion group")
         motion = core_generate.generate(source, driving_input(self, source, own_input, gathered.motions),
-                                        gathered.motions, allow_outside_envelope=self.allow_outside_envelope)
+                                        gathered.motions, allow_outside_envelope=self.allow_outside_envelope,
+                                        keep_feet_planted=self.keep_feet_planted)
         bridge.check_still_there(gathered)
         settings = context.scene.motion_lds
         measured = core_locomotion.beside_source(motion, core_generate.source_clip(source, gathered.motions))

@@ -142,6 +142,9 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
                                "scale:FACTOR, transfer:CLIP, reference:median|average|dba:FRAMES, "
                                "sine:[period=P,]cycles=N[,amplitude=A], pose_distance:[period=P,]cycles=N[,amplitude=A] "
                                "(no period: the clip's own cycle)")
+    generate.add_argument("--no-keep-feet-planted", action="store_true",
+                          help="leave the feet as the model generates them, sliding or not (by default each ankle "
+                               "is held still where it touches the ground, the legs bent to reach it)")
     generate.add_argument("--allow-outside-envelope", action="store_true",
                           help="write a generated clip that leaves its source clip's envelope (joint rotation "
                                "ranges, root height and speed, per-frame change), flagged in its name and the log, "
@@ -509,7 +512,8 @@ def generate_clips(ext, args, job, loaded: dict, staging: Path, say) -> tuple[li
                          f"(models: {offered})")
     source, own_input = models[(clip, kind, evaluation)]
     clips = [generate.generate(source, generate.build_input(text, source, motions, own_input=own_input), motions,
-                               allow_outside_envelope=args.allow_outside_envelope) for text in args.generate]
+                               allow_outside_envelope=args.allow_outside_envelope,
+                               keep_feet_planted=not args.no_keep_feet_planted) for text in args.generate]
     paths, entries = [], []
     source_clip = job.experiment.group[[m.name for m in job.experiment.group].index(source.clip)]
     for motion in clips:

@@ -19,7 +19,7 @@ MODE_ITEMS = (
 )
 REFERENCE_ITEMS = tuple(item for item in INPUT_ITEMS if item[0] in GROUP_KINDS)
 MODEL_OPTIONS = ("clip", "kind", "evaluation")
-GUARD_OPTIONS = ("allow_outside_envelope",)  # every mode's
+GUARD_OPTIONS = ("keep_feet_planted", "allow_outside_envelope")  # every mode's
 MODE_OPTIONS = {"transfer": ("transfer_clip",), "reference": ("reference", "frames"),
                 "sine": ("period", "cycles", "amplitude"), "pose_distance": ("period", "cycles", "amplitude"),
                 "scale": ("factor",), "time": ("factor",), "extend": ("extend_cycles",)}
@@ -51,6 +51,9 @@ class GenerateOptions(ModelChoice):
                              description="Sine/pose distance: amplitude (1: as the model was identified)")
     factor: FloatProperty(name="Factor", default=2.0, min=0.01, max=100.0,
                           description="Scale: amplitude factor; Time: length factor (2: twice as slow)")
+    keep_feet_planted: BoolProperty(
+        name="Keep Feet Planted", default=True,
+        description="Hold each ankle still where the generated clip touches the ground, the legs bent to reach it")
     allow_outside_envelope: BoolProperty(
         name="Allow Outside Envelope", default=False,
         description="Keep a generated clip that leaves the source clip's envelope (joint rotation ranges, root "

@@ -34,9 +34,12 @@ def walks(core, tmp_path_factory):
 @pytest.fixture(scope="module")
 def generated(extension, walks, tmp_path_factory):
     folder = tmp_path_factory.mktemp("generated")
+    # these order-4 sine models of 100-frame walks, warm-started, swing lShin 46 deg past the clips' range
+    # (the guard's refusal is test_bad_generation_requests_exit_2_and_write_nothing's); these tests are
+    # about the files, so the clips are kept, flagged
     completed = run_batch(["--bvh", *walks, "--out", folder / "out", *BASE, "--generate", "extend:3",
                            "--generate", "time:2", "--generate-input", "sine", "--generate-clip", "walk_performer1",
-                           "--save-models", folder / "models"], extension.profile)
+                           "--save-models", folder / "models", "--allow-outside-envelope"], extension.profile)
     assert completed.returncode == 0, completed.stderr
     return folder
 
@@ -83,7 +86,7 @@ def test_every_model_is_saved_and_the_blend_holds_the_generated_armatures(genera
 def test_loaded_models_generate_the_same_files(extension, walks, generated, tmp_path):
     completed = run_batch(["--bvh", *walks, "--out", tmp_path / "out", *BASE, "--generate", "extend:3",
                            "--generate-input", "sine", "--generate-clip", "walk_performer1",
-                           "--load-models", generated / "models"], extension.profile)
+                           "--load-models", generated / "models", "--allow-outside-envelope"], extension.profile)
     assert completed.returncode == 0, completed.stderr
     name = "generated_sine_walk_performer1_extend_3_cycles.bvh"
     assert (tmp_path / "out" / name).read_text() == (generated / "out" / name).read_text()
@@ -92,7 +95,7 @@ def test_loaded_models_generate_the_same_files(extension, walks, generated, tmp_
 def test_rotation_vector_models_are_saved_valid_and_generate_the_same_files_when_loaded(extension, walks,
                                                                                         tmp_path):
     common = ["--bvh", *walks, *BASE, "--representation", "rotation_vector", "--generate", "extend:3",
-              "--generate-input", "sine", "--generate-clip", "walk_performer1"]
+              "--generate-input", "sine", "--generate-clip", "walk_performer1", "--allow-outside-envelope"]
     first = run_batch([*common, "--out", tmp_path / "first", "--save-models", tmp_path / "models"], extension.profile)
     assert first.returncode == 0, first.stderr
     schema = json.loads((REPO_ROOT / "docs" / "model.schema.json").read_text())
@@ -121,7 +124,8 @@ def test_models_of_another_skeleton_exit_2_naming_the_missing_channel(extension,
     (["--generate", "stretch:2"], "unknown generation mode 'stretch'"),
     (["--generate", "extend"], "extend takes 1 argument"),
     (["--generate", "time:2", "--generate-clip", "nobody"], "no reconstruction model of clip 'nobody'"),
-    (["--generate", "scale:40", "--generate-input", "sine"], "outside the source's envelope"),
+    (["--generate", "extend:3", "--generate-input", "sine", "--generate-clip", "walk_performer1"],
+     "extend 3 cycles: frame "),
     (["--generate", "sine:period=3,cycles=2", "--generate-input", "sine"], "needs more than the 10 warm frames"),
     (["--load-models", "MISSING"], "is not a folder of model files"),
 ])

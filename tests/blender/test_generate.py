@@ -18,6 +18,14 @@ from bpy_extras.io_utils import axis_conversion
 
 GROUP = "Generate Walk"
 INPUTS = {"pose_distance", "sine"}
+# Order-4 models of these 100-frame synthetic walks swing lShin past the clips' range and the guard
+# refuses them (tested with scale 40 below); the tests that pass this are about what gets written.
+OUTSIDE_OK = True
+
+
+def _generate(**options):
+    """The Generate operator, keeping a clip outside the envelope (see OUTSIDE_OK)."""
+    return bpy.ops.motion_lds.generate(allow_outside_envelope=OUTSIDE_OK, **options)
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +68,7 @@ def _core_generation(modules, core, action_io, objects, clip, kind, text):
     source, own = modules["models_io"].find(owner, clip, kind, "reconstruction")
     gathered = modules["bridge"].gather_group(bpy.context.scene.motion_lds)
     return core.generate.generate(source, core.generate.build_input(text, source, gathered.motions, own_input=own),
-                                  gathered.motions)
+                                  gathered.motions, allow_outside_envelope=OUTSIDE_OK)
 
 
 def test_extend_writes_a_new_tagged_armature_equal_to_the_core_and_leaves_originals(identified, modules, core,
@@ -68,7 +76,7 @@ def test_extend_writes_a_new_tagged_armature_equal_to_the_core_and_leaves_origin
     clip = identified[0]
     originals = {obj.name: obj.animation_data.action for obj in identified}
     before = _owned(modules)
-    assert bpy.ops.motion_lds.generate(clip=clip.name, kind="sine", mode="extend", extend_cycles=3) == {'FINISHED'}
+    assert _generate(clip=clip.name, kind="sine", mode="extend", extend_cycles=3) == {'FINISHED'}
     expected = _core_generation(modules, core, action_io, identified, clip.name, "sine", "extend:3")
     name = f"{expected.name} (generated)"
     assert _owned(modules) - before == {name, f"{name} (Motion LDS)"}
@@ -85,11 +93,11 @@ def test_extend_writes_a_new_tagged_armature_equal_to_the_core_and_leaves_origin
 
 def test_generating_again_replaces_only_that_clip_and_clear_removes_all(identified, modules):
     clip = identified[1].name
-    assert bpy.ops.motion_lds.generate(clip=clip, kind="pose_distance", mode="time", factor=2.0) == {'FINISHED'}
+    assert _generate(clip=clip, kind="pose_distance", mode="time", factor=2.0) == {'FINISHED'}
     first = _owned(modules)
-    assert bpy.ops.motion_lds.generate(clip=clip, kind="pose_distance", mode="time", factor=2.0) == {'FINISHED'}
+    assert _generate(clip=clip, kind="pose_distance", mode="time", factor=2.0) == {'FINISHED'}
     assert _owned(modules) == first
-    assert bpy.ops.motion_lds.generate(clip=clip, kind="pose_distance", mode="transfer",
+    assert _generate(clip=clip, kind="pose_distance", mode="transfer",
                                        transfer_clip=identified[2].name) == {'FINISHED'}
     assert len(_owned(modules) - first) == 2  # one object and its action
     assert bpy.ops.motion_lds.clear_results() == {'FINISHED'}
@@ -139,7 +147,7 @@ def test_saved_model_loads_onto_a_group_armature_and_generates_the_same(identifi
     loaded, own = modules["models_io"].find(owner, other.name, "sine", "reconstruction")
     saved, _ = modules["models_io"].find(owner, clip.name, "sine", "reconstruction")
     assert own is None and np.array_equal(loaded.model.A, saved.model.A)
-    assert bpy.ops.motion_lds.generate(clip=other.name, kind="sine", mode="scale", factor=1.5) == {'FINISHED'}
+    assert _generate(clip=other.name, kind="sine", mode="scale", factor=1.5) == {'FINISHED'}
     assert any(name.startswith(f"{other.name} scale 1.5") for name in _owned(modules))
 
 
@@ -152,7 +160,7 @@ def test_generate_from_a_rotation_vector_result_equals_the_core(identified_rotat
     for options, text in (({"mode": "extend", "extend_cycles": 3}, "extend:3"),
                           ({"mode": "transfer", "transfer_clip": identified_rotation_vectors[2].name},
                            f"transfer:{identified_rotation_vectors[2].name}")):
-        assert bpy.ops.motion_lds.generate(clip=clip.name, kind="sine", **options) == {'FINISHED'}
+        assert _generate(clip=clip.name, kind="sine", **options) == {'FINISHED'}
         expected = _core_generation(modules, core, action_io, identified_rotation_vectors, clip.name, "sine", text)
         written = action_io.read_motion(bpy.data.objects[f"{expected.name} (generated)"])
         assert written.n_frames == expected.n_frames
@@ -162,7 +170,7 @@ def test_generate_from_a_rotation_vector_result_equals_the_core(identified_rotat
 def test_a_saved_rotation_vector_model_loads_back_and_generates_the_same(identified_rotation_vectors, modules,
                                                                         tmp_path, action_io):
     clip = identified_rotation_vectors[1]
-    assert bpy.ops.motion_lds.generate(clip=clip.name, kind="pose_distance", mode="time", factor=1.5) == {'FINISHED'}
+    assert _generate(clip=clip.name, kind="pose_distance", mode="time", factor=1.5) == {'FINISHED'}
     name = next(obj.name for obj in bpy.data.objects if obj.name.startswith(f"{clip.name} time 1.5"))
     before = action_io.read_motion(bpy.data.objects[name])
     path = tmp_path / "rotation_vectors.json"
@@ -178,7 +186,7 @@ def test_a_saved_rotation_vector_model_loads_back_and_generates_the_same(identif
     loaded, own = modules["models_io"].find(owner, clip.name, "pose_distance", "reconstruction")
     assert own is None and loaded is not saved
     np.testing.assert_array_equal(loaded.chart_reference, saved.chart_reference)
-    assert bpy.ops.motion_lds.generate(clip=clip.name, kind="pose_distance", mode="time", factor=1.5) == {'FINISHED'}
+    assert _generate(clip=clip.name, kind="pose_distance", mode="time", factor=1.5) == {'FINISHED'}
     after = action_io.read_motion(bpy.data.objects[name])  # the same object, generated again from the file
     np.testing.assert_allclose(after.values, before.values, atol=1e-5)
 

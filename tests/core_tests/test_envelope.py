@@ -101,3 +101,23 @@ def test_the_strict_margins_measure_what_the_guard_lets_pass(walk):
     assert source.violations(shifted, envelope.STRICT)[0].mean() > 0.5
     assert not source.violations(shifted, envelope.GUARD)[0].any()
     assert envelope.guard(shifted, source, "transfer") is shifted
+
+
+def test_keep_feet_planted_stops_a_sliding_foot_and_leaves_the_swing_alone(walk):
+    from core import feet
+
+    clip = walk[0]
+    legs = locomotion.legs_of(clip.skeleton, clip.name)
+    ground = locomotion.ground_heights(clip, legs)
+    lateral = np.array([1.0 if (c.bone == "hip" and c.property == LOCATION and c.index == 0) else 0.0
+                        for c in clip.channels])
+    seconds = np.arange(clip.n_frames) / clip.fps
+    slid = clip.with_values(clip.values + np.outer(0.3 * legs.leg_length * seconds, lateral))
+    planted = feet.keep_feet_planted(slid, legs, ground)
+    before, after = locomotion.quality(slid, legs, ground), locomotion.quality(planted, legs, ground)
+    assert after.foot_skate < 0.5 * before.foot_skate
+    assert after.jump < 1.5 * before.jump  # no pops where the pins fade in and out
+    # only the legs' hip, knee and ankle bones move
+    changed = np.flatnonzero(np.abs(planted.values - slid.values).max(axis=0) > 1e-9)
+    bones = {clip.channels[k].bone for k in changed}
+    assert bones and bones <= {"lThigh", "lShin", "lFoot", "rThigh", "rShin", "rFoot"}, bones

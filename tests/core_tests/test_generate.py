@@ -18,6 +18,12 @@ KINDS = ("pose_distance", "sine")
 OUTSIDE_OK = True
 
 
+def _modelled(source, driving, group, **options):
+    """:func:`core.generate.generate` without Keep Feet Planted: these tests are of the modes' own output
+    (periods, timing, bounds, Euler branches); the planting is test_envelope.py's."""
+    return gen.generate(source, driving, group, keep_feet_planted=False, **options)
+
+
 def _read_back(folder, action, seed):
     paths = synthetic.write_sample_group(folder, (action,), n_performers=3, n_frames=(110, 140), seed=seed)
     return [bvh.read_bvh(path) for path in paths]
@@ -58,7 +64,7 @@ def test_own_input_with_a_warm_start_reproduces_the_experiments_generation(walk)
         item = result.get(clip.name, "sine", "generation")
         driving = gen.DrivingInput(item.input, gen._start(source, walk, clip.name), "own",
                                    gen.clip_prior(source, walk, clip.name))  # generation's default prior and offset
-        generated = gen.generate(source, driving, walk)
+        generated = _modelled(source, driving, walk)  # as the experiment generated it
         np.testing.assert_allclose(generated.values, item.reconstruction.values, atol=1e-9)
 
 
@@ -67,7 +73,7 @@ def test_extending_a_walk_by_three_cycles_stays_bounded_and_periodic_without_dri
         source = gen.source_model(walk_result, clip.name, "sine")
         own = walk_result.get(clip.name, "sine").input
         period = gen.measure_period(own).period  # a sine input goes on as its own sine
-        generated = gen.generate(source, gen.extended(source, walk, 3, own_input=own), walk)
+        generated = _modelled(source, gen.extended(source, walk, 3, own_input=own), walk)
         n, p = clip.n_frames, int(round(period))
         assert generated.n_frames == n + 3 * gen.source_period(source, walk)
         values = _rotations_deg(generated)
@@ -110,7 +116,7 @@ def test_a_push_is_not_periodic_and_is_not_extended(push):
 def test_twice_slower_input_gives_a_clip_twice_as_long_close_to_the_original_after_dtw(walk, walk_result):
     clip = walk[0]
     source = gen.source_model(walk_result, clip.name, "pose_distance")
-    generated = gen.generate(source, gen.retimed(source, walk, 2.0), walk, allow_outside_envelope=OUTSIDE_OK)
+    generated = _modelled(source, gen.retimed(source, walk, 2.0), walk, allow_outside_envelope=OUTSIDE_OK)
     assert generated.n_frames == 2 * clip.n_frames and generated.fps == clip.fps
     slow, original = _rotations_deg(generated), _rotations_deg(clip)
     _, path = dtw.dtw(slow, original)
@@ -127,7 +133,7 @@ def test_transfer_keeps_the_targets_timing(walk, walk_result):
     assert periods[target] > 1.1 * periods[model_clip]
     for kind in KINDS:
         source = gen.source_model(walk_result, walk[model_clip].name, kind)
-        generated = gen.generate(source, gen.transfer(source, walk, walk[target].name), walk)
+        generated = _modelled(source, gen.transfer(source, walk, walk[target].name), walk)
         assert generated.n_frames == walk[target].n_frames
         measured = gen.measure_period(_rotations_deg(generated)).period
         # nearer the target's period than the model clip's own
@@ -141,8 +147,8 @@ def test_scaled_input_keeps_its_mean_and_scales_its_swing(walk, walk_result):
     scaled = gen.scaled(source, walk, 1.5, own_input=own).values
     np.testing.assert_allclose(scaled.mean(axis=0), own.mean(axis=0))
     np.testing.assert_allclose(scaled - scaled.mean(axis=0), 1.5 * (own - own.mean(axis=0)))
-    softer = gen.generate(source, gen.scaled(source, walk, 0.5, own_input=own), walk, allow_outside_envelope=OUTSIDE_OK)
-    louder = gen.generate(source, gen.scaled(source, walk, 1.5, own_input=own), walk, allow_outside_envelope=OUTSIDE_OK)
+    softer = _modelled(source, gen.scaled(source, walk, 0.5, own_input=own), walk, allow_outside_envelope=OUTSIDE_OK)
+    louder = _modelled(source, gen.scaled(source, walk, 1.5, own_input=own), walk, allow_outside_envelope=OUTSIDE_OK)
     assert np.ptp(_rotations_deg(softer), axis=0).mean() < np.ptp(_rotations_deg(louder), axis=0).mean()
 
 
@@ -154,7 +160,7 @@ def test_sine_and_pose_distance_shapes_have_the_chosen_period_cycles_and_amplitu
     assert shaped.shape == (150, 1) and shaped.max() == pytest.approx(2.0, rel=0.05)
     found = gen.measure_period(shaped)
     assert found.periodic and found.period == pytest.approx(50, rel=0.03)
-    generated = gen.generate(source, sine, walk)
+    generated = _modelled(source, sine, walk)
     assert generated.n_frames == 200 and np.isfinite(generated.values).all()
 
 
@@ -165,7 +171,7 @@ def test_group_reference_is_stretched_to_the_chosen_length(walk):
     alignment = signals.GroupAlignment([clip.unwrapped() for clip in walk])
     expected = gen.resample(alignment.reference("median"), 300)
     np.testing.assert_allclose(driving.values, expected, atol=1e-9)
-    assert gen.generate(source, driving, walk, allow_outside_envelope=OUTSIDE_OK).n_frames == 300
+    assert _modelled(source, driving, walk, allow_outside_envelope=OUTSIDE_OK).n_frames == 300
 
 
 def test_bad_generation_requests_get_one_clear_error(walk, walk_result):
@@ -179,14 +185,14 @@ def test_bad_generation_requests_get_one_clear_error(walk, walk_result):
     with pytest.raises(ValueError, match="is nan at frame 3"):
         bad = own.copy()
         bad[3] = np.nan
-        gen.generate(source, gen.DrivingInput(bad, gen._start(source, walk, walk[0].name), "nan"), walk)
+        _modelled(source, gen.DrivingInput(bad, gen._start(source, walk, walk[0].name), "nan"), walk)
     with pytest.raises(ValueError, match="needs more than the 10 warm frames"):
         gen.periodic_shape(source, walk, "sine", period=4, cycles=2)
     with pytest.raises(ValueError, match="warm frames \\(10\\) must be fewer"):
-        gen.generate(source, gen.DrivingInput(own[:10], gen._start(source, walk, walk[0].name), "short"), walk)
+        _modelled(source, gen.DrivingInput(own[:10], gen._start(source, walk, walk[0].name), "short"), walk)
     short_start = gen.DrivingInput(own, gen._start(source, walk, walk[0].name)[:10], "short start")
     with pytest.raises(ValueError, match="the clip that starts 'walk_performer1' .* has 10 frame"):
-        gen.generate(source, short_start, walk)
+        _modelled(source, short_start, walk)
     fewer_channels = walk[1].select(np.arange(walk[1].n_channels - 3))
     with pytest.raises(ValueError, match=re.escape(f"clip '{walk[1].name}' lacks channel {walk[1].channels[-3]}")):
         gen.transfer(source, [walk[0], fewer_channels, walk[2]], walk[1].name)

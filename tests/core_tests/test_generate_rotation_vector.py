@@ -12,6 +12,12 @@ KINDS = ("pose_distance", "sine")
 OUTSIDE_OK = True
 
 
+def _modelled(source, driving, group, **options):
+    """:func:`core.generate.generate` without Keep Feet Planted: these tests are of the modes' own output
+    (periods, timing, bounds, Euler branches); the planting is test_envelope.py's."""
+    return gen.generate(source, driving, group, keep_feet_planted=False, **options)
+
+
 @pytest.fixture(scope="module")
 def walk(tmp_path_factory):
     paths = synthetic.write_sample_group(tmp_path_factory.mktemp("walk"), ("walk",), n_performers=3,
@@ -73,7 +79,8 @@ def test_own_input_and_prior_reproduce_the_experiment_with_a_median_prior(walk, 
             driving = gen.DrivingInput(item.input, gen._start(source, walk, clip.name), "own",
                                        gen.clip_prior(source, walk, clip.name))
             # reconstruction simulates from the identified x0, generation from the warm frames
-            generated = gen.generate(source, driving, walk, use_model_x0=evaluation == "reconstruction", allow_outside_envelope=OUTSIDE_OK)
+            generated = _modelled(source, driving, walk, use_model_x0=evaluation == "reconstruction",
+                                     allow_outside_envelope=OUTSIDE_OK)
             np.testing.assert_allclose(generated.values, item.reconstruction.values, atol=1e-9)
 
 
@@ -84,7 +91,7 @@ def test_extending_a_rotation_vector_walk_by_three_cycles_stays_bounded_and_peri
             own = result.get(clip.name, kind).input
             # the clip's cycle repeats; a sine input goes on as its own sine
             period = gen.measure_period(own).period if kind == "sine" else gen.source_period(source, walk)
-            generated = gen.generate(source, gen.extended(source, walk, 3, own_input=own), walk, allow_outside_envelope=OUTSIDE_OK)
+            generated = _modelled(source, gen.extended(source, walk, 3, own_input=own), walk, allow_outside_envelope=OUTSIDE_OK)
             n, p = clip.n_frames, int(round(period))
             assert generated.n_frames == n + 3 * gen.source_period(source, walk)
             values = _rotation_vectors_deg(source, generated)
@@ -106,7 +113,7 @@ def test_rotation_vector_transfer_keeps_the_targets_timing_on_its_euler_branch(w
     assert periods[target] > 1.1 * periods[model_clip]
     for kind in KINDS + ("average",):
         source = gen.source_model(result, walk[model_clip].name, kind)
-        generated = gen.generate(source, gen.transfer(source, walk, walk[target].name), walk)
+        generated = _modelled(source, gen.transfer(source, walk, walk[target].name), walk)  # the Euler branch as the model writes it
         assert generated.n_frames == walk[target].n_frames
         measured = gen.measure_period(_rotation_vectors_deg(source, generated)).period
         assert abs(measured - periods[target]) < 0.5 * abs(periods[target] - periods[model_clip])
@@ -125,10 +132,10 @@ def test_time_and_scale_carry_the_prior_with_the_clip(walk, prior_result):
     slow = gen.retimed(source, walk, 2.0, own_input=own)
     np.testing.assert_allclose(slow.prior, gen.sample(prior, np.arange(2 * clip.n_frames) / 2.0))
     np.testing.assert_array_equal(gen.scaled(source, walk, 1.5, own_input=own).prior, prior)
-    same = gen.generate(source, gen.retimed(source, walk, 1.0, own_input=own), walk, allow_outside_envelope=OUTSIDE_OK)
+    same = _modelled(source, gen.retimed(source, walk, 1.0, own_input=own), walk, allow_outside_envelope=OUTSIDE_OK)
     own_driving = gen.DrivingInput(own, gen._start(source, walk, clip.name), "own", prior)
-    np.testing.assert_allclose(same.values, gen.generate(source, own_driving, walk, allow_outside_envelope=OUTSIDE_OK).values, atol=1e-12)
-    generated = gen.generate(source, slow, walk, allow_outside_envelope=OUTSIDE_OK)
+    np.testing.assert_allclose(same.values, _modelled(source, own_driving, walk, allow_outside_envelope=OUTSIDE_OK).values, atol=1e-12)
+    generated = _modelled(source, slow, walk, allow_outside_envelope=OUTSIDE_OK)
     assert generated.n_frames == 2 * clip.n_frames and np.isfinite(generated.values).all()
     slow_deg, original = _rotation_vectors_deg(source, generated), _rotation_vectors_deg(source, clip)
     _, path = dtw.dtw(slow_deg, original)
@@ -147,7 +154,7 @@ def test_transfer_and_reference_carry_the_prior_of_their_timeline(walk, prior_re
     expected = gen.model_units(source, medoid, gen.resample(alignment.reference("median"), 250))
     np.testing.assert_allclose(reference.prior, expected, atol=1e-9)
     for driving in (driving, reference):
-        assert np.isfinite(gen.generate(source, driving, walk, allow_outside_envelope=OUTSIDE_OK).values).all()
+        assert np.isfinite(_modelled(source, driving, walk, allow_outside_envelope=OUTSIDE_OK).values).all()
 
 
 @pytest.mark.parametrize("text", ["extend:2", "sine:period=30,cycles=4", "pose_distance:cycles=4"])
@@ -158,7 +165,7 @@ def test_looping_modes_carry_a_prior_model_past_the_clip(walk, prior_result, tex
     assert driving.prior.shape == (driving.values.shape[0], len(source.channels))
     prior = gen.clip_prior(source, walk, walk[0].name)
     assert np.abs(driving.prior).max() <= np.abs(prior).max() * 1.5  # the prior continued, never grown
-    generated = gen.generate(source, driving, walk, allow_outside_envelope=OUTSIDE_OK)
+    generated = _modelled(source, driving, walk, allow_outside_envelope=OUTSIDE_OK)
     assert generated.n_frames == driving.values.shape[0] and np.isfinite(generated.values).all()
 
 
@@ -167,10 +174,10 @@ def test_a_prior_model_needs_a_prior_of_the_inputs_length(walk, prior_result):
     own = prior_result.get(walk[0].name, "sine").input
     start = gen._start(source, walk, walk[0].name)
     with pytest.raises(ValueError, match="relative to the median prior; the driving input \\(own\\) brings no prior"):
-        gen.generate(source, gen.DrivingInput(own, start, "own"), walk)
+        _modelled(source, gen.DrivingInput(own, start, "own"), walk)
     short = gen.clip_prior(source, walk, walk[0].name)[:-1]
     with pytest.raises(ValueError, match="the prior for clip 'walk_performer1' \\(own\\) has shape"):
-        gen.generate(source, gen.DrivingInput(own, start, "own", short), walk)
+        _modelled(source, gen.DrivingInput(own, start, "own", short), walk)
 
 
 def test_a_source_model_refuses_a_chart_that_does_not_fit(walk, result):
@@ -204,7 +211,8 @@ def test_a_clip_on_another_euler_branch_is_generated_on_its_own_branch(walk):
         source = gen.source_model(result, source_clip.name, "sine")
         text = "scale:1.2" if source_clip is turned[1] else f"transfer:{turned[1].name}"
         own = result.get(source_clip.name, "sine").input
-        generated = gen.generate(source, gen.build_input(text, source, turned, own_input=own), turned, allow_outside_envelope=OUTSIDE_OK)
+        generated = _modelled(source, gen.build_input(text, source, turned, own_input=own), turned,
+                                 allow_outside_envelope=OUTSIDE_OK)
         chart = source.chart_for(turned[1])
         nearest = chart.to_euler(chart.to_rotation_vectors(generated.values), turned[1].values)
         np.testing.assert_allclose(generated.values, nearest, atol=1e-9, err_msg=text)
@@ -258,7 +266,7 @@ def test_a_prior_plus_offset_model_drives_every_mode_of_its_input(walk, prior_re
     shapes = ["sine:cycles=2", "pose_distance:period=30,cycles=2"] if kind == "sine" else []
     for text in ["transfer:" + walk[1].name, "reference:average:150", "scale:1.5", "time:2", "extend:2"] + shapes:
         driving = gen.build_input(text, source, walk, own_input=own)
-        generated = gen.generate(source, driving, walk)
+        generated = _modelled(source, driving, walk)
         assert generated.n_frames == driving.values.shape[0]
         # no states: the generated clip is the prior on the new timeline plus the warm offset
         start, warm = gen.model_units(source, walk[0], driving.start), source.warm_frames

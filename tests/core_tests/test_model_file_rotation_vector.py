@@ -68,7 +68,8 @@ def test_a_prior_model_round_trips_with_its_prior_and_reference_exclusion(prior_
     np.testing.assert_array_equal(values, expected)
     # the reconstruction's prior excluded the clip: the loaded model rebuilds that prior, so it reproduces it
     driving = gen.DrivingInput(own, gen._start(back, group, back.clip), "own", gen.clip_prior(back, group, back.clip))
-    np.testing.assert_allclose(gen.generate(back, driving, group, use_model_x0=True, allow_outside_envelope=True).values,
+    np.testing.assert_allclose(gen.generate(back, driving, group, use_model_x0=True, allow_outside_envelope=True,
+                                            keep_feet_planted=False).values,
                                prior_result.get(source.clip, "sine").reconstruction.values, atol=1e-9)
 
 
@@ -82,7 +83,7 @@ def test_a_performer_offset_round_trips_and_generates_the_same(prior_result, gro
     for model in (source, back):
         driving = gen.DrivingInput(item.input, gen._start(model, group, model.clip), "own",
                                    gen.clip_prior(model, group, model.clip))
-        values = gen.generate(model, driving, group, allow_outside_envelope=True).values
+        values = gen.generate(model, driving, group, allow_outside_envelope=True, keep_feet_planted=False).values
         np.testing.assert_allclose(values, item.reconstruction.values, atol=1e-9)  # the experiment's generation
         if model is source:
             expected = values
