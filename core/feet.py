@@ -74,7 +74,8 @@ def keep_feet_planted(motion: Motion, legs: locomotion.Legs, ground: np.ndarray 
             local = np.einsum("ji,fjk->fik", offset, np.swapaxes(parent_world, 1, 2) @ new_world[bone])
             columns = layout.columns[layout.bones.index(name)]
             order = skeleton.rotation_orders[bone]
-            values[:, columns] = rotations.euler_nearest(local, values[:, columns], order)
+            # nearest the generated angles, and without 2 pi steps between frames (keys 2 pi apart would spin)
+            values[:, columns] = np.unwrap(rotations.euler_nearest(local, values[:, columns], order), axis=0)
     return motion.with_values(values)
 
 
