@@ -16,7 +16,7 @@ from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
-from . import baselines, blas_threads, limits, metrics, options, rotations, signals, sysid, validation
+from . import baselines, blas_threads, limits, metrics, options, reference_pose, rotations, signals, sysid, validation
 from . import blocks as body_parts
 from .choices import (  # noqa: F401
     ALIGNED_INPUTS,
@@ -325,6 +325,8 @@ class Experiment:
         self.settings = settings or Settings()
         group = tuple(group)
         self._check_group_size(group)
+        if self.settings.reference_pose == "trim":
+            group = reference_pose.trimmed(check_group(group))
         self.group = tuple(clip.unwrapped() if self.settings.unwrap else clip for clip in check_group(group))
         sysid.check_frames([c.n_frames for c in self.group], self.group[0].n_channels, 0, self.settings.order,
                            self.settings.horizon, names=[c.name for c in self.group])  # each block checks its own

@@ -384,6 +384,10 @@ OPTIONS = (
                "closed": ("Closed Ends", "Classic DTW: a reference's first and last frames meet the clip's"),
                "centred": ("Centred", "Each clip less its own mean: a posture offset does not bend the timing"),
                "open": ("Open Ends", "Centred, and a clip may begin and end inside the reference")})),
+    Option("reference_pose", "enum", "trim", "Reference Pose",
+           "a clip's leading reference pose (a first frame far from the second, as in CMU's BVH files)", _choices({
+               "trim": ("Trim", "The clip is used from its second frame, with a warning"),
+               "keep": ("Keep", "Every frame is used")})),
 )
 BY_NAME = {option.name: option for option in OPTIONS}
 

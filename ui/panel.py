@@ -203,7 +203,7 @@ class MOTION_LDS_PT_advanced(MotionLDSPanel, bpy.types.Panel):
         settings = context.scene.motion_lds
         layout.use_property_split = True
         layout.use_property_decorate = False
-        for name in ("band", "horizon", "scaling", "unwrap"):
+        for name in ("band", "horizon", "scaling", "unwrap", "reference_pose"):
             _option(layout, settings, name)
 
 

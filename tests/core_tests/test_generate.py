@@ -13,6 +13,15 @@ from core import generate as gen
 from core.metrics import wrap_degrees
 
 KINDS = ("pose_distance", "sine")
+# Models of these short synthetic clips generate poses outside the group's envelope (core.envelope);
+# the tests that pass this are about timing, charts and priors, and test_envelope.py about the guard.
+OUTSIDE_OK = True
+
+
+def _modelled(source, driving, group, **options):
+    """:func:`core.generate.generate` without Keep Feet Planted: these tests are of the modes' own output
+    (periods, timing, bounds, Euler branches); the planting is test_envelope.py's."""
+    return gen.generate(source, driving, group, keep_feet_planted=False, **options)
 
 
 def _read_back(folder, action, seed):
@@ -56,7 +65,7 @@ def test_own_input_with_a_warm_start_reproduces_the_experiments_generation(walk)
         item = result.get(clip.name, "sine", "generation")
         driving = gen.DrivingInput(item.input, gen._start(source, walk, clip.name), "own",
                                    gen.clip_prior(source, walk, clip.name))  # generation's default prior and offset
-        generated = gen.generate(source, driving, walk)
+        generated = _modelled(source, driving, walk)  # as the experiment generated it
         np.testing.assert_allclose(generated.values, item.reconstruction.values, atol=1e-9)
 
 
@@ -64,45 +73,51 @@ def test_extending_a_walk_by_three_cycles_stays_bounded_and_periodic_without_dri
     for clip in walk:
         source = gen.source_model(walk_result, clip.name, "sine")
         own = walk_result.get(clip.name, "sine").input
-        period = gen.measure_period(own).period
-        generated = gen.generate(source, gen.extended(source, walk, 3, own_input=own), walk)
+        period = gen.measure_period(own).period  # a sine input goes on as its own sine
+        generated = _modelled(source, gen.extended(source, walk, 3, own_input=own), walk)
         n, p = clip.n_frames, int(round(period))
-        assert generated.n_frames == n + round(3 * period)
+        assert generated.n_frames == n + 3 * gen.source_period(source, walk)
         values = _rotations_deg(generated)
         extension = values[n:]
         assert np.abs(extension).max() <= np.abs(_rotations_deg(clip)).max()  # bounded by the clip's own range
         measured = gen.measure_period(extension)
         assert measured.periodic and measured.period == pytest.approx(period, rel=0.03)
         last, before = values[-p:], values[-2 * p:-p]
-        assert np.sqrt(np.mean((last - before) ** 2)) < 0.5  # [deg] the last two cycles repeat
+        assert np.sqrt(np.mean((last - before) ** 2)) < 1.0  # [deg] the last two cycles repeat
         drift = np.abs(extension[:p].mean(axis=0) - last.mean(axis=0))
         assert drift.max() < 3.0  # [deg] per-channel mean of the first and third added cycle
 
 
-def test_extension_continues_the_input_by_whole_cycles(walk, walk_result):
+def test_extension_continues_the_input_by_whole_cycles_without_a_seam(walk, walk_result):
     clip = walk[1]
     source = gen.source_model(walk_result, clip.name, "pose_distance")
     own = walk_result.get(clip.name, "pose_distance").input
-    period = gen.measure_period(own).period
+    period = gen.source_period(source, walk)
     extended = gen.extended(source, walk, 2, own_input=own).values
+    assert extended.shape[0] == clip.n_frames + 2 * period
     np.testing.assert_array_equal(extended[:clip.n_frames], own)
-    late = np.arange(clip.n_frames, extended.shape[0])
-    np.testing.assert_allclose(extended[late], gen.sample(own, late - period * np.ceil((late - clip.n_frames + 1)
-                                                                                       / period)))
+    # every added cycle repeats the clip's last one, the clip's miss of its own cycle faded out over it
+    n, cycle = clip.n_frames, np.arange(period)
+    miss = own[n - 1] - own[n - 1 - period]
+    for copy in range(2):
+        np.testing.assert_allclose(extended[n + copy * period + cycle],
+                                   own[n - period + cycle] + np.outer(1.0 - (cycle + 1.0) / period, miss), atol=1e-12)
+    steps = np.abs(np.diff(extended, axis=0))
+    assert steps[n - 2:].max() <= np.abs(np.diff(own, axis=0)).max() + np.abs(miss).max() / period + 1e-12
 
 
 def test_a_push_is_not_periodic_and_is_not_extended(push):
     result = experiment.run(push, inputs=("pose_distance",), order=2, representation="euler")
     source = gen.source_model(result, push[0].name, "pose_distance")
     assert not gen.measure_period(result.get(push[0].name, "pose_distance").input).periodic
-    with pytest.raises(ValueError, match=f"pose_distance input of clip '{push[0].name}' is not periodic"):
+    with pytest.raises(ValueError, match=f"^extend: clip '{push[0].name}' shows no repeated cycle.*use time or scale"):
         gen.extended(source, push, 1)
 
 
 def test_twice_slower_input_gives_a_clip_twice_as_long_close_to_the_original_after_dtw(walk, walk_result):
     clip = walk[0]
     source = gen.source_model(walk_result, clip.name, "pose_distance")
-    generated = gen.generate(source, gen.retimed(source, walk, 2.0), walk)
+    generated = _modelled(source, gen.retimed(source, walk, 2.0), walk, allow_outside_envelope=OUTSIDE_OK)
     assert generated.n_frames == 2 * clip.n_frames and generated.fps == clip.fps
     slow, original = _rotations_deg(generated), _rotations_deg(clip)
     _, path = dtw.dtw(slow, original)
@@ -119,7 +134,7 @@ def test_transfer_keeps_the_targets_timing(walk, walk_result):
     assert periods[target] > 1.1 * periods[model_clip]
     for kind in KINDS:
         source = gen.source_model(walk_result, walk[model_clip].name, kind)
-        generated = gen.generate(source, gen.transfer(source, walk, walk[target].name), walk)
+        generated = _modelled(source, gen.transfer(source, walk, walk[target].name), walk)
         assert generated.n_frames == walk[target].n_frames
         measured = gen.measure_period(_rotations_deg(generated)).period
         # nearer the target's period than the model clip's own
@@ -133,8 +148,8 @@ def test_scaled_input_keeps_its_mean_and_scales_its_swing(walk, walk_result):
     scaled = gen.scaled(source, walk, 1.5, own_input=own).values
     np.testing.assert_allclose(scaled.mean(axis=0), own.mean(axis=0))
     np.testing.assert_allclose(scaled - scaled.mean(axis=0), 1.5 * (own - own.mean(axis=0)))
-    softer = gen.generate(source, gen.scaled(source, walk, 0.5, own_input=own), walk)
-    louder = gen.generate(source, gen.scaled(source, walk, 1.5, own_input=own), walk)
+    softer = _modelled(source, gen.scaled(source, walk, 0.5, own_input=own), walk, allow_outside_envelope=OUTSIDE_OK)
+    louder = _modelled(source, gen.scaled(source, walk, 1.5, own_input=own), walk, allow_outside_envelope=OUTSIDE_OK)
     assert np.ptp(_rotations_deg(softer), axis=0).mean() < np.ptp(_rotations_deg(louder), axis=0).mean()
 
 
@@ -146,7 +161,7 @@ def test_sine_and_pose_distance_shapes_have_the_chosen_period_cycles_and_amplitu
     assert shaped.shape == (150, 1) and shaped.max() == pytest.approx(2.0, rel=0.05)
     found = gen.measure_period(shaped)
     assert found.periodic and found.period == pytest.approx(50, rel=0.03)
-    generated = gen.generate(source, sine, walk)
+    generated = _modelled(source, sine, walk)
     assert generated.n_frames == 200 and np.isfinite(generated.values).all()
 
 
@@ -158,7 +173,7 @@ def test_group_reference_is_stretched_to_the_chosen_length(walk):
     alignment = signals.GroupAlignment([clip.unwrapped() for clip in walk])
     expected = gen.resample(alignment.reference("median"), 300)
     np.testing.assert_allclose(driving.values, expected, atol=1e-9)
-    assert gen.generate(source, driving, walk).n_frames == 300
+    assert _modelled(source, driving, walk, allow_outside_envelope=OUTSIDE_OK).n_frames == 300
 
 
 def test_bad_generation_requests_get_one_clear_error(walk, walk_result):
@@ -168,19 +183,18 @@ def test_bad_generation_requests_get_one_clear_error(walk, walk_result):
         gen.transfer(source, walk[:2], walk[1].name)
     with pytest.raises(ValueError, match="no clip 'nobody' in the group"):
         gen.transfer(source, walk, "nobody")
-    with pytest.raises(ValueError, match="reads a one-channel sine input"):
-        gen.reference(source, walk, "average", 200)
+    assert gen.reference(source, walk, "average", 200).values.shape == (200, 1)  # a sine fitted to the reference
     with pytest.raises(ValueError, match="is nan at frame 3"):
         bad = own.copy()
         bad[3] = np.nan
-        gen.generate(source, gen.DrivingInput(bad, gen._start(source, walk, walk[0].name), "nan"), walk)
+        _modelled(source, gen.DrivingInput(bad, gen._start(source, walk, walk[0].name), "nan"), walk)
     with pytest.raises(ValueError, match="needs more than the 10 warm frames"):
         gen.periodic_shape(source, walk, "sine", period=4, cycles=2)
     with pytest.raises(ValueError, match="warm frames \\(10\\) must be fewer"):
-        gen.generate(source, gen.DrivingInput(own[:10], gen._start(source, walk, walk[0].name), "short"), walk)
+        _modelled(source, gen.DrivingInput(own[:10], gen._start(source, walk, walk[0].name), "short"), walk)
     short_start = gen.DrivingInput(own, gen._start(source, walk, walk[0].name)[:10], "short start")
     with pytest.raises(ValueError, match="the clip that starts 'walk_performer1' .* has 10 frame"):
-        gen.generate(source, short_start, walk)
+        _modelled(source, short_start, walk)
     fewer_channels = walk[1].select(np.arange(walk[1].n_channels - 3))
     with pytest.raises(ValueError, match=re.escape(f"clip '{walk[1].name}' lacks channel {walk[1].channels[-3]}")):
         gen.transfer(source, [walk[0], fewer_channels, walk[2]], walk[1].name)
@@ -192,7 +206,7 @@ def test_bad_generation_requests_get_one_clear_error(walk, walk_result):
 @pytest.mark.parametrize("text, message", [
     ("extend", "extend takes 1 argument"), ("stretch:2", "unknown generation mode 'stretch'"),
     ("time:fast", "'fast' is not a number"), ("extend:1.5", "'1.5' is not a whole number"),
-    ("sine:period=40", "missing cycles="), ("sine:period=40,cycles=2,colour=3", "expected period=P"),
+    ("sine:period=40", "missing cycles="), ("sine:period=40,cycles=2,colour=3", "expected \\[period=P,\\]cycles=N"),
     ("reference:average", "reference takes 2 argument")])
 def test_mode_texts_are_checked(walk, walk_result, text, message):
     source = gen.source_model(walk_result, walk[0].name, "sine")

@@ -7,6 +7,15 @@ from core import bvh, dtw, experiment, rotations, signals, synthetic
 from core import generate as gen
 
 KINDS = ("pose_distance", "sine")
+# Models of these short synthetic clips generate poses outside the group's envelope (core.envelope);
+# the tests that pass this are about timing, charts and priors, and test_envelope.py about the guard.
+OUTSIDE_OK = True
+
+
+def _modelled(source, driving, group, **options):
+    """:func:`core.generate.generate` without Keep Feet Planted: these tests are of the modes' own output
+    (periods, timing, bounds, Euler branches); the planting is test_envelope.py's."""
+    return gen.generate(source, driving, group, keep_feet_planted=False, **options)
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +79,8 @@ def test_own_input_and_prior_reproduce_the_experiment_with_a_median_prior(walk, 
             driving = gen.DrivingInput(item.input, gen._start(source, walk, clip.name), "own",
                                        gen.clip_prior(source, walk, clip.name))
             # reconstruction simulates from the identified x0, generation from the warm frames
-            generated = gen.generate(source, driving, walk, use_model_x0=evaluation == "reconstruction")
+            generated = _modelled(source, driving, walk, use_model_x0=evaluation == "reconstruction",
+                                     allow_outside_envelope=OUTSIDE_OK)
             np.testing.assert_allclose(generated.values, item.reconstruction.values, atol=1e-9)
 
 
@@ -79,10 +89,12 @@ def test_extending_a_rotation_vector_walk_by_three_cycles_stays_bounded_and_peri
         for kind in KINDS:
             source = gen.source_model(result, clip.name, kind)
             own = result.get(clip.name, kind).input
-            period = gen.measure_period(own).period
-            generated = gen.generate(source, gen.extended(source, walk, 3, own_input=own), walk)
+            # the clip's cycle repeats; a sine input goes on as its own sine
+            period = gen.measure_period(own).period if kind == "sine" else gen.source_period(source, walk)
+            generated = _modelled(source, gen.extended(source, walk, 3, own_input=own), walk,
+                                  allow_outside_envelope=OUTSIDE_OK)
             n, p = clip.n_frames, int(round(period))
-            assert generated.n_frames == n + round(3 * period)
+            assert generated.n_frames == n + 3 * gen.source_period(source, walk)
             values = _rotation_vectors_deg(source, generated)
             extension = values[n:]
             assert np.abs(extension).max() <= np.abs(_rotation_vectors_deg(source, clip)).max()
@@ -102,7 +114,8 @@ def test_rotation_vector_transfer_keeps_the_targets_timing_on_its_euler_branch(w
     assert periods[target] > 1.1 * periods[model_clip]
     for kind in KINDS + ("average",):
         source = gen.source_model(result, walk[model_clip].name, kind)
-        generated = gen.generate(source, gen.transfer(source, walk, walk[target].name), walk)
+        # the Euler branch as the model writes it
+        generated = _modelled(source, gen.transfer(source, walk, walk[target].name), walk)
         assert generated.n_frames == walk[target].n_frames
         measured = gen.measure_period(_rotation_vectors_deg(source, generated)).period
         assert abs(measured - periods[target]) < 0.5 * abs(periods[target] - periods[model_clip])
@@ -121,10 +134,11 @@ def test_time_and_scale_carry_the_prior_with_the_clip(walk, prior_result):
     slow = gen.retimed(source, walk, 2.0, own_input=own)
     np.testing.assert_allclose(slow.prior, gen.sample(prior, np.arange(2 * clip.n_frames) / 2.0))
     np.testing.assert_array_equal(gen.scaled(source, walk, 1.5, own_input=own).prior, prior)
-    same = gen.generate(source, gen.retimed(source, walk, 1.0, own_input=own), walk)
+    same = _modelled(source, gen.retimed(source, walk, 1.0, own_input=own), walk, allow_outside_envelope=OUTSIDE_OK)
     own_driving = gen.DrivingInput(own, gen._start(source, walk, clip.name), "own", prior)
-    np.testing.assert_allclose(same.values, gen.generate(source, own_driving, walk).values, atol=1e-12)
-    generated = gen.generate(source, slow, walk)
+    own_generated = _modelled(source, own_driving, walk, allow_outside_envelope=OUTSIDE_OK)
+    np.testing.assert_allclose(same.values, own_generated.values, atol=1e-12)
+    generated = _modelled(source, slow, walk, allow_outside_envelope=OUTSIDE_OK)
     assert generated.n_frames == 2 * clip.n_frames and np.isfinite(generated.values).all()
     slow_deg, original = _rotation_vectors_deg(source, generated), _rotation_vectors_deg(source, clip)
     _, path = dtw.dtw(slow_deg, original)
@@ -143,17 +157,19 @@ def test_transfer_and_reference_carry_the_prior_of_their_timeline(walk, prior_re
     expected = gen.model_units(source, medoid, gen.resample(alignment.reference("median"), 250))
     np.testing.assert_allclose(reference.prior, expected, atol=1e-9)
     for signal in (driving, reference):
-        assert np.isfinite(gen.generate(source, signal, walk).values).all()
+        assert np.isfinite(_modelled(source, signal, walk, allow_outside_envelope=OUTSIDE_OK).values).all()
 
 
-@pytest.mark.parametrize("text", ["extend:2", "sine:period=30,cycles=4", "pose_distance:period=30,cycles=4"])
-def test_looping_modes_refuse_a_prior_model_naming_the_mode(walk, prior_result, text):
+@pytest.mark.parametrize("text", ["extend:2", "sine:period=30,cycles=4", "pose_distance:cycles=4"])
+def test_looping_modes_carry_a_prior_model_past_the_clip(walk, prior_result, text):
     source = gen.source_model(prior_result, walk[0].name, "sine")
     own = prior_result.get(walk[0].name, "sine").input
-    mode = text.partition(":")[0]
-    with pytest.raises(ValueError, match=f"^{mode}: the model of clip '{walk[0].name}' is relative to the median "
-                                         "prior.*Use transfer, reference, scale or time"):
-        gen.build_input(text, source, walk, own_input=own)
+    driving = gen.build_input(text, source, walk, own_input=own)
+    assert driving.prior.shape == (driving.values.shape[0], len(source.channels))
+    prior = gen.clip_prior(source, walk, walk[0].name)
+    assert np.abs(driving.prior).max() <= np.abs(prior).max() * 1.5  # the prior continued, never grown
+    generated = _modelled(source, driving, walk, allow_outside_envelope=OUTSIDE_OK)
+    assert generated.n_frames == driving.values.shape[0] and np.isfinite(generated.values).all()
 
 
 def test_a_prior_model_needs_a_prior_of_the_inputs_length(walk, prior_result):
@@ -161,10 +177,10 @@ def test_a_prior_model_needs_a_prior_of_the_inputs_length(walk, prior_result):
     own = prior_result.get(walk[0].name, "sine").input
     start = gen._start(source, walk, walk[0].name)
     with pytest.raises(ValueError, match="relative to the median prior; the driving input \\(own\\) brings no prior"):
-        gen.generate(source, gen.DrivingInput(own, start, "own"), walk)
+        _modelled(source, gen.DrivingInput(own, start, "own"), walk)
     short = gen.clip_prior(source, walk, walk[0].name)[:-1]
     with pytest.raises(ValueError, match="the prior for clip 'walk_performer1' \\(own\\) has shape"):
-        gen.generate(source, gen.DrivingInput(own, start, "own", short), walk)
+        _modelled(source, gen.DrivingInput(own, start, "own", short), walk)
 
 
 def test_a_source_model_refuses_a_chart_that_does_not_fit(walk, result):
@@ -198,7 +214,8 @@ def test_a_clip_on_another_euler_branch_is_generated_on_its_own_branch(walk):
         source = gen.source_model(result, source_clip.name, "sine")
         text = "scale:1.2" if source_clip is turned[1] else f"transfer:{turned[1].name}"
         own = result.get(source_clip.name, "sine").input
-        generated = gen.generate(source, gen.build_input(text, source, turned, own_input=own), turned)
+        generated = _modelled(source, gen.build_input(text, source, turned, own_input=own), turned,
+                                 allow_outside_envelope=OUTSIDE_OK)
         chart = source.chart_for(turned[1])
         nearest = chart.to_euler(chart.to_rotation_vectors(generated.values), turned[1].values)
         np.testing.assert_allclose(generated.values, nearest, atol=1e-9, err_msg=text)
@@ -230,3 +247,33 @@ def test_the_models_prior_and_offset_are_those_of_its_evaluation(walk, prior_res
     assert generation.prior == experiment.GENERATION_PRIOR and generation.offset_shrink is not None
     offset = gen.source_model(prior_result, walk[0].name, "sine", "generation").offset_shrink
     assert offset.shape == (walk[0].n_channels,) and np.all((offset >= 0) & (offset <= 1))
+
+
+def _prior_plus_offset(source):
+    """``source`` with every block's model replaced by no model (the prior and the performer offset alone)."""
+    from core import lds, validation
+
+    diagnostics = source.model.diagnostics
+    blocks = [validation.null_model(len(outputs), len(inputs)) for outputs, inputs
+              in zip(diagnostics["output_indices"], diagnostics["input_indices"])]
+    model = lds.combine_blocks(blocks, diagnostics["output_indices"], diagnostics["input_indices"],
+                               source.model.n_outputs, source.model.n_inputs)
+    return gen.SourceModel(**{**source.__dict__, "model": model})
+
+
+@pytest.mark.parametrize("kind", ["average", "sine"])
+def test_a_prior_plus_offset_model_drives_every_mode_of_its_input(walk, prior_result, kind):
+    source = _prior_plus_offset(gen.source_model(prior_result, walk[0].name, kind, "generation"))
+    assert source.model.n_states == 0
+    own = prior_result.get(walk[0].name, kind, "generation").input
+    shapes = ["sine:cycles=2", "pose_distance:period=30,cycles=2"] if kind == "sine" else []
+    for text in ["transfer:" + walk[1].name, "reference:average:150", "scale:1.5", "time:2", "extend:2"] + shapes:
+        driving = gen.build_input(text, source, walk, own_input=own)
+        generated = _modelled(source, driving, walk)
+        assert generated.n_frames == driving.values.shape[0]
+        # no states: the generated clip is the prior on the new timeline plus the warm offset
+        start, warm = gen.model_units(source, walk[0], driving.start), source.warm_frames
+        offset = (0.0 if source.offset_shrink is None
+                  else source.offset_shrink * (start[:warm] - driving.prior[:warm]).mean(0))
+        written = gen.model_units(source, walk[0], experiment._identification_units(generated))
+        np.testing.assert_allclose(written, driving.prior + offset, atol=1e-6, err_msg=text)
