@@ -28,3 +28,5 @@ REPRESENTATIONS = ("euler", "rotation_vector")
 # less its own mean ("centred": a performer's posture offset does not bend the timing), or centred with open ends
 # ("open": the clip may begin and end inside the reference; core.signals.OPEN_END_FRACTION)
 ALIGNMENTS = ("closed", "centred", "open")  # rotations of the identified output and inputs
+# default rotation tolerance [deg] results are keyed within (core.keyframes): far below their errors (1-10 deg)
+KEY_TOLERANCE_DEG = 0.1

@@ -193,7 +193,7 @@ def save_all(sources: Sequence[SourceModel], folder, *, names: Sequence[str] | N
     names = list(names) if names is not None else [file_name(s) for s in sources]
     if len(set(names)) != len(names):
         raise ValueError("two models would be saved under the same file name")
-    texts = [json.dumps(to_document(source), allow_nan=False) for source in sources]
+    texts = [to_text(source) for source in sources]
     folder.mkdir(parents=True, exist_ok=True)
     written = []
     for name, text in zip(names, texts):
@@ -209,18 +209,29 @@ def save_all(sources: Sequence[SourceModel], folder, *, names: Sequence[str] | N
     return written
 
 
+def to_text(source: SourceModel) -> str:
+    """The model file's text (one line of JSON); ValueError for non-finite numbers."""
+    return json.dumps(to_document(source), allow_nan=False)
+
+
+def from_text(text: str, name: str) -> SourceModel:
+    """The model of a model file's text; ValueError naming ``name`` for anything that is not a valid model."""
+    try:
+        document = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise ValueError(f"'{name}' is not a Motion LDS model file (invalid JSON at line {error.lineno})") from None
+    return from_document(document, name)
+
+
 def load(path) -> SourceModel:
     """Read one model file; ValueError naming the file for anything that is not a valid model."""
     path = Path(path)
     try:
         with open(path, encoding="utf-8") as stream:
-            document = json.load(stream)
+            text = stream.read()
     except UnicodeDecodeError:
         raise ValueError(f"'{path.name}' is not a Motion LDS model file (not text)") from None
-    except json.JSONDecodeError as error:
-        raise ValueError(f"'{path.name}' is not a Motion LDS model file (invalid JSON at line {error.lineno})") \
-            from None
-    return from_document(document, path.name)
+    return from_text(text, path.name)
 
 
 def load_all(folder) -> list[SourceModel]:

@@ -19,12 +19,14 @@ import functools
 import bpy
 import numpy as np
 
+from ..core import keyframes
 from ..core.kinematics import continuous_euler, euler_to_matrix, matrix_to_euler
 from ..core.motion import EULER_ORDERS, LOCATION, ROTATION, Channel, Motion, Skeleton
 from ..core.rotations import (axis_angle_to_quaternion, continuous_quaternions, euler_continuous,
                               matrix_to_quaternion, quaternion_to_axis_angle, quaternion_to_matrix)
 
 OWNER_PROPERTY = "motion_lds_owner"
+KEYS_PROPERTY = "motion_lds_keys"  # on a reduced action: what was kept and the change (core.keyframes.KeyReport)
 DEFAULT_EULER_ORDER = "XYZ"
 CUSTOM_PROPERTY_GROUP = "Motion LDS"
 
@@ -33,6 +35,8 @@ _AXIS_ANGLE = "rotation_axis_angle"
 _IDENTITY = {LOCATION: (0.0, 0.0, 0.0), ROTATION: (0.0, 0.0, 0.0),
              _QUATERNION: (1.0, 0.0, 0.0, 0.0), _AXIS_ANGLE: (0.0, 0.0, 1.0, 0.0)}
 _MODE_PROPERTY = {"QUATERNION": _QUATERNION, "AXIS_ANGLE": _AXIS_ANGLE}
+# Rotation [rad] one unit of a curve stands for (core.keyframes.reduce_pose); locations are absent (0).
+_ANGLE_PER_UNIT = {ROTATION: 1.0, _QUATERNION: 2.0, _AXIS_ANGLE: 1.0}
 _SLOTTED_ACTIONS = bpy.app.version >= (4, 4, 0)
 
 
@@ -362,7 +366,7 @@ def _data_path(bone: str, property_name: str) -> str:
 # --- writing --------------------------------------------------------------------------------
 
 def write_action(obj, motion: Motion, *, action_name: str, tag: str = "motion_lds",
-                 template=None) -> "bpy.types.Action":
+                 template=None, key_tolerance_deg: float | None = None) -> "bpy.types.Action":
     """A new action on armature object ``obj`` holding ``motion``; returns it.
 
     Each bone's rotation is written in the bone's own rotation mode on ``obj``
@@ -373,11 +377,18 @@ def write_action(obj, motion: Motion, *, action_name: str, tag: str = "motion_ld
     bone. The action is tagged ``action[OWNER_PROPERTY] = tag``, has no fake user and is
     assigned to ``obj`` (a slot of its own on 4.4+); the previous action is left as it was.
 
+    ``key_tolerance_deg`` [deg] keeps only the keys needed to draw every frame within that
+    rotation per curve (:func:`core.keyframes.reduce_pose`; locations within the distance the
+    angle moves the end of a leg, :func:`location_tolerance`); the first and last frame keep
+    theirs on every curve. The action then records what it kept and the change it made as
+    ``action[KEYS_PROPERTY]`` (:meth:`core.keyframes.KeyReport.as_dict`). None keys every frame.
+
     ``template``, an action this function wrote for another motion of the same channels
     and frames (e.g. the same clip reconstructed with another input), is copied and only
     its key values are overwritten: Blender duplicates curves, groups and interpolation
     in C, which makes writing several reconstructions of one clip about twice as fast.
     Curves of the copy that this motion does not have (custom properties) are removed.
+    A reduced action has keys of its own on each curve, so it ignores ``template``.
 
     Raises
     ------
@@ -391,16 +402,56 @@ def write_action(obj, motion: Motion, *, action_name: str, tag: str = "motion_ld
         raise ValueError(f"clip '{motion.name}': channel {missing[0]} names a bone that armature "
                          f"'{obj.name}' does not have")
     frames = motion.frame_start + np.arange(motion.n_frames, dtype=np.float64)
-    curves = {(bone, _data_path(bone, prop), index): values
-              for (bone, prop, index), values in _curves_to_write(obj, motion).items()}
-    action = _write_from_template(obj, template, action_name, curves, frames) if template is not None else None
-    if action is None:
-        action, owner = _assign_new_action(obj, action_name)
-        for (bone, path, index), values in curves.items():
-            _write_fcurve(_new_fcurve(owner, path, index, bone), frames, values)
+    curves = _curves_to_write(obj, motion)
+    if key_tolerance_deg is not None:
+        action = _write_reduced(obj, action_name, curves, frames, key_tolerance_deg)
+    else:
+        paths = {(bone, _data_path(bone, prop), index): values for (bone, prop, index), values in curves.items()}
+        action = _write_from_template(obj, template, action_name, paths, frames) if template is not None else None
+        if action is None:
+            action, owner = _assign_new_action(obj, action_name)
+            for (bone, path, index), values in paths.items():
+                _write_fcurve(_new_fcurve(owner, path, index, bone), frames, values)
     action[OWNER_PROPERTY] = tag
     action.use_fake_user = False
     return action
+
+
+def _write_reduced(obj, action_name: str, curves: dict, frames: np.ndarray, tolerance_deg: float):
+    """A new action with only the keys :func:`core.keyframes.reduce_pose` keeps, and its KeyReport."""
+    names = list(curves)
+    values = np.stack([curves[name] for name in names], axis=1)
+    angle_per_unit = np.array([_ANGLE_PER_UNIT.get(prop, 0.0) for _, prop, _ in names])
+    reduction, report = keyframes.reduce_pose(values, angle_per_unit, tolerance_deg=tolerance_deg,
+                                              location_tolerance=location_tolerance(obj, tolerance_deg))
+    action, owner = _assign_new_action(obj, action_name)
+    for column, (bone, prop, index) in enumerate(names):
+        kept = reduction.kept_frames(column)
+        _write_fcurve(_new_fcurve(owner, _data_path(bone, prop), index, bone), frames[kept], values[kept, column])
+    action[KEYS_PROPERTY] = report.as_dict()
+    return action
+
+
+def location_tolerance(obj, tolerance_deg: float) -> float:
+    """The location tolerance [armature units] matching a rotation tolerance on armature ``obj``:
+    the distance ``tolerance_deg`` moves the end of a leg, taken as half the rest pose's height."""
+    bones = obj.data.bones
+    points = np.empty(6 * len(bones), dtype=np.float32)
+    heads = points[:3 * len(bones)]
+    tails = points[3 * len(bones):]
+    bones.foreach_get("head_local", heads)
+    bones.foreach_get("tail_local", tails)
+    extent = float(np.ptp(points.reshape(-1, 3), axis=0).max()) if len(bones) else 0.0
+    return np.radians(tolerance_deg) * 0.5 * max(extent, 1e-6)
+
+
+def key_report(action) -> "keyframes.KeyReport | None":
+    """The KeyReport :func:`write_action` recorded on a reduced action, None on one keyed on every frame."""
+    entry = action.get(KEYS_PROPERTY) if action is not None else None
+    if entry is None:
+        return None
+    first, last = action.frame_range
+    return keyframes.KeyReport.from_dict(entry.to_dict(), int(round(last - first)) + 1)
 
 
 def _write_from_template(obj, template, action_name: str, curves: dict, frames: np.ndarray):
@@ -506,13 +557,14 @@ def _write_fcurve(fcurve, frames: np.ndarray, values: np.ndarray) -> None:
     # LINEAR, whose evaluation and drawing ignore handles; update() was half the write time.
 
 
-def key_custom_property(id_or_obj, prop_name: str, values, frame_start: int):
+def key_custom_property(id_or_obj, prop_name: str, values, frame_start: int, *, tolerance: float | None = None):
     """Animate the float custom property ``id_or_obj[prop_name]`` with one key per frame.
 
     The F-Curve (data path ``'["prop_name"]'``, group "Motion LDS", linear keys from
     ``frame_start``) goes into the action ``id_or_obj`` is animated by, replacing an
     earlier curve of that property; an ID without an action gets a new tagged one.
-    Returns the F-Curve.
+    ``tolerance`` (in the values' units) keeps only the keys that draw every frame within
+    it (:func:`core.keyframes.reduce_keys`). Returns the F-Curve.
 
     Raises
     ------
@@ -541,5 +593,9 @@ def key_custom_property(id_or_obj, prop_name: str, values, frame_start: int):
     if previous is not None:
         owner.fcurves.remove(previous)
     fcurve = _new_fcurve(owner, path, 0, CUSTOM_PROPERTY_GROUP)
-    _write_fcurve(fcurve, int(frame_start) + np.arange(values.size, dtype=np.float64), values)
+    frames = int(frame_start) + np.arange(values.size, dtype=np.float64)
+    if tolerance is not None:
+        kept = keyframes.reduce_keys(values[:, None], tolerance).kept_frames(0)
+        frames, values = frames[kept], values[kept]
+    _write_fcurve(fcurve, frames, values)
     return fcurve

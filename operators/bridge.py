@@ -142,8 +142,8 @@ def owner_tag(scene, group_name: str) -> str:
 
 
 def owned_ids(owner: str):
-    """Every object, action and collection the extension created under the tag ``owner``."""
-    for collection in (bpy.data.objects, bpy.data.actions, bpy.data.collections):
+    """Every object, action, collection and model text the extension created under the tag ``owner``."""
+    for collection in (bpy.data.objects, bpy.data.actions, bpy.data.collections, bpy.data.texts):
         for datablock in collection:
             if datablock.get(OWNER_KEY) == owner:
                 yield datablock
@@ -152,7 +152,8 @@ def owned_ids(owner: str):
 def clear_results(owner: str) -> int:
     """Remove what the extension created under ``owner``; returns how many datablocks went.
 
-    That includes the comparison sheet's stick-figure meshes, cameras and images.
+    That includes the stored models (text datablocks) and the comparison sheet's stick-figure
+    meshes, cameras and images.
     """
     removed = 0
     for datablock in list(owned_ids(owner)):
@@ -160,6 +161,8 @@ def clear_results(owner: str) -> int:
             bpy.data.objects.remove(datablock)
         elif isinstance(datablock, bpy.types.Action):
             bpy.data.actions.remove(datablock)
+        elif isinstance(datablock, bpy.types.Text):
+            bpy.data.texts.remove(datablock)
         else:
             bpy.data.collections.remove(datablock)
         removed += 1
@@ -176,11 +179,18 @@ def check_still_there(gathered: GatheredGroup) -> None:
                              "nothing was written") from None
 
 
+def key_tolerance(settings) -> float | None:
+    """The rotation tolerance [deg] results are keyed within (Reduce Keys), None for a key on every frame."""
+    return settings.key_tolerance if settings.reduce_keys else None
+
+
 def write_results(context, gathered: GatheredGroup, result: experiment.ExperimentResult, *,
-                  owner: str, group_name: str, spacing: float | None) -> dict:
+                  owner: str, group_name: str, spacing: float | None, key_tolerance_deg: float | None = None) -> dict:
     """Lay the results out in rows (original, then one per input) and columns (clips).
 
-    Everything is tagged ``owner`` (remove the previous run's results first). Returns
+    Everything is tagged ``owner`` (remove the previous run's results first). With
+    ``key_tolerance_deg`` each result keeps only the keys that draw it within that rotation
+    (:func:`action_io.write_action`), its diagnostic curves likewise. Returns
     {(clip, kind): result object}; kind "original" for the top row.
     """
     clear_results(owner)
@@ -198,9 +208,9 @@ def write_results(context, gathered: GatheredGroup, result: experiment.Experimen
             obj = _duplicate(source, f"{motion.name} {label}", collection, owner)
             obj.matrix_world = _offset(column, row, column_step, row_step) @ source.matrix_world
             action = write_action(obj, item.reconstruction, action_name=f"{motion.name} {label} (Motion LDS)",
-                                  tag=owner, template=template)
+                                  tag=owner, template=template, key_tolerance_deg=key_tolerance_deg)
             template = template or action
-            _key_diagnostics(obj, item, motion)
+            _key_diagnostics(obj, item, motion, key_tolerance_deg)
             created[(motion.name, label)] = obj
     return created
 
@@ -260,17 +270,23 @@ def _root_travel(obj, motion) -> float:
     return float(np.ptp(root, axis=0).max()) * max(obj.matrix_world.to_scale())
 
 
-def _key_diagnostics(obj, item, motion):
+def _key_diagnostics(obj, item, motion, key_tolerance_deg: float | None = None):
     """Per-frame RMSE and the input signal as animated custom properties (Graph Editor).
 
     A one-channel input is keyed as ``motion_lds_input_<kind>``; of a multi-channel input
     (median, average, dba: one channel per pose channel) the channels the paper plots in
     its Figs. A.3-A.6, the three rotation components of the root, left shoulder, elbow, hip
     and knee, as ``motion_lds_input_<joint>_<x|y|z>``, so a result does not carry a hundred
-    extra curves.
+    extra curves. With ``key_tolerance_deg`` the RMSE curves [deg] are keyed within it and
+    each input curve within that angle in radians times its largest magnitude (an input
+    normalised to 1, or one in radians, within the pose's own tolerance).
     """
-    key_custom_property(obj, RMSE_PROPERTY, item.per_frame_rotation_rmse_deg, motion.frame_start)
-    key_custom_property(obj, GEODESIC_PROPERTY, item.per_frame_geodesic_rmse_deg, motion.frame_start)
+    tolerance = key_tolerance_deg
+    key_custom_property(obj, RMSE_PROPERTY, item.per_frame_rotation_rmse_deg, motion.frame_start, tolerance=tolerance)
+    key_custom_property(obj, GEODESIC_PROPERTY, item.per_frame_geodesic_rmse_deg, motion.frame_start,
+                        tolerance=tolerance)
     for label, column in figures.plotted_inputs(item):
         name = f"{INPUT_PROPERTY_PREFIX}_{label.replace(' ', '_')}"
-        key_custom_property(obj, name, item.input[:, column], motion.frame_start)
+        values = item.input[:, column]
+        input_tolerance = None if tolerance is None else np.radians(tolerance) * float(np.abs(values).max())
+        key_custom_property(obj, name, values, motion.frame_start, tolerance=input_tolerance)

@@ -10,12 +10,13 @@ import bpy
 
 from ..core import generate as core_generate
 from ..ui.generate_properties import GenerateOptions
-from . import bridge, models_io
+from . import action_io, bridge, models_io
 from .action_io import OWNER_PROPERTY as OWNER_KEY
 from .action_io import write_action
 from .reporting import report_failure
 
 GENERATED_PROPERTY = "motion_lds_generated"  # on generated objects: the input they were driven by
+GENERATED_FROM_PROPERTY = "motion_lds_generated_from"  # on generated objects: the clip whose model drove them
 
 
 def driving_input(options, source, own_input, motions):
@@ -35,11 +36,13 @@ def driving_input(options, source, own_input, motions):
     return core_generate.extended(source, motions, options.extend_cycles, own_input=own_input)
 
 
-def write_generated(context, gathered, motion, *, owner: str, spacing=None):
+def write_generated(context, gathered, motion, *, owner: str, spacing=None, key_tolerance_deg=None):
     """A new armature (a copy of the source clip's) with ``motion`` as its action, beside the results.
 
     An object generated before with the same name under ``owner`` is replaced (with its action).
-    Generated objects stand in a column right of the clips' columns, one row each.
+    Generated objects stand in a column right of the clips' columns, one row each. With
+    ``key_tolerance_deg`` [deg] the action keeps only the keys that draw it within that rotation
+    (:func:`action_io.write_action`).
     """
     source = gathered.objects[[m.name for m in gathered.motions].index(motion.metadata["generated_from"])]
     name = f"{motion.name} (generated)"
@@ -49,8 +52,9 @@ def write_generated(context, gathered, motion, *, owner: str, spacing=None):
     row = sum(1 for obj in collection.objects if GENERATED_PROPERTY in obj)
     obj = bridge._duplicate(source, name, collection, owner)
     obj[GENERATED_PROPERTY] = motion.metadata["mode"]
+    obj[GENERATED_FROM_PROPERTY] = motion.metadata["generated_from"]
     obj.matrix_world = bridge._offset(len(gathered.objects), row, column_step, row_step) @ source.matrix_world
-    write_action(obj, motion, action_name=f"{name} (Motion LDS)", tag=owner)
+    write_action(obj, motion, action_name=f"{name} (Motion LDS)", tag=owner, key_tolerance_deg=key_tolerance_deg)
     return obj
 
 
@@ -85,7 +89,10 @@ class MOTION_LDS_OT_generate(GenerateOptions, bpy.types.Operator):
             obj = self._generate(context)
         except Exception as error:  # noqa: BLE001  (reported; see report_failure)
             return report_failure(self.report, error)
-        self.report({'INFO'}, f"Generated '{obj.name}' ({obj.animation_data.action.frame_range[1]:.0f} frames)")
+        action = obj.animation_data.action
+        keys = action_io.key_report(action)
+        self.report({'INFO'}, f"Generated '{obj.name}' ({action.frame_range[1]:.0f} frames)"
+                              + ("" if keys is None else f"; {keys.describe()}"))
         return {'FINISHED'}
 
     def _generate(self, context):
@@ -99,7 +106,8 @@ class MOTION_LDS_OT_generate(GenerateOptions, bpy.types.Operator):
         bridge.check_still_there(gathered)
         settings = context.scene.motion_lds
         return write_generated(context, gathered, motion, owner=owner,
-                               spacing=None if settings.auto_spacing else settings.spacing)
+                               spacing=None if settings.auto_spacing else settings.spacing,
+                               key_tolerance_deg=bridge.key_tolerance(settings))
 
 
 classes = (MOTION_LDS_OT_generate,)

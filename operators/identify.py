@@ -11,9 +11,9 @@ import time
 
 import bpy
 
-from ..core import experiment, limits
+from ..core import experiment, keyframes, limits
 from ..preferences import preferences
-from . import bridge, models_io
+from . import action_io, bridge, models_io
 from .reporting import report_failure
 
 
@@ -61,6 +61,7 @@ class IdentificationJob:
             max_order = preferences(context).max_auto_order
         gathered = bridge.gather_group(self.settings, max_order=max_order)
         self.frame_range = None  # (first, last) scene frames of every clip, None for whole clips
+        self.keys = None  # core.keyframes.KeyReport of the written results, None when keyed on every frame
         self._plan(gathered, gathered.settings, bridge.frame_range(self.settings))
         self.started = time.perf_counter()
 
@@ -98,8 +99,12 @@ class IdentificationJob:
             bridge.clear_results(self.settings.results_owner)
         owner = bridge.owner_tag(context.scene, self.settings.group_name)
         self.created = bridge.write_results(context, self.gathered, self.experiment.result, owner=owner,
-                                            group_name=self.settings.group_name, spacing=spacing)
+                                            group_name=self.settings.group_name, spacing=spacing,
+                                            key_tolerance_deg=bridge.key_tolerance(self.settings))
         self.settings.results_owner = owner
+        self.keys = keyframes.combined(filter(None, (action_io.key_report(obj.animation_data.action)
+                                                     for (_, label), obj in self.created.items()
+                                                     if label != "original")))
         models_io.remember(owner, self.experiment.result)
         store_result_table(self.settings, self.experiment.result, self.created)
         self.settings.results_scope = self.scope()
@@ -120,8 +125,9 @@ class IdentificationJob:
         seconds = time.perf_counter() - self.started
         done = " and ".join({"reconstruction": "Reconstructed", "generation": "generated (held out)"}[e]
                             for e in self.experiment.settings.evaluate)
+        keys = "" if self.keys is None else f"; {self.keys.describe()}"
         return (f"{done[0].upper()}{done[1:]} {len(self.experiment.group)} clip(s) x "
-                f"{len(self.experiment.settings.inputs)} input(s) in {seconds:.1f} s ({self.scope()})")
+                f"{len(self.experiment.settings.inputs)} input(s) in {seconds:.1f} s ({self.scope()}){keys}")
 
 
 class ModalRun:

@@ -1,10 +1,18 @@
 """The models a generation can start from: those of the last identification run and loaded files.
 
-Models live for the Blender session, per results owner tag (scene/group); Save writes one as a
-model file (:mod:`core.model_file`) and Load reads one onto an armature of the motion group,
-refusing an armature whose channels do not match.
+Every model lives in the .blend file as one text datablock holding its model file
+(:mod:`core.model_file`, plain JSON), tagged with the results' owner tag (scene/group) and
+which clip, input kind and evaluation it is, so a saved and reopened file still generates,
+saves models and shows its results. Save writes one as a model file and Load reads one onto
+an armature of the motion group, refusing an armature whose channels do not match.
+
+The input each model of a run was driven by is kept for the session only, keyed by the run's
+own id stored on its texts: a reopened file rebuilds it from the clips
+(:func:`core.generate.clip_input`), as for a loaded model file, and a text of another run or
+file never takes an input that is not its own.
 """
 
+import uuid
 from dataclasses import replace
 
 import bpy
@@ -15,9 +23,12 @@ from ..core import experiment, model_file
 from ..core import generate as core_generate
 from ..ui.generate_properties import ModelChoice
 from . import bridge
+from .action_io import OWNER_PROPERTY as OWNER_KEY
 from .action_io import read_motion
 
-_models: dict = {}  # owner tag -> {(clip, kind, evaluation): (SourceModel, own input or None)}
+MODEL_KEY = "motion_lds_model"  # on a model's text datablock: {"clip", "kind", "evaluation", "run"}
+_inputs: dict = {}  # (run id, clip, kind, evaluation) -> the input the model was driven by, this session
+_parsed: dict = {}  # (run id, clip, kind, evaluation) -> SourceModel read from its text, this session
 
 
 def owner(context) -> str:
@@ -27,21 +38,61 @@ def owner(context) -> str:
 
 
 def remember(owner_tag: str, result: experiment.ExperimentResult) -> None:
-    """Keep every model of an identification run (with the input it was driven by) for generation."""
-    _models[owner_tag] = {(clip, kind, evaluation): (core_generate.source_model(result, clip, kind, evaluation),
-                                                     result.get(clip, kind, evaluation).input)
-                          for evaluation in result.settings.evaluate for clip in result.clips
-                          for kind in result.settings.inputs}
+    """Store every model of an identification run in the file (one text each), replacing ``owner_tag``'s
+    earlier ones, and keep the inputs they were driven by for generation in this session."""
+    sources = [core_generate.source_model(result, clip, kind, evaluation) for evaluation in result.settings.evaluate
+               for clip in result.clips for kind in result.settings.inputs]
+    texts = [model_file.to_text(source) for source in sources]  # all serialised before anything is replaced
+    forget(owner_tag)
+    run = uuid.uuid4().hex
+    for source, text in zip(sources, texts):
+        _store(owner_tag, source, text, run)
+        _inputs[(run, source.clip, source.kind, source.evaluation)] = result.get(source.clip, source.kind,
+                                                                                  source.evaluation).input
+
+
+def forget(owner_tag: str) -> int:
+    """Remove every model text of ``owner_tag``; returns how many went."""
+    texts = [text for text in bpy.data.texts if MODEL_KEY in text and text.get(OWNER_KEY) == owner_tag]
+    for text in texts:
+        bpy.data.texts.remove(text)
+    return len(texts)
+
+
+def stored(owner_tag: str) -> dict:
+    """{(clip, kind, evaluation): text datablock} of the models stored under ``owner_tag``."""
+    found = {}
+    for text in bpy.data.texts:
+        entry = text.get(MODEL_KEY)
+        if entry is not None and text.get(OWNER_KEY) == owner_tag:
+            found[(entry["clip"], entry["kind"], entry["evaluation"])] = text
+    return found
+
+
+def _store(owner_tag: str, source, text_body: str, run: str):
+    """One model's text datablock (replacing one of the same clip, kind and evaluation)."""
+    previous = stored(owner_tag).get((source.clip, source.kind, source.evaluation))
+    if previous is not None:
+        bpy.data.texts.remove(previous)
+    text = bpy.data.texts.new(model_file.file_name(source))
+    text.from_string(text_body)
+    text[OWNER_KEY] = owner_tag
+    text[MODEL_KEY] = {"clip": source.clip, "kind": source.kind, "evaluation": source.evaluation, "run": run}
+    return text
 
 
 def find(owner_tag: str, clip: str, kind: str, evaluation: str):
     """(SourceModel, own input or None) of one clip, kind and evaluation; ValueError saying what there is."""
-    models = _models.get(owner_tag, {})
-    if (clip, kind, evaluation) not in models:
+    models = stored(owner_tag)
+    text = models.get((clip, kind, evaluation))
+    if text is None:
         offered = ", ".join(f"{c} {k} ({e})" for c, k, e in models) or "none"
         raise ValueError(f"No {evaluation} model of clip '{clip}' with the {kind} input; run Identify & "
                          f"Reconstruct or load a model file (models: {offered})")
-    return models[(clip, kind, evaluation)]
+    key = (text[MODEL_KEY]["run"], clip, kind, evaluation)
+    if key not in _parsed:
+        _parsed[key] = model_file.from_text(text.as_string(), text.name)
+    return _parsed[key], _inputs.get(key)
 
 
 def load_onto(owner_tag: str, path, obj):
@@ -62,8 +113,12 @@ def load_onto(owner_tag: str, path, obj):
     except ValueError as error:
         raise ValueError(f"Armature '{obj.name}' does not match the model: {error}") from None
     source = replace(source, clip=obj.name)
-    _models.setdefault(owner_tag, {})[(source.clip, source.kind, source.evaluation)] = (source, None)
+    _store(owner_tag, source, model_file.to_text(source), uuid.uuid4().hex)
     return source
+
+
+def _article(word: str) -> str:
+    return "an" if word[:1].lower() in "aeiou" else "a"
 
 
 class MOTION_LDS_OT_save_model(ModelChoice, bpy.types.Operator, ExportHelper):
@@ -110,7 +165,8 @@ class MOTION_LDS_OT_load_model(bpy.types.Operator, ImportHelper):
         except (ValueError, OSError) as error:
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}
-        self.report({'INFO'}, f"Loaded a {source.kind} model ({source.evaluation}) for '{source.clip}'")
+        kind = source.kind.replace("_", " ")
+        self.report({'INFO'}, f"Loaded {_article(kind)} {kind} model ({source.evaluation}) for '{source.clip}'")
         return {'FINISHED'}
 
 

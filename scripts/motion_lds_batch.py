@@ -51,6 +51,7 @@ def _load_choices():
 
 CHOICES = _load_choices()
 PAPER_INPUTS = ",".join(CHOICES.PAPER_INPUTS)
+KEY_TOLERANCE_DEG = CHOICES.KEY_TOLERANCE_DEG
 
 
 class BatchError(Exception):
@@ -150,6 +151,10 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     output = parser.add_argument_group("output")
     output.add_argument("--out", required=True, metavar="DIR", help="folder for the reports, figures and .blend")
     output.add_argument("--name", help="group name (default: from the file names)")
+    output.add_argument("--key-tolerance", default=str(KEY_TOLERANCE_DEG), metavar="DEG|none",
+                        help="key results and generated clips within this rotation per curve [deg] (locations "
+                             "within the distance it moves the end of a leg), keeping only the keys needed; none: "
+                             f"a key on every frame (default {KEY_TOLERANCE_DEG})")
     output.add_argument("--sheet", action="store_true", help="render sheet.png, the poses side by side (Figs. 3-4)")
     output.add_argument("--every", type=int, default=30, metavar="N", help="frames between poses on the sheet")
     output.add_argument("--quiet", action="store_true", help="print only the final table")
@@ -178,10 +183,25 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         raise BatchError(f"motion_lds_batch: --frame-range needs 1 <= START <= END, not {args.frame_range}")
     if args.every < 1 or args.skip_frames < 0:
         raise BatchError("motion_lds_batch: --every must be at least 1 and --skip-frames at least 0")
+    args.key_tolerance = _key_tolerance(args.key_tolerance)
     if args.compare_preset == args.preset:
         raise BatchError(f"motion_lds_batch: --compare-preset {args.compare_preset} is the --preset already; "
                          "compare with another preset")
     return args
+
+
+def _key_tolerance(text: str) -> float | None:
+    """--key-tolerance as a positive angle [deg], or None for a key on every frame."""
+    if text == "none":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0 < value <= 45:  # NaN fails too
+        raise BatchError(f"motion_lds_batch: --key-tolerance must be 'none' or an angle in (0, 45] degrees, "
+                         f"not {text!r}")
+    return value
 
 
 def script_arguments() -> list[str]:
@@ -196,7 +216,7 @@ def script_arguments() -> list[str]:
 
 
 SUBMODULES = ("core.bvh", "core.acclaim", "core.experiment", "core.group_files", "core.signals", "core.report",
-              "core.figures", "core.generate", "core.model_file", "operators.action_io", "operators.bridge",
+              "core.figures", "core.generate", "core.keyframes", "core.model_file", "operators.action_io", "operators.bridge",
               "operators.identify", "operators.import_acclaim", "operators.sheet", "operators.generate")
 
 
@@ -344,6 +364,9 @@ def configure(ext, args, objects, group_name) -> None:
     for name in ("representation", "prior", "performer_offset", "scaling", "alignment"):
         if getattr(args, name) is not None:  # None: the core's default, which the panel's property holds
             setattr(settings, name, getattr(args, name))
+    settings.reduce_keys = args.key_tolerance is not None
+    if args.key_tolerance is not None:
+        settings.key_tolerance = args.key_tolerance
     settings.use_blocks = args.blocks != "none"
     if args.blocks == "none":
         return
@@ -409,8 +432,16 @@ def report_document(ext, args, job, compared: dict) -> dict:
     import bpy
 
     files = [str(Path(f).resolve()) for f in [*args.bvh, *args.amc]]
-    return ext.core.report.build_report(job.experiment.result, job.experiment.group, blender=bpy.app.version_string,
-                                        files=files, preset=args.preset, compared=compared)
+    report = ext.core.report.build_report(job.experiment.result, job.experiment.group,
+                                          blender=bpy.app.version_string, files=files, preset=args.preset,
+                                          compared=compared)
+    owner = bpy.context.scene.motion_lds.results_owner
+    action_io = ext.operators.action_io
+    keys = ext.core.keyframes.combined(filter(None, (action_io.key_report(action) for action in bpy.data.actions
+                                                     if action.get(action_io.OWNER_PROPERTY) == owner)))
+    if keys is not None:
+        report["keys"] = keys.as_dict()
+    return report
 
 
 def write_outputs(ext, args, job, report: dict, compared: dict, staging: Path, say) -> list[Path]:
@@ -435,7 +466,9 @@ def write_outputs(ext, args, job, report: dict, compared: dict, staging: Path, s
         with silenced(stderr=True):  # Blender's render chatter and the headless EGL warning
             paths.append(render_sheet(ext, args, job, staging / "sheet.png"))
     with silenced():
-        bpy.ops.wm.save_as_mainfile(filepath=str(staging / "result.blend"), copy=True, check_existing=False)
+        # compressed: keys and model texts shrink about 20 times, and Blender opens it as any other file
+        bpy.ops.wm.save_as_mainfile(filepath=str(staging / "result.blend"), copy=True, check_existing=False,
+                                    compress=True)
     paths.append(staging / "result.blend")
     return paths
 
@@ -504,8 +537,9 @@ def generate_clips(ext, args, job, loaded: dict, staging: Path, say) -> list[Pat
     for motion in clips:
         path = staging / ("generated_" + re.sub(r"[^A-Za-z0-9._-]+", "_", f"{kind} {motion.name}") + ".bvh")
         ext.core.bvh.write_bvh(ext.core.bvh.with_identity_rest(motion, axes=_file_axes()), path)
-        ext.operators.generate.write_generated(bpy.context, job.gathered, motion,
-                                               owner=bpy.context.scene.motion_lds.results_owner)
+        settings = bpy.context.scene.motion_lds
+        ext.operators.generate.write_generated(bpy.context, job.gathered, motion, owner=settings.results_owner,
+                                               key_tolerance_deg=ext.operators.bridge.key_tolerance(settings))
         say(f"generated {motion.name} ({motion.n_frames} frames) with the {kind} model ({evaluation})")
         paths.append(path)
     return paths

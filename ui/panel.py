@@ -95,6 +95,15 @@ def _auto_or_value(layout, settings, heading: str, auto: str, value: str) -> Non
     sub.prop(settings, value, text="")
 
 
+def _switch_and_value(layout, settings, heading: str, switch: str, value: str) -> None:
+    """One row: a checkbox, and the value it uses (greyed out while it is off)."""
+    row = layout.row(heading=heading)
+    row.prop(settings, switch, text="")
+    sub = row.row()
+    sub.active = getattr(settings, switch)
+    sub.prop(settings, value, text="")
+
+
 class MOTION_LDS_PT_options(MotionLDSPanel, bpy.types.Panel):
     bl_idname = "MOTION_LDS_PT_options"
     bl_label = "Identification"
@@ -130,6 +139,7 @@ class MOTION_LDS_PT_options(MotionLDSPanel, bpy.types.Panel):
             layout.prop(settings, "performer_offset")
         layout.prop(settings, "alignment")
         _auto_or_value(layout, settings, "Spacing", "auto_spacing", "spacing")
+        _switch_and_value(layout, settings, "Reduce Keys", "reduce_keys", "key_tolerance")
 
 
 class MOTION_LDS_PT_frame_range(MotionLDSPanel, bpy.types.Panel):

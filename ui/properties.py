@@ -4,7 +4,7 @@ import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty,
                        PointerProperty, StringProperty)
 
-from ..core.choices import INPUT_KINDS, METHODS, NORMALIZATIONS, PAPER_INPUTS
+from ..core.choices import INPUT_KINDS, KEY_TOLERANCE_DEG, METHODS, NORMALIZATIONS, PAPER_INPUTS
 from ..core.experiment import GENERATION_ALIGNMENT, GENERATION_PRIOR, Settings as CoreSettings
 from ..core.limits import AUTO_BAND_FRAMES, auto_band
 from ..core.sysid import MAX_HORIZON
@@ -209,6 +209,17 @@ class MotionLDSSettings(bpy.types.PropertyGroup):
                                description="Space the result rows and columns by the armatures' size")
     spacing: FloatProperty(name="Spacing", default=2.0, min=0.0, subtype='DISTANCE',
                            description="Distance between result columns (clips) and rows (inputs)")
+    # How results are keyed: each drawn within a rotation tolerance by a few linear keys, so a
+    # result adds less to the .blend than its original action does.
+    reduce_keys: BoolProperty(name="Reduce Keys", default=True,
+                              description="Write results and generated clips with only the keys that draw every "
+                                          "frame within Key Tolerance (a fraction of the .blend file's size); off: "
+                                          "a key on every frame")
+    key_tolerance: FloatProperty(name="Key Tolerance", default=KEY_TOLERANCE_DEG, min=0.001, max=45.0,
+                                 soft_max=2.0, precision=3, step=1,
+                                 description="Largest change key reduction may make to a rotation curve [deg]; "
+                                             "locations within the distance this angle moves the end of a leg. "
+                                             "Identify reports the change it made to the rotation RMSE")
     results: CollectionProperty(type=MotionLDSResult)
     results_owner: StringProperty(name="Results Tag", options={'HIDDEN'},
                                   description="Tag of the datablocks the last run created (scene/group)")

@@ -64,8 +64,10 @@ def test_the_bvh_files_hold_the_generated_armatures_of_the_blend(generated, core
         obj = bpy.data.objects[f"walk_performer1 {label} (generated)"]
         keyed = core.bvh.with_identity_rest(action_io.read_motion(obj), axes=to_file)
         written = core.bvh.read_bvh(generated / "out" / f"generated_sine_walk_performer1_{label.replace(' ', '_')}.bvh")
+        # [cm] the file has every frame, the .blend keys within 0.1 deg per curve (--key-tolerance): a joint
+        # ~100 cm down its chain moves by at most a few millimetres (measured 2.9)
         np.testing.assert_allclose(core.kinematics.joint_positions(written), core.kinematics.joint_positions(keyed),
-                                   atol=1e-3)  # [cm] six decimals in the file, float32 keys
+                                   atol=0.5)
 
 
 def test_every_model_is_saved_and_the_blend_holds_the_generated_armatures(generated, core):

@@ -34,6 +34,7 @@ def _identify(scene, folder, import_walk_group, representation):
     settings = scene.motion_lds
     settings.group_name, settings.inputs, settings.use_blocks = GROUP, INPUTS, False
     settings.order_auto, settings.order, settings.representation = False, 4, representation
+    settings.reduce_keys = False  # a key on every frame: the written clips are compared with the core's exactly
     assert bpy.ops.motion_lds.group_add_selected() == {'FINISHED'}
     assert bpy.ops.motion_lds.identify() == {'FINISHED'}
     return objects

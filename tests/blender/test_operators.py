@@ -40,6 +40,7 @@ def group(empty_scene, tmp_path, import_walk_group):
     settings = empty_scene.motion_lds
     settings.group_name = GROUP
     settings.inputs = INPUTS
+    settings.reduce_keys = False  # a key on every frame: the written results are compared with the core's exactly
     assert bpy.ops.motion_lds.group_add_selected() == {'FINISHED'}
     return objects
 

@@ -474,7 +474,8 @@ def test_empty_group(draw):
         "reconstruction", "generation"]
     assert [c.params["property"] for c in calls_of(options, "prop")] == [
         "preset", "method", "order_auto", "order", "feedthrough", "stable", "normalize", "exclude_root",
-        "references_exclude_clip", "model", "representation", "prior", "alignment", "auto_spacing", "spacing"]
+        "references_exclude_clip", "model", "representation", "prior", "alignment", "auto_spacing", "spacing",
+        "reduce_keys", "key_tolerance"]
     assert options.attributes == {"use_property_split": True, "use_property_decorate": False}
     order_row = calls_of(options, "row")[0]
     assert order_row.params["heading"] == "Order" and order_row.layout.calls[1].layout.attributes == {"active": False}
