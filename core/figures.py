@@ -12,20 +12,32 @@ from xml.sax.saxutils import escape
 
 import numpy as np
 
-PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f")
+PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22",
+           "#17becf")
+# Inputs' channels: one hue per joint, one shade per rotation component (x dark, y middle, z light), so every
+# channel has its own colour and a joint's three read as one family.
+CHANNEL_SHADES = (("#08519c", "#3182bd", "#9ecae1"), ("#a50f15", "#de2d26", "#fc9272"),
+                  ("#006d2c", "#31a354", "#a1d99b"), ("#a63603", "#e6550d", "#fdae6b"),
+                  ("#3f007d", "#756bb1", "#bcbddc"), ("#252525", "#737373", "#bdbdbd"))
 PANEL_WIDTH, PANEL_HEIGHT = 520, 240
 MARGIN_LEFT, MARGIN_RIGHT, MARGIN_TOP, MARGIN_BOTTOM = 64, 175, 34, 46  # right: the legend
+LEGEND_FONT, LEGEND_MIN_FONT = 11.0, 7.0  # [px]
+GLYPH_WIDTH = 0.55  # average width of a sans-serif glyph [em] (DejaVu Sans, mixed case), to fit legend text
+COINCIDE_FRACTION = 0.002  # curves closer than this share of the value range everywhere are drawn as one
 
 
 @dataclass(frozen=True)
 class Series:
     """One curve: ``values`` (n_frames,) over ``frames`` (n_frames,); ``legend`` is its legend text
-    when it should say more than ``name`` (which stays the curve's ``data-series``)."""
+    when it should say more than ``name`` (which stays the curve's ``data-series``); ``mean`` [deg],
+    when given, follows the name in the legend; ``color`` overrides the panel's palette."""
 
     name: str
     frames: np.ndarray
     values: np.ndarray
     legend: str = ""
+    mean: float | None = None
+    color: str = ""
 
 
 @dataclass(frozen=True)
@@ -88,17 +100,104 @@ def _panel_svg(panel: Panel, x0: float, y0: float) -> list[str]:
                f'font-size="12">{escape(panel.x_label)}</text>')
     out.append(f'<text transform="translate({x0 + 16:.1f},{top + plot_h / 2:.1f}) rotate(-90)" '
                f'text-anchor="middle" font-size="12">{escape(panel.y_label)}</text>')
+    colours = [series.color or PALETTE[index % len(PALETTE)] for index, series in enumerate(panel.series)]
+    groups = coinciding(panel.series)
     for index, series in enumerate(panel.series):
-        colour = PALETTE[index % len(PALETTE)]
+        colour = colours[next(group[0] for group in groups if index in group)]  # a coinciding curve: one colour
         points = " ".join(f"{x:.1f},{y:.1f}" for x, y in zip(to_x(series.frames), to_y(series.values)))
         out.append(f'<polyline data-series="{escape(series.name)}" fill="none" stroke="{colour}" '
                    f'stroke-width="1.4" points="{points}"/>')
-        legend_y = top + 8 + 16 * index
-        out.append(f'<line x1="{left + plot_w + 12:.1f}" y1="{legend_y:.1f}" x2="{left + plot_w + 32:.1f}" '
-                   f'y2="{legend_y:.1f}" stroke="{colour}" stroke-width="2"/>'
-                   f'<text x="{left + plot_w + 36:.1f}" y="{legend_y + 4:.1f}" font-size="11">'
-                   f'{escape(series.legend or series.name)}</text>')
+    entries = [(colours[group[0]], legend_text([panel.series[i] for i in group])) for group in groups]
+    out.extend(_legend_svg(entries, left + plot_w + 12, top, x0 + PANEL_WIDTH - 2, y0 + PANEL_HEIGHT - 4))
     out.append("</g>")
+    return out
+
+
+def coinciding(series) -> list[list[int]]:
+    """Indices of the series grouped by curves that coincide: same frames, and values everywhere within
+    ``COINCIDE_FRACTION`` of the panel's value range (drawn on top of one another, they look like one)."""
+    span = float(np.ptp(np.concatenate([s.values for s in series]))) if len(series) else 0.0
+    limit = COINCIDE_FRACTION * max(span, 1e-12)
+    groups: list[list[int]] = []
+    for index, curve in enumerate(series):
+        for group in groups:
+            first = series[group[0]]
+            if np.array_equal(first.frames, curve.frames) and np.abs(first.values - curve.values).max() <= limit:
+                group.append(index)
+                break
+        else:
+            groups.append([index])
+    return groups
+
+
+def legend_text(group) -> str:
+    """The legend of one curve, or of curves that coincide: their names joined by "=" and said to coincide."""
+    if len(group) == 1:
+        series = group[0]
+        if series.legend:
+            return series.legend
+        return series.name if series.mean is None else f"{series.name} ({series.mean:.2f}°)"
+    names = " = ".join(s.name for s in group)
+    mean = next((s.mean for s in group if s.mean is not None), None)
+    return f"{names} ({'' if mean is None else f'{mean:.2f}°, '}coincide)"
+
+
+def _wrapped(text: str, width: float, font: float) -> list[str]:
+    """``text`` broken at spaces into lines of at most ``width`` px at ``font`` px (a longer word stays whole)."""
+    most = max(1, int(width / (GLYPH_WIDTH * font)))
+    lines: list[str] = []
+    for word in text.split(" "):
+        if lines and len(lines[-1]) + 1 + len(word) <= most:
+            lines[-1] += " " + word
+        else:
+            lines.append(word)
+    return lines
+
+
+def _legend_layout(entries, width: float, height: float):
+    """(font [px], lines per entry) of the largest font from LEGEND_FONT down to LEGEND_MIN_FONT at which
+    every entry, wrapped to ``width``, fits in ``height``. When none does, the entries that fit at the
+    smallest font, and a last line saying how many more there are: a legend never runs past its panel."""
+    font = LEGEND_FONT
+    while True:
+        lines = [_wrapped(text, width, font) for _, text in entries]
+        if _legend_height(lines, font) <= height:
+            return font, lines
+        if font <= LEGEND_MIN_FONT:
+            break
+        font = max(LEGEND_MIN_FONT, font - 0.5)
+    kept = len(lines)
+    while kept > 0 and _legend_height(lines[:kept] + [["+"]], font) > height:
+        kept -= 1
+    return font, lines[:kept] + [[f"… and {len(lines) - kept} more"]]
+
+
+def _legend_height(lines, font: float) -> float:
+    """[px] of legend entries of these lines at ``font``: 1.25 em a line, 0.3 em between entries."""
+    return sum(len(entry) for entry in lines) * 1.25 * font + 0.3 * font * len(lines)
+
+
+def _legend_svg(entries, x0: float, y0: float, x1: float, y1: float) -> list[str]:
+    """A legend in the box (x0, y0)-(x1, y1): a colour swatch and the (wrapped) text of each entry."""
+    swatch = 20
+    font, lines = _legend_layout(entries, x1 - x0 - swatch - 4, y1 - y0)
+    step = 1.25 * font
+    out, y = [], y0 + 0.9 * font
+    colours = [colour for colour, _ in entries][:len(lines)] + [None] * (len(lines) - len(entries))
+    if len(lines) <= len(entries) and lines and lines[-1][0].startswith("… and "):
+        colours[-1] = None  # the line saying how many more entries there are has no curve
+    for colour, entry_lines in zip(colours, lines):
+        if colour is not None:
+            out.append(f'<line x1="{x0:.1f}" y1="{y - 0.35 * font:.1f}" x2="{x0 + swatch:.1f}" '
+                       f'y2="{y - 0.35 * font:.1f}" stroke="{colour}" stroke-width="2"/>')
+        x = x0 + swatch + 4
+        if len(entry_lines) == 1:
+            out.append(f'<text x="{x:.1f}" y="{y:.1f}" font-size="{font:g}">{escape(entry_lines[0])}</text>')
+        else:
+            spans = "".join(f'<tspan x="{x:.1f}" dy="{0 if i == 0 else step:.1f}">{escape(line)}</tspan>'
+                            for i, line in enumerate(entry_lines))
+            out.append(f'<text x="{x:.1f}" y="{y:.1f}" font-size="{font:g}">{spans}</text>')
+        y += len(entry_lines) * step + 0.3 * font
     return out
 
 
@@ -133,7 +232,9 @@ def rmse_figure(result) -> str:
     """Per-frame rotation RMSE of every input, one panel per clip and evaluation (the paper's Figs. 5-6).
 
     ``result`` is a :class:`core.experiment.ExperimentResult`. Reconstruction panels are
-    in-sample; generation panels (held-out performer) also draw the no-model baselines.
+    in-sample; generation panels (held-out performer) also draw the no-model baselines. Each
+    legend gives the curve's mean [deg]; curves that coincide (e.g. inputs whose blocks all chose
+    no model, leaving the prior alone) share one colour and one legend entry that says so.
     """
     panels = []
     for evaluation in result.settings.evaluate:
@@ -143,10 +244,11 @@ def rmse_figure(result) -> str:
             for kind in result.settings.inputs:
                 item = result.get(clip, kind, evaluation)
                 frames = item.reconstruction.frame_start + np.arange(item.reconstruction.n_frames)
-                series.append(Series(kind, frames, item.per_frame_rotation_rmse_deg))
+                series.append(Series(kind, frames, item.per_frame_rotation_rmse_deg, mean=item.rotation_rmse_deg))
             for name, baseline in result.baselines.get(clip, {}).items() if evaluation == "generation" else ():
                 frames = baseline.prediction.frame_start + np.arange(baseline.prediction.n_frames)
-                series.append(Series(f"baseline {name}", frames, baseline.per_frame_rotation_rmse_deg))
+                series.append(Series(f"baseline {name}", frames, baseline.per_frame_rotation_rmse_deg,
+                                     mean=baseline.rotation_rmse_deg))
             panels.append(Panel(f"{clip} ({label})", tuple(series), y_label="rotation RMSE [deg]"))
     return render_svg(panels, title="Per-frame rotation RMSE")
 
@@ -259,7 +361,8 @@ def inputs_figure(result) -> str:
 
     One panel per clip x input kind with an input; multi-channel inputs show the three
     rotation components of the root, left shoulder, left elbow, left hip and left knee
-    [deg] (:func:`plotted_input_columns`), one-channel inputs their single curve.
+    [deg] (:func:`plotted_input_columns`), each channel in its own colour (a hue per joint, a
+    shade per component), one-channel inputs their single curve.
     """
     panels = []
     evaluation = result.settings.evaluate[0]  # the held-out clip's own input in generation
@@ -270,10 +373,21 @@ def inputs_figure(result) -> str:
                 continue
             frames = item.reconstruction.frame_start + np.arange(item.input.shape[0])
             columns = plotted_inputs(item) or [(item.input_names[0], 0)]
-            series = tuple(Series(label, frames, item.input[:, column]) for label, column in columns)
+            series = tuple(Series(label, frames, item.input[:, column], color=_channel_colour(label, index))
+                           for index, (label, column) in enumerate(columns))
             y_label = "input [1]" if item.input.shape[1] == 1 else "input [deg]"
             panels.append(Panel(f"{clip}: {kind}", series, y_label=y_label))
     if not panels:
         raise ValueError("figure: no input has any channel (only 'zero' inputs were run)")
     return render_svg(panels, columns=max(1, len(result.settings.inputs) - ("zero" in result.settings.inputs)),
                       title="Input signals")
+
+
+def _channel_colour(label: str, index: int) -> str:
+    """The colour of a plotted input channel ``"<joint> <x|y|z>"`` (the ``index``-th plotted): its joint's
+    hue in its component's shade; a channel of another name gets the palette's colour."""
+    joints = ["root"] + [joint for joint, _ in PLOTTED_JOINTS]
+    joint, _, axis = label.rpartition(" ")
+    if joint in joints and axis in ("x", "y", "z"):
+        return CHANNEL_SHADES[joints.index(joint) % len(CHANNEL_SHADES)]["xyz".index(axis)]
+    return PALETTE[index % len(PALETTE)]

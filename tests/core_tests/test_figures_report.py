@@ -118,3 +118,61 @@ def test_report_lists_the_identification_warnings_per_block(result, group):
         assert entry["warnings"] == expected
     assert any(entry["warnings"] for *_, entry in entries)  # 60-frame clips: some block is ill-posed
     assert all(text.split(": ", 1)[0] in result.blocks for *_, e in entries for text in e["warnings"])
+
+
+def test_rmse_legends_give_each_curves_mean(result):
+    root = ElementTree.fromstring(figures.rmse_figure(result))
+    for panel, clip in zip(root.findall(f"{SVG}g[@class='panel']"), result.clips):
+        legends = [t.text for t in panel.iter(f"{SVG}text")]
+        for kind in KINDS:
+            assert f"{kind} ({result.get(clip, kind).rotation_rmse_deg:.2f}°)" in legends
+
+
+def legend_lines(panel) -> list[str]:
+    """Every legend line of a panel: a <text> right of the plot, or each of its <tspan> lines."""
+    box = panel.find(f"{SVG}rect")
+    right = float(box.get("x")) + float(box.get("width"))
+    texts = [t for t in panel.iter(f"{SVG}text") if float(t.get("x", 0)) > right]
+    return [line for t in texts for line in ([t.text] if t.text else [s.text for s in t.iter(f"{SVG}tspan")])]
+
+
+def test_curves_that_coincide_share_one_legend_that_says_so():
+    frames = np.arange(50.0)
+    same = 2.0 + np.sin(frames / 5)
+    panel = figures.Panel("p", (figures.Series("median", frames, same, mean=2.0),
+                                figures.Series("average", frames, same + 1e-6, mean=2.0),
+                                figures.Series("sine", frames, same + 1.0, mean=3.0)))
+    root = ElementTree.fromstring(figures.render_svg([panel]))
+    curves = root.findall(f".//{SVG}polyline")
+    assert [c.get("data-series") for c in curves] == ["median", "average", "sine"]  # every curve is still drawn
+    assert curves[0].get("stroke") == curves[1].get("stroke") != curves[2].get("stroke")
+    text = " ".join(legend_lines(root.find(f"{SVG}g[@class='panel']")))
+    assert "median = average (2.00°, coincide)" in text and "sine (3.00°)" in text
+    assert [len(group) for group in figures.coinciding(panel.series)] == [2, 1]
+
+
+def test_legends_stay_inside_their_panel_whatever_their_number_and_length():
+    frames = np.arange(20.0)
+    names = [f"a rather long channel name number {k}" for k in range(18)]
+    panel = figures.Panel("p", tuple(figures.Series(name, frames, frames * k) for k, name in enumerate(names)))
+    root = ElementTree.fromstring(figures.render_svg([panel, panel], columns=2))
+    for index, group in enumerate(root.findall(f"{SVG}g[@class='panel']")):
+        x0, x1 = index * figures.PANEL_WIDTH, (index + 1) * figures.PANEL_WIDTH
+        texts = [t for t in group.iter(f"{SVG}text")
+                 if float(t.get("x", 0)) > x0 + figures.PANEL_WIDTH - figures.MARGIN_RIGHT + 5]  # the legend's
+        for text in texts:
+            font = float(text.get("font-size"))
+            lines = [text.text] if text.text else [s.text for s in text.iter(f"{SVG}tspan")]
+            assert all(float(text.get("x")) + figures.GLYPH_WIDTH * font * len(line) <= x1 for line in lines)
+        baselines = [float(t.get("y")) + sum(float(span.get("dy")) for span in t.iter(f"{SVG}tspan")) for t in texts]
+        assert max(baselines) < figures.PANEL_HEIGHT  # nothing below the panel: no overlap with the next row
+        assert np.all(np.diff(baselines) > 0)  # entries one below the other
+    shown = " ".join(legend_lines(root.find(f"{SVG}g[@class='panel']")))
+    assert shown.count("number") + int(shown.split("… and ")[1].split()[0]) == len(names)  # the rest counted
+
+
+def test_inputs_figure_gives_every_channel_its_own_colour(result):
+    root = ElementTree.fromstring(figures.inputs_figure(result))
+    median = root.find(f"{SVG}g[@data-title='{result.clips[0]}: median']")
+    colours = [c.get("stroke") for c in median.findall(f"{SVG}polyline")]
+    assert len(colours) == 15 and len(set(colours)) == 15
