@@ -216,7 +216,7 @@ def script_arguments() -> list[str]:
 
 
 SUBMODULES = ("core.bvh", "core.acclaim", "core.experiment", "core.group_files", "core.signals", "core.report",
-              "core.figures", "core.generate", "core.keyframes", "core.model_file", "operators.action_io", "operators.bridge",
+              "core.figures", "core.generate", "core.keyframes", "core.model_file", "core.sheet_layout", "operators.action_io", "operators.bridge",
               "operators.identify", "operators.import_acclaim", "operators.sheet", "operators.generate")
 
 
@@ -474,19 +474,21 @@ def write_outputs(ext, args, job, report: dict, compared: dict, staging: Path, s
 
 
 def render_sheet(ext, args, job, path: Path) -> Path:
-    """The medoid's rows (original, each input) every ``--every`` frames, as in Figs. 3-4."""
+    """The medoid's rows (original, each input over a ghost of the original, Generate's clips) every
+    ``--every`` frames, as in Figs. 3-4, as the panel's Render Comparison Sheet draws them."""
     import bpy
 
     settings = bpy.context.scene.motion_lds
     result = job.experiment.result
     clip = result.medoid or result.clips[0]
-    labels = ["original"] + [label for label, _ in ext.operators.bridge.result_rows(result, clip)]
-    rows = [(label, [job.created[(clip, label)]]) for label in labels]
-    # render_sheet gives every armature without one its stick figure; a --frame-range run shows the
-    # frames its results cover, as the panel's Render Comparison Sheet does
-    return ext.operators.sheet.render_sheet(bpy.context, rows, every=args.every, filepath=path,
-                                            group_name=settings.results_owner,
-                                            frames=ext.operators.sheet.result_frames(settings, clip))
+    sheet = ext.operators.sheet
+    # the title says which frames of the files the sheet starts from when --skip-frames dropped some
+    note = f"file frames from {args.skip_frames + 1} (--skip-frames {args.skip_frames})" if args.skip_frames else ""
+    title = ext.core.sheet_layout.title(settings.group_name, clip, result.settings.evaluate, note=note)
+    # a --frame-range run shows the frames its results cover, as the panel's Render Comparison Sheet does
+    return sheet.render_sheet(bpy.context, sheet.comparison_rows(settings, clip), every=args.every, filepath=path,
+                              group_name=settings.results_owner, frames=sheet.result_frames(settings, clip),
+                              title=title)
 
 
 def load_models(ext, args) -> dict:

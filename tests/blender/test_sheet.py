@@ -2,7 +2,8 @@
 
 The figures must follow the pose (checked on evaluated vertices against the bones' posed
 head and tail), and the sheet must be a picture of the expected size with a figure in
-every cell, none cut off by its cell's edge, and nothing left behind after clearing.
+every cell, none cut off by its cell's edge, result rows over a ghost of the original,
+Generate's clips as rows, and the file exactly as it was after rendering.
 """
 
 import importlib
@@ -162,13 +163,83 @@ def read_png(path) -> np.ndarray:
 
 
 def test_clear_results_and_remove_sheet_data_leave_nothing_tagged(identified, tmp_path, modules):
-    modules.sheet.render_sheet(bpy.context, identified[:1], every=EVERY, filepath=tmp_path / "one.png",
-                               group_name=GROUP, resolution=CELL, frames=(1, 1))
+    armature = identified[0][1][0]
+    modules.sheet.add_stick_figures([armature], group_name=GROUP)  # figures the user keeps
     owner = modules.bridge.OWNER_KEY
     assert any(kind == "Mesh" for kind, _ in tagged(owner))
     modules.bridge.clear_results(GROUP)
     modules.sheet.remove_sheet_data(GROUP)
     assert tagged(owner) == []
+
+
+def everything():
+    """Every datablock of the file by type and name, every object's parent and collections, and the scene's frame."""
+    blocks = sorted((type(d).__name__, d.name) for attr in dir(bpy.data)
+                    if isinstance(getattr(bpy.data, attr, None), bpy.types.bpy_prop_collection)
+                    for d in getattr(bpy.data, attr) if isinstance(d, bpy.types.ID))
+    relations = sorted((o.name, o.parent.name if o.parent else "", tuple(sorted(c.name for c in o.users_collection)))
+                       for o in bpy.data.objects)
+    return blocks, relations, bpy.context.scene.frame_current
+
+
+def test_the_operator_leaves_the_file_as_it_was(identified, tmp_path, modules):
+    settings = bpy.context.scene.motion_lds
+    settings.sheet_path, settings.sheet_every = str(tmp_path / "sheet.png"), EVERY
+    bpy.context.view_layer.objects.active = None
+    before = everything()
+    assert bpy.ops.motion_lds.render_sheet() == {'FINISHED'}
+    assert everything() == before  # no stick figure, material, font, camera, image or scene left behind
+    assert bpy.ops.motion_lds.render_sheet() == {'FINISHED'}  # and again: nothing piles up
+    assert everything() == before
+
+
+def test_result_rows_show_their_error_over_a_ghost_of_the_original(identified, tmp_path, modules):
+    settings = bpy.context.scene.motion_lds
+    clip = settings.members[0].object.name
+    rows = modules.sheet.comparison_rows(settings, clip)
+    results = [row for row in settings.results if row.clip == clip]
+    assert [row.label for row in rows] == ["original"] + [
+        f"{row.kind.replace('_', ' ')}\nin-sample {row.rotation_rmse_deg:.2f}°" for row in results]
+    original = bpy.data.objects[f"{clip} original"]
+    assert rows[0].ghost is None and all(row.ghost == original for row in rows[1:])
+    assert modules.sheet.sheet_title(settings, clip) == f"{GROUP}: clip {clip} · reconstruction (in-sample)"
+
+    # a ghost drawn alone in its row: its grey is the only ink besides the labels
+    path = modules.sheet.render_sheet(bpy.context, [modules.sheet.SheetRow("ghost", (original,), original)],
+                                      every=EVERY, filepath=tmp_path / "ghost.png", group_name=GROUP,
+                                      resolution=CELL, labels=False)
+    picture = read_png(path)
+    ink = picture.min(axis=2) < INK
+    assert ink.any()
+    colours = picture[ink]
+    # the result is drawn in the colour of no error over its ghost: dark, and the ghost's light grey peeks out
+    # nowhere, since a clip equals itself
+    assert np.median(colours.max(axis=1)) < 0.5
+
+
+def test_generated_clips_are_rows_of_their_clips_sheet(identified, tmp_path, modules):
+    settings = bpy.context.scene.motion_lds
+    clip = settings.members[0].object.name
+    assert bpy.ops.motion_lds.generate(clip=clip, kind="pose_distance", mode="extend", extend_cycles=1) == {'FINISHED'}
+    rows = modules.sheet.comparison_rows(settings, clip)
+    assert rows[-1].label.startswith("Generate\nextend") and rows[-1].ghost is None
+    generated = rows[-1].objects[0]
+    assert modules.sheet.result_frames(settings, clip)[1] == int(generated.animation_data.action.frame_range[1])
+    settings.sheet_path, settings.sheet_every = str(tmp_path / "sheet.png"), EVERY
+    bpy.context.view_layer.objects.active = None
+    assert bpy.ops.motion_lds.render_sheet() == {'FINISHED'}
+    picture = read_png(tmp_path / "sheet.png")
+    width, height = modules.sheet.DEFAULT_CELL
+    first, last = modules.sheet.result_frames(settings, clip)
+    n_columns = len(range(first, last + 1, EVERY))
+    assert picture.shape[1] == width * (1 + n_columns)
+    ink = picture.min(axis=2) < INK
+    bottom = ink[-height:, width:]  # the generated row
+    assert all(bottom[:, c * width:(c + 1) * width].mean() > 0.01 for c in range(n_columns))
+    original_row = ink[-len(rows) * height:-(len(rows) - 1) * height, width:]
+    action = bpy.data.objects[f"{clip} original"].animation_data.action
+    past_the_clip = [c for c, frame in enumerate(range(first, last + 1, EVERY)) if frame > action.frame_range[1]]
+    assert past_the_clip and all(not original_row[:, c * width:(c + 1) * width].any() for c in past_the_clip)
 
 
 def test_bad_arguments_are_refused(empty_scene, tmp_path, modules, import_walkers):

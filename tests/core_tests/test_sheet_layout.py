@@ -89,3 +89,61 @@ def test_layout_maps_cell_centres_to_world_and_back():
     assert (x, y) == (350.0, 320.0)
     point = layout.world(x, y, view)
     assert point @ view.right == pytest.approx(1.5) and point @ view.up == pytest.approx(-1.1)
+
+
+def test_the_title_strip_comes_above_the_frame_numbers():
+    view = geometry.view_along((-1.0, 0.0, 0.0))
+    layout = geometry.Layout(cell=(100, 200), n_rows=2, n_columns=3, label_width=100, strip=20,
+                             units_per_px=0.01, title=30)
+    assert layout.size == (400, 450) and layout.top == 50
+    assert layout.cell_centre(0, 0) == (150.0, 150.0)
+    np.testing.assert_allclose(layout.world(200, 225, view), 0.0)
+
+
+def test_blank_cells_are_not_framed():
+    view = geometry.view_along((-1.0, 0.0, 0.0))
+    blank = np.empty((0, 3))
+    rows = [[box((0, 0, 1), (0.5, 0.5, 2)), box((0, 5, 1), (0.5, 0.5, 2))],
+            [box((0, 0, 1), (0.5, 0.5, 4)), blank]]  # a generated clip that ends early, say
+    framing = geometry.framing(rows, view, (100, 200))
+    assert framing.height == pytest.approx(geometry.MARGIN * 4.0)
+    np.testing.assert_allclose(framing.centres[1, 1], 0.0)
+    assert np.isfinite(geometry.side_view(rows).forward).all()
+
+
+def test_errors_fall_into_classes_with_a_colour_and_a_label_each():
+    edges = geometry.ERROR_EDGES_DEG
+    classes = geometry.error_classes([0.0, 0.99, 1.0, edges[-1] - 1e-9, edges[-1], 500.0, np.nan])
+    assert classes.tolist() == [0, 0, 1, len(edges) - 2, len(edges) - 1, len(edges) - 1, 0]
+    colors = geometry.error_colors()
+    assert colors.shape == (len(edges), 4) and (colors[:, 3] == 1).all()
+    np.testing.assert_allclose(colors[0], geometry.FIGURE_COLOR)  # a bone without error looks like the original
+    assert colors[-1, 0] > colors[-1, 2]  # the worst class is red
+    assert geometry.error_legend()[0] == "0" and geometry.error_legend()[-1] == f"{edges[-1]:g}+"
+
+
+def test_bone_errors_are_geodesic_angles_on_the_frames_both_clips_have():
+    from core.motion import Channel, Motion
+
+    channels = tuple(Channel(bone, "rotation_euler", i) for bone in ("hip", "knee") for i in range(3))
+    values = np.zeros((10, 6))
+    values[:, 0] = np.linspace(0, 1, 10)
+    original = Motion("original", values, channels, frame_start=1)
+    turned = values[2:].copy()
+    turned[:, 3] += np.radians(10.0)  # the knee 10 degrees off about X
+    turned[:, 0] += 2 * np.pi  # a whole turn of the hip is no error
+    result = Motion("result", turned, channels, frame_start=3)
+    errors = geometry.bone_errors(original, result)
+    assert errors.frame_start == 3 and errors.bones == ("hip", "knee") and errors.degrees.shape == (8, 2)
+    np.testing.assert_allclose(errors.degrees[:, 0], 0.0, atol=1e-6)
+    np.testing.assert_allclose(errors.degrees[:, 1], 10.0)
+    assert errors.at(3) == pytest.approx({"hip": 0.0, "knee": 10.0}, abs=1e-6) and errors.at(2) == {}
+    with pytest.raises(ValueError, match="share no frame"):
+        geometry.bone_errors(original, Motion("late", values, channels, frame_start=20))
+
+
+def test_the_title_names_group_clip_and_evaluations():
+    assert geometry.title("CMU walks", "06_01", ["reconstruction", "generation", "reconstruction"]) == \
+        "CMU walks: clip 06_01 · reconstruction (in-sample) · generation (held-out performer)"
+    assert geometry.title("g", "c", ["generation"], note="file frames from 2") == \
+        "g: clip c · generation (held-out performer) · file frames from 2"
