@@ -228,8 +228,11 @@ class SheetRow:
 class _Pose:
     """One row at one frame: the evaluated figures' corners and frozen copies of their meshes."""
 
-    corners: np.ndarray  # (8 * n_figures, 3) world bounding-box corners; (0, 3) for a blank cell
-    snapshots: tuple  # (mesh, (4, 4) world matrix, behind: bool) per figure; behind for the ghost
+    # (8 * n_figures, 3) world bounding-box corners the cell is framed on: its ghost's when it has one, so a
+    # result that strays is seen straying from the original, and a diverged one does not shrink the whole
+    # sheet; (0, 3) for a blank cell
+    corners: np.ndarray
+    snapshots: tuple  # (mesh, (4, 4) world matrix, behind: bool, (3,) world centre) per figure; behind: the ghost
 
 
 def render_sheet(context, rows, *, every: int, filepath, group_name: str, resolution=DEFAULT_CELL,
@@ -280,8 +283,9 @@ def render_sheet(context, rows, *, every: int, filepath, group_name: str, resolu
     -----
     Every armature gets a temporary stick figure in a temporary scene; the figures are
     evaluated frame by frame there, and a frozen copy of each row's figures at each sampled
-    frame is moved into its cell of a flat layout, centred on the figures horizontally and on
-    the row's whole vertical range, a ghost's copy set back behind the result's; one
+    frame is moved into its cell of a flat layout, centred on the figures (on the ghost where
+    there is one) horizontally and on the row's whole vertical range, a ghost's copy set back
+    behind the result's; one
     orthographic Workbench render then draws the sheet at one scale (the largest extent over
     all cells), over a transparent background composited onto white. (Copies, because a still
     render of a second scene poses armatures as in the user's scene, not at its own frame.)
@@ -467,8 +471,10 @@ class _SheetScene:
             self._paint(mesh, "ghost" if behind else None if bone_errors is not None else "figure",
                         None if bone_errors is None else bone_errors.at(frame), triangle_bones)
             moved = to_row if behind else np.eye(4)
-            corners.append(_world_corners(evaluated) @ moved[:3, :3].T + moved[:3, 3])
-            snapshots.append((mesh, moved @ np.array(evaluated.matrix_world), behind))
+            box = _world_corners(evaluated) @ moved[:3, :3].T + moved[:3, 3]
+            if behind or row.ghost is None:
+                corners.append(box)
+            snapshots.append((mesh, moved @ np.array(evaluated.matrix_world), behind, box.mean(axis=0)))
         return _Pose(np.concatenate(corners), tuple(snapshots))
 
     def _paint(self, mesh, plain: str | None, bone_errors: dict | None, triangle_bones) -> None:
@@ -480,18 +486,25 @@ class _SheetScene:
                 mesh.materials.append(material)
             classes = geometry.error_classes([bone_errors.get(bone, np.nan) for bone in triangle_bones])
             mesh.polygons.foreach_set("material_index", classes.astype(np.int32))
-        mesh.update()  # else a render may draw the copy before it sees its new materials (nothing at all)
+
 
     def place(self, poses, framing: Framing, layout: Layout, view: View) -> None:
         """A frozen copy of every pose, moved so its framing centre is drawn in its cell's centre;
         a ghost set back behind the figures of its cell."""
         behind = (framing.depth + 0.1 * framing.height) * view.forward
+        half = 0.5 * np.array(layout.cell) * layout.units_per_px  # [world units] half a cell across and up
         for r, row in enumerate(poses):
             for c, pose in enumerate(row):
-                shift = layout.world(*layout.cell_centre(r, c), view) - framing.centres[r, c]
-                for mesh, matrix, is_ghost in pose.snapshots:
+                target = layout.world(*layout.cell_centre(r, c), view)
+                shift = target - framing.centres[r, c]
+                for mesh, matrix, is_ghost, centre in pose.snapshots:
+                    # a result far from its original is drawn at its cell's edge, not in another row's cell
+                    offset = np.array([(centre + shift - target) @ axis for axis in (view.right, view.up)])
+                    pulled = (np.clip(offset, -half, half) - offset) @ np.stack([view.right, view.up])
                     obj = self._object(mesh.name, mesh)
-                    obj.matrix_world = _matrix(matrix[:3, :3], matrix[:3, 3] + shift + (behind if is_ghost else 0))
+                    obj.matrix_world = _matrix(matrix[:3, :3], matrix[:3, 3] + shift + pulled
+                                               + (behind if is_ghost else 0))
+                    _sync_material_slots(obj)
 
     def add_texts(self, labels, numbers, cell, units_per_px: float, view: View) -> tuple[int, int]:
         """Text objects for the row labels and frame numbers, sized to fit their cells.
@@ -607,6 +620,15 @@ class _SheetScene:
         self.scene.render.filepath = path
         bpy.ops.render.render(write_still=True, scene=self.scene.name)
         return _read_png(path)
+
+
+def _sync_material_slots(obj) -> None:
+    """Make the object take up its mesh's materials now: an object made from a mesh copied out of an
+    evaluated one (``new_from_object``) otherwise renders without them in Workbench's material colours,
+    that is not at all. Reading ``material_slots`` brings the object's slots in line with its mesh."""
+    if len(obj.material_slots) != len(obj.data.materials):
+        raise RuntimeError(f"'{obj.name}' has {len(obj.material_slots)} material slots for "
+                           f"{len(obj.data.materials)} materials")
 
 
 def _world(obj, depsgraph) -> np.ndarray:
