@@ -8,16 +8,15 @@ touched.
 
 import bpy
 
-from ..adapters import bridge
+from ..adapters import action_io, bridge
+from ..adapters.action_io import GENERATED_FROM_PROPERTY, GENERATED_PROPERTY, write_action
 from ..adapters.action_io import OWNER_PROPERTY as OWNER_KEY
-from ..adapters.action_io import write_action
 from ..core import generate as core_generate
 from ..core import locomotion as core_locomotion
 from ..props.generate_properties import GenerateOptions
 from . import models_io
 from .reporting import report_failure
 
-GENERATED_PROPERTY = "motion_lds_generated"  # on generated objects: the input they were driven by
 OUTSIDE_PROPERTY = "motion_lds_outside_envelope"  # on generated objects kept outside their envelope: why
 
 
@@ -38,11 +37,13 @@ def driving_input(options, source, own_input, motions):
     return core_generate.extended(source, motions, options.extend_cycles, own_input=own_input)
 
 
-def write_generated(context, gathered, motion, *, owner: str, spacing=None):
+def write_generated(context, gathered, motion, *, owner: str, spacing=None, key_tolerance_deg=None):
     """A new armature (a copy of the source clip's) with ``motion`` as its action, beside the results.
 
     An object generated before with the same name under ``owner`` is replaced (with its action).
-    Generated objects stand in a column right of the clips' columns, one row each.
+    Generated objects stand in a column right of the clips' columns, one row each. With
+    ``key_tolerance_deg`` [deg] the action keeps only the keys that draw it within that rotation
+    (:func:`action_io.write_action`).
     """
     source = gathered.objects[[m.name for m in gathered.motions].index(motion.metadata["generated_from"])]
     name = f"{motion.name} (generated)"
@@ -54,8 +55,9 @@ def write_generated(context, gathered, motion, *, owner: str, spacing=None):
     obj[GENERATED_PROPERTY] = motion.metadata["mode"]
     if "outside_envelope" in motion.metadata:
         obj[OUTSIDE_PROPERTY] = motion.metadata["outside_envelope"]
+    obj[GENERATED_FROM_PROPERTY] = motion.metadata["generated_from"]
     obj.matrix_world = bridge._offset(len(gathered.objects), row, column_step, row_step) @ source.matrix_world
-    write_action(obj, motion, action_name=f"{name} (Motion LDS)", tag=owner)
+    write_action(obj, motion, action_name=f"{name} (Motion LDS)", tag=owner, key_tolerance_deg=key_tolerance_deg)
     return obj
 
 
@@ -90,10 +92,13 @@ class MOTION_LDS_OT_generate(GenerateOptions, bpy.types.Operator):
             obj, measured = self._generate(context)
         except Exception as error:  # noqa: BLE001  (reported; see report_failure)
             return report_failure(self.report, error)
-        frames = obj.animation_data.action.frame_range
+        action = obj.animation_data.action
+        frames = action.frame_range
         outside = obj.get(OUTSIDE_PROPERTY)
+        keys = action_io.key_report(action)
         skate = (f"; foot skate {measured['foot_skate']:.2f} leg lengths/s, source "
                  f"{measured['source_foot_skate']:.2f}" if measured else "")
+        skate += "" if keys is None else f"; {keys.describe()}"
         if outside:  # kept by Allow Outside Envelope: never reported as a clean success
             self.report({'WARNING'}, f"Generated '{obj.name}' outside the envelope{skate}: {outside}")
         else:
@@ -113,7 +118,8 @@ class MOTION_LDS_OT_generate(GenerateOptions, bpy.types.Operator):
         settings = context.scene.motion_lds
         measured = core_locomotion.beside_source(motion, core_generate.source_clip(source, gathered.motions))
         return write_generated(context, gathered, motion, owner=owner,
-                               spacing=None if settings.auto_spacing else settings.spacing), measured
+                               spacing=None if settings.auto_spacing else settings.spacing,
+                               key_tolerance_deg=bridge.key_tolerance(settings)), measured
 
 
 classes = (MOTION_LDS_OT_generate,)

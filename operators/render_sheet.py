@@ -4,7 +4,7 @@ from pathlib import Path
 
 import bpy
 
-from ..adapters.sheet import comparison_rows, render_sheet, result_frames
+from ..adapters.sheet import comparison_rows, render_sheet, result_frames, sheet_title
 from .reporting import report_failure
 
 
@@ -45,7 +45,8 @@ class MOTION_LDS_OT_render_sheet(bpy.types.Operator):
         clip = _sheet_clip(context, settings)
         try:
             render_sheet(context, comparison_rows(settings, clip), every=settings.sheet_every, filepath=path,
-                         group_name=settings.results_owner, frames=result_frames(settings, clip))
+                         group_name=settings.results_owner, frames=result_frames(settings, clip),
+                         title=sheet_title(settings, clip))
         except Exception as error:  # noqa: BLE001  (reported; see reporting.report_failure)
             return report_failure(self.report, error)
         self.report({'INFO'}, f"Wrote the comparison sheet of '{clip}' to {path}")

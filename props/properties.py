@@ -11,6 +11,7 @@ from bpy.props import (
     StringProperty,
 )
 
+from ..core.choices import KEY_TOLERANCE_DEG
 from ..core.options import BY_NAME, OPTIONS, PRESET_TEXT
 
 # Every option of core.options.OPTIONS is a property of MotionLDSSettings, but for the blocks (the bone
@@ -173,6 +174,17 @@ class MotionLDSSettings(bpy.types.PropertyGroup):
                                description="Space the result rows and columns by the armatures' size")
     spacing: FloatProperty(name="Spacing", default=2.0, min=0.0, subtype='DISTANCE',
                            description="Distance between result columns (clips) and rows (inputs)")
+    # How results are keyed: each drawn within a rotation tolerance by a few linear keys, so a
+    # result adds less to the .blend than its original action does.
+    reduce_keys: BoolProperty(name="Reduce Keys", default=True,
+                              description="Write results and generated clips with only the keys that draw every "
+                                          "frame within Key Tolerance (a fraction of the .blend file's size); off: "
+                                          "a key on every frame")
+    key_tolerance: FloatProperty(name="Key Tolerance", default=KEY_TOLERANCE_DEG, min=0.001, max=45.0,
+                                 soft_max=2.0, precision=3, step=1,
+                                 description="Largest change key reduction may make to a rotation curve [deg]; "
+                                             "locations within the distance this angle moves the end of a leg. "
+                                             "Identify reports the change it made to the rotation RMSE")
     results: CollectionProperty(type=MotionLDSResult)
     results_owner: StringProperty(name="Results Tag", options={'HIDDEN'},
                                   description="Tag of the datablocks the last run created (scene/group)")

@@ -53,7 +53,8 @@ def _load_core_modules(*names: str):
     return [importlib.import_module(f"{name}.{module}") for module in names]
 
 
-OPTIONS, OWNED, TEXT = _load_core_modules("options", "owned_output", "text")
+OPTIONS, OWNED, TEXT, CHOICES = _load_core_modules("options", "owned_output", "text", "choices")
+KEY_TOLERANCE_DEG = CHOICES.KEY_TOLERANCE_DEG
 WRITER = "motion_lds_batch"
 PRESET_NAMES = tuple(OPTIONS.PRESETS)
 BLOCKS_HELP = ("body-part blocks: automatic bone collections, none (one model), or the named bone collections "
@@ -122,6 +123,10 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     output = parser.add_argument_group("output")
     output.add_argument("--out", required=True, metavar="DIR", help="folder for the reports, figures and .blend")
     output.add_argument("--name", help="group name (default: from the file names)")
+    output.add_argument("--key-tolerance", default=str(KEY_TOLERANCE_DEG), metavar="DEG|none",
+                        help="key results and generated clips within this rotation per curve [deg] (locations "
+                             "within the distance it moves the end of a leg), keeping only the keys needed; none: "
+                             f"a key on every frame (default {KEY_TOLERANCE_DEG})")
     output.add_argument("--sheet", action="store_true", help="render sheet.png, the poses side by side (Figs. 3-4)")
     output.add_argument("--every", type=int, default=30, metavar="N", help="frames between poses on the sheet")
     output.add_argument("--quiet", action="store_true", help="print only the final table")
@@ -138,10 +143,25 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         raise BatchError(f"motion_lds_batch: --frame-range needs 1 <= START <= END, not {args.frame_range}")
     if args.every < 1 or args.skip_frames < 0:
         raise BatchError("motion_lds_batch: --every must be at least 1 and --skip-frames at least 0")
+    args.key_tolerance = _key_tolerance(args.key_tolerance)
     if args.compare_preset == args.preset:
         raise BatchError(f"motion_lds_batch: --compare-preset {args.compare_preset} is the --preset already; "
                          "compare with another preset")
     return args
+
+
+def _key_tolerance(text: str) -> float | None:
+    """--key-tolerance as a positive angle [deg], or None for a key on every frame."""
+    if text == "none":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0 < value <= 45:  # NaN fails too
+        raise BatchError(f"motion_lds_batch: --key-tolerance must be 'none' or an angle in (0, 45] degrees, "
+                         f"not {text!r}")
+    return value
 
 
 def script_arguments() -> list[str]:
@@ -156,9 +176,9 @@ def script_arguments() -> list[str]:
 
 
 SUBMODULES = ("core.bvh", "core.acclaim", "core.experiment", "core.group_files", "core.signals", "core.report",
-              "core.figures", "core.generate", "core.guard", "core.limits", "core.locomotion", "core.model_file",
-              "adapters.action_io", "adapters.bridge", "adapters.sheet", "operators.identify",
-              "operators.import_acclaim", "operators.generate")
+              "core.figures", "core.generate", "core.guard", "core.keyframes", "core.limits", "core.locomotion",
+              "core.model_file", "core.sheet_layout", "adapters.action_io", "adapters.bridge", "adapters.sheet",
+              "operators.identify", "operators.import_acclaim", "operators.generate")
 
 
 def load_extension(say):
@@ -303,6 +323,9 @@ def configure(ext, args, objects, group_name) -> None:
         settings.use_frame_range = True
         settings.frame_start, settings.frame_end = 0, args.frame_range[1]
         settings.frame_start = args.frame_range[0]
+    settings.reduce_keys = args.key_tolerance is not None
+    if args.key_tolerance is not None:
+        settings.key_tolerance = args.key_tolerance
     blocks = args.chosen.get("blocks", "auto")
     settings.use_blocks = blocks != "none"
     if blocks == "none":
@@ -368,8 +391,16 @@ def report_document(ext, args, job, compared: dict) -> dict:
     import bpy
 
     files = [str(Path(f).resolve()) for f in [*args.bvh, *args.amc]]
-    return ext.core.report.build_report(job.experiment.result, job.experiment.group, blender=bpy.app.version_string,
-                                        files=files, preset=args.preset, compared=compared)
+    report = ext.core.report.build_report(job.experiment.result, job.experiment.group,
+                                          blender=bpy.app.version_string, files=files, preset=args.preset,
+                                          compared=compared)
+    owner = bpy.context.scene.motion_lds.results_owner
+    action_io = ext.adapters.action_io
+    keys = ext.core.keyframes.combined(filter(None, (action_io.key_report(action) for action in bpy.data.actions
+                                                     if action.get(action_io.OWNER_PROPERTY) == owner)))
+    if keys is not None:
+        report["keys"] = keys.as_dict()
+    return report
 
 
 def write_outputs(ext, args, job, report: dict, compared: dict, staging: Path, say) -> list[Path]:
@@ -407,7 +438,8 @@ def save_blend(path: Path) -> None:
     import bpy
 
     try:
-        bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True, check_existing=False)
+        # compressed: keys and model texts shrink about 20 times, and Blender opens it as any other file
+        bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True, check_existing=False, compress=True)
     except RuntimeError as error:
         reason = str(error).strip().removeprefix("Error: ").splitlines()[0]
         free = shutil.disk_usage(path.parent).free
@@ -416,19 +448,21 @@ def save_blend(path: Path) -> None:
 
 
 def render_sheet(ext, args, job, path: Path) -> Path:
-    """The medoid's rows (original, each input) every ``--every`` frames, as in Figs. 3-4."""
+    """The medoid's rows (original, each input over a ghost of the original, Generate's clips) every
+    ``--every`` frames, as in Figs. 3-4, as the panel's Render Comparison Sheet draws them."""
     import bpy
 
     settings = bpy.context.scene.motion_lds
     result = job.experiment.result
     clip = result.medoid or result.clips[0]
-    labels = ["original"] + [label for label, _ in ext.adapters.bridge.result_rows(result, clip)]
-    rows = [(label, [job.created[(clip, label)]]) for label in labels]
-    # render_sheet gives every armature without one its stick figure; a --frame-range run shows the
-    # frames its results cover, as the panel's Render Comparison Sheet does
-    return ext.adapters.sheet.render_sheet(bpy.context, rows, every=args.every, filepath=path,
-                                            group_name=settings.results_owner,
-                                            frames=ext.adapters.sheet.result_frames(settings, clip))
+    sheet = ext.adapters.sheet
+    # the title says which frames of the files the sheet starts from when --skip-frames dropped some
+    note = f"file frames from {args.skip_frames + 1} (--skip-frames {args.skip_frames})" if args.skip_frames else ""
+    title = ext.core.sheet_layout.title(settings.group_name, clip, result.settings.evaluate, note=note)
+    # a --frame-range run shows the frames its results cover, as the panel's Render Comparison Sheet does
+    return sheet.render_sheet(bpy.context, sheet.comparison_rows(settings, clip), every=args.every, filepath=path,
+                              group_name=settings.results_owner, frames=sheet.result_frames(settings, clip),
+                              title=title)
 
 
 def load_models(ext, args) -> dict:
@@ -482,8 +516,9 @@ def generate_clips(ext, args, job, loaded: dict, staging: Path, say) -> tuple[li
     for motion in clips:
         path = staging / ("generated_" + re.sub(r"[^A-Za-z0-9._-]+", "_", f"{kind} {motion.name}") + ".bvh")
         ext.core.bvh.write_bvh(ext.core.bvh.with_identity_rest(motion, axes=_file_axes()), path)
-        ext.operators.generate.write_generated(bpy.context, job.gathered, motion,
-                                               owner=bpy.context.scene.motion_lds.results_owner)
+        settings = bpy.context.scene.motion_lds
+        ext.operators.generate.write_generated(bpy.context, job.gathered, motion, owner=settings.results_owner,
+                                               key_tolerance_deg=ext.adapters.bridge.key_tolerance(settings))
         say(f"generated {motion.name} ({motion.n_frames} frames) with the {kind} model ({evaluation})")
         if "outside_envelope" in motion.metadata:  # kept by --allow-outside-envelope: never reported as clean
             say("warning: outside the envelope, kept by --allow-outside-envelope: "

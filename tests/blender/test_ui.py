@@ -479,7 +479,8 @@ def test_empty_group(draw):
         "ridge_mode", "ridge", "null_candidate"]
     assert [c.params["property"] for c in calls_of(options, "prop")] == [
         "preset", "method", "order_mode", "order", "feedthrough", "stable", "normalize", "exclude_root",
-        "references_exclude_clip", "model", "representation", "prior", "alignment", "auto_spacing", "spacing"]
+        "references_exclude_clip", "model", "representation", "prior", "alignment", "auto_spacing", "spacing",
+        "reduce_keys", "key_tolerance"]
     assert options.attributes == {"use_property_split": True, "use_property_decorate": False}
     order_row = calls_of(options, "row")[0]
     assert order_row.params["heading"] == "Order" and order_row.layout.calls[1].layout.attributes == {"active": False}
@@ -494,7 +495,7 @@ def test_empty_group(draw):
 
     advanced = layouts["MOTION_LDS_PT_advanced"]
     assert [c.params["property"] for c in calls_of(advanced, "prop")] == [
-        "band_mode", "band", "horizon_mode", "horizon", "scaling", "unwrap"]
+        "band_mode", "band", "horizon_mode", "horizon", "scaling", "unwrap", "reference_pose"]
     assert advanced.attributes == {"use_property_split": True, "use_property_decorate": False}
     assert _value_rows_active(advanced) == {"DTW Band": False, "Horizon": False}  # Auto and Auto
 
@@ -508,7 +509,8 @@ def test_the_options_a_preset_sets_are_drawn_as_the_presets(draw):
     settings.preset = "paper"
     options = draw("MOTION_LDS_PT_options")
     drawn = [c.params["property"] for c in calls_of(options, "prop")]
-    assert drawn == ["preset", "method", "references_exclude_clip", "auto_spacing", "spacing"]
+    assert drawn == ["preset", "method", "references_exclude_clip", "auto_spacing", "spacing", "reduce_keys",
+                     "key_tolerance"]
     assert labels(options)[1:5] == ["Order: Hankel (paper preset)", "Feedthrough (D): Off (paper preset)",
                                     "Enforce Stability: Off (paper preset)", "Normalisation: None (paper preset)"]
     assert "DTW Alignment: Closed Ends (paper preset)" in labels(options)
@@ -528,11 +530,13 @@ def test_advanced_settings_in_every_state(draw, group, band_mode, horizon_mode):
     settings.horizon_mode, settings.horizon = horizon_mode, 5
     advanced = draw("MOTION_LDS_PT_advanced")
     assert _value_rows_active(advanced) == {"DTW Band": band_mode == "value", "Horizon": horizon_mode == "value"}
-    band, radius, auto, horizon, scaling, unwrap = calls_of(advanced, "prop")
+    band, radius, auto, horizon, scaling, unwrap, reference_pose = calls_of(advanced, "prop")
     assert (band.params["property"], band.text, radius.text, auto.text, horizon.text) == (
         "band_mode", "", "", "", "")
-    assert (scaling.params["property"], unwrap.params["property"]) == ("scaling", "unwrap")
-    assert all(call.params["data"] == settings for call in (band, radius, auto, horizon, scaling, unwrap))
+    assert (scaling.params["property"], unwrap.params["property"], reference_pose.params["property"]) == (
+        "scaling", "unwrap", "reference_pose")
+    assert all(call.params["data"] == settings for call in (band, radius, auto, horizon, scaling, unwrap,
+                                                            reference_pose))
 
 
 def test_frame_range_in_every_state(draw, group):
