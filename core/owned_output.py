@@ -108,9 +108,14 @@ def file_sha256(path: Path) -> str | None:
         return None
 
 
-def read_record(folder: Path) -> dict[str, str]:
-    """``{file name: sha256}`` of the top-level files Motion LDS wrote into ``folder`` (empty if none)."""
-    return _read_mark(Path(folder) / RECORD_FILE).get("files", {})
+def read_record(folder: Path) -> dict[str, list[str]]:
+    """``{file name: [sha256, ...]}`` of the top-level files Motion LDS wrote into ``folder`` (empty if none).
+
+    A name holds two hashes only while a write is under way (the old bytes and the new), so a run
+    stopped between the record and the rename still owns whichever of the two the file holds.
+    """
+    files = _read_mark(Path(folder) / RECORD_FILE).get("files", {})
+    return {name: [hashes] if isinstance(hashes, str) else list(hashes) for name, hashes in files.items()}
 
 
 def _read_mark(path: Path) -> dict:
@@ -124,9 +129,13 @@ def _read_mark(path: Path) -> dict:
     if not isinstance(document, dict) or document.get("program") != PROGRAM:
         return {}
     files = document.get("files")
-    if not isinstance(files, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in files.items()):
+    if not isinstance(files, dict) or not all(isinstance(k, str) and _is_hashes(v) for k, v in files.items()):
         return {}
     return document
+
+
+def _is_hashes(value) -> bool:
+    return isinstance(value, str) or (isinstance(value, list) and all(isinstance(v, str) for v in value))
 
 
 def check_replaceable(folder: Path, names) -> None:
@@ -152,7 +161,7 @@ def check_replaceable(folder: Path, names) -> None:
                 continue
             raise OutputError(f"'{path}' holds '{foreign}', which Motion LDS did not write: the folder is left "
                               "alone; move that away or choose another output folder")
-        if record.get(name) is None or record[name] != file_sha256(path):
+        if file_sha256(path) not in record.get(name, ()):
             changed = "was changed since Motion LDS wrote it" if name in record else "was not written by Motion LDS"
             raise OutputError(f"'{path}' exists and {changed}: it is left alone; move it away or choose "
                               "another output folder")
@@ -180,11 +189,18 @@ def folder_mark(files: dict[str, bytes], inputs: dict[str, str] | None = None, w
     return (json.dumps(document, indent=1) + "\n").encode()
 
 
-def record_written(folder: Path, written: dict[str, str], writer: str = PROGRAM) -> None:
-    """Add ``written`` ({file name: sha256}) to ``folder``'s record (atomically replaced)."""
+def record_written(folder: Path, written: dict[str, str], writer: str = PROGRAM, *, pending: bool = False) -> None:
+    """Record ``written`` ({file name: sha256}) in ``folder``'s record (atomically replaced).
+
+    ``pending``: the files are about to be replaced, so each name keeps its current hashes beside
+    the new one until the write is recorded as done.
+    """
     folder = Path(folder)
-    files = {**read_record(folder), **written}
-    document = {"program": PROGRAM, "schema": RECORD_SCHEMA, "writer": writer, "files": dict(sorted(files.items()))}
+    files = read_record(folder)
+    for name, digest in written.items():
+        files[name] = sorted({*files.get(name, ()), digest}) if pending else [digest]
+    document = {"program": PROGRAM, "schema": RECORD_SCHEMA, "writer": writer,
+                "files": {name: hashes[0] if len(hashes) == 1 else hashes for name, hashes in sorted(files.items())}}
     _replace_bytes(folder, RECORD_FILE, (json.dumps(document, indent=1) + "\n").encode())
 
 
@@ -192,8 +208,10 @@ def write_owned(folder: Path, name: str, data: bytes, writer: str = PROGRAM) -> 
     """Write one top-level file whole (temporary name, then rename) after :func:`check_replaceable`, and record it."""
     folder = Path(folder)
     check_replaceable(folder, [name])
+    written = {name: sha256_of(data)}
+    record_written(folder, written, writer, pending=True)
     _replace_bytes(folder, name, data)
-    record_written(folder, {name: sha256_of(data)}, writer)
+    record_written(folder, written, writer)
     return folder / name
 
 
@@ -214,6 +232,7 @@ def move_owned(staged: list[Path], folder: Path, writer: str = PROGRAM) -> list[
     folder = Path(folder)
     check_replaceable(folder, [path.name for path in staged])
     hashes = {path.name: file_sha256(path) for path in staged}
+    record_written(folder, hashes, writer, pending=True)
     moved = []
     for path in staged:
         os.replace(path, folder / path.name)

@@ -67,7 +67,17 @@ def test_moved_files_are_checked_first_and_recorded_with_their_hashes(tmp_path):
     assert not (out / "a.txt").exists()  # nothing moved: the check came first
     (out / "b.txt").unlink()
     owned_output.move_owned(staged, out)
-    assert owned_output.read_record(out) == {p.name: owned_output.sha256_of(p.name.encode()) for p in staged}
+    assert owned_output.read_record(out) == {p.name: [owned_output.sha256_of(p.name.encode())] for p in staged}
+
+
+def test_a_write_stopped_between_its_record_and_its_rename_still_owns_either_version(tmp_path):
+    owned_output.write_owned(tmp_path, "library.json", b"old")
+    owned_output.record_written(tmp_path, {"library.json": owned_output.sha256_of(b"new")}, pending=True)
+    owned_output.check_replaceable(tmp_path, ["library.json"])  # stopped before the rename: the old bytes
+    (tmp_path / "library.json").write_bytes(b"new")
+    owned_output.check_replaceable(tmp_path, ["library.json"])  # stopped after it: the new bytes
+    owned_output.write_owned(tmp_path, "library.json", b"newer")
+    assert owned_output.read_record(tmp_path) == {"library.json": [owned_output.sha256_of(b"newer")]}
 
 
 def test_staging_names_carry_the_process_and_only_dead_marked_staging_is_removed(tmp_path):
