@@ -67,8 +67,11 @@ def test_a_full_disk_says_so_in_one_line_and_publishes_nothing(extension, sample
     completed = run_batch(["--bvh", *samples, "--out", out, *FAST], extension.profile)
     assert completed.returncode == 2
     message = one_line(completed)
-    assert f"output folder '{out}' cannot be written" in message and "result.blend" in message, message
-    assert "the disk is full" in message, message
+    assert f"output folder '{out}' cannot be written" in message, message
+    # which write meets the full disk first depends on the Blender version's file sizes: a report file
+    # (the system's ENOSPC) or result.blend (Blender's own error, which the batch explains)
+    assert "No space left on device" in message or ("result.blend" in message and "the disk is full" in message), \
+        message
     assert not out.exists() and list(full_disk.iterdir()) == []
 
 
