@@ -50,14 +50,16 @@ def test_an_output_folder_holding_an_input_is_refused_and_one_beside_them_is_fin
 
 def test_a_generated_clip_fed_back_with_out_its_own_folder_is_refused_unchanged(extension, walks, tmp_path):
     out = tmp_path / "out"
-    first = run_batch(["--bvh", *walks, "--out", out, *FAST, "--generate", "time:2"], extension.profile)
+    first = run_batch(["--bvh", *walks, "--out", out, *FAST, "--generate", "time:2", "--allow-outside-envelope"],
+                      extension.profile)  # order 2 on short synthetic walks: the quality is not what is tested
     assert first.returncode == 0, first.stderr
     generated = next(out.glob("generated_*.bvh"))
     copies = [out / w.name for w in walks[1:]]
     for walk, copy in zip(walks[1:], copies):
         copy.write_bytes(walk.read_bytes())
     before = generated.read_bytes()
-    again = run_batch(["--bvh", generated, *copies, "--out", out, *FAST, "--generate", "time:2"],
+    again = run_batch(["--bvh", generated, *copies, "--out", out, *FAST, "--generate", "time:2",
+                       "--allow-outside-envelope"],
                       extension.profile)
     assert again.returncode == 2 and "lies inside" not in again.stderr
     assert "holds the input" in _one_line(again)
