@@ -15,7 +15,7 @@ wrote there:
 
 An output folder that is, holds or sits inside an input is refused (:func:`check_apart`).
 
-The module uses only the standard library: the batch loads it before numpy or Blender.
+The module uses only the standard library (and core._files): the batch loads it before numpy or Blender.
 """
 
 from __future__ import annotations
@@ -31,6 +31,8 @@ import sys
 import time
 import uuid
 from pathlib import Path
+
+from ._files import chmod_as_created
 
 PROGRAM = "motion_lds"
 PREFIX = ".motion_lds-"  # every name Motion LDS gives its own bookkeeping and staging
@@ -316,16 +318,10 @@ def _windows_process_alive(pid: int) -> bool:
         kernel.CloseHandle(handle)
 
 
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
 def as_published(path: Path) -> None:
     """Give a staged file or folder the permissions the user's umask gives, like anything else they create
     (temporary files and folders are made private, 0600 and 0700)."""
-    os.chmod(path, (0o777 if Path(path).is_dir() else 0o666) & ~_umask())
+    chmod_as_created(path, 0o777 if Path(path).is_dir() else 0o666)
 
 
 # ---------------------------------------------------------------------------------------------

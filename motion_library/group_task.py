@@ -15,7 +15,7 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
-from core import experiment, figures, group_files, report
+from core import experiment, figures, group_files, owned_output, report
 from core._files import check_regular
 
 from .atomic import publish_folder
@@ -55,17 +55,13 @@ def file_sha256(path) -> str:
 
     A FIFO or device is never opened (it would block, or never end): ``"not a regular file"``.
     """
-    digest = hashlib.sha256()
     try:
         check_regular(path)
-        with open(path, "rb") as stream:
-            for block in iter(lambda: stream.read(1 << 20), b""):
-                digest.update(block)
     except OSError:
         return "missing"
     except ValueError:
         return "not a regular file"
-    return digest.hexdigest()
+    return owned_output.file_sha256(Path(path)) or "missing"
 
 
 def group_key(hashes: dict[str, str], options: GroupOptions) -> str:

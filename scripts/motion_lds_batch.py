@@ -592,8 +592,6 @@ def publish(outputs: list[Path], out: Path, models: list[Path], models_folder: P
     check_replaceable(out, [path.name for path in outputs])
     if models:
         check_replaceable(models_folder, [path.name for path in models])
-    for path in models:  # temporary files are private; published ones follow the user's umask
-        OWNED.as_published(path)
     published = OWNED.move_owned(outputs, out, WRITER)
     if models:
         published += OWNED.move_owned(models, models_folder, WRITER)
